@@ -1,0 +1,161 @@
+"""``relief-from-depth``: depth or height maps to finished bas-reliefs (the classical path).
+
+Each input is compressed in the gradient domain with Phi1, integrated, held flat at zero
+outside its mask and exported (height maps, preview, meshes). A bad input is reported in
+one line and skipped; the exit code is 1 when any input failed.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import click
+import numpy as np
+from tqdm import tqdm
+
+from relief import __version__
+from relief.atomic import write_bytes_atomic
+from relief.core import depth_to_height, relief_from_height
+from relief.export import ALL_FORMATS, DEFAULT_FORMATS, ExportOptions, export_relief
+from relief.io import InputError, read_height_map, read_mask
+
+MASK_SUFFIX = ".mask.png"
+# Without a known pixel size, the map's value range is assumed to span this share of the
+# image's long side: a bust or figure about as deep as a quarter of the picture is wide.
+ASSUMED_RANGE_SHARE = 0.25
+
+
+@dataclass(frozen=True)
+class FromDepthConfig:
+    """Every setting of one ``relief-from-depth`` run; saved as ``relief-from-depth.json``.
+
+    Attributes:
+        kind: ``depth`` (larger values are farther) or ``height`` (larger is nearer).
+        pixel_size: the length one pixel spans, in the unit of the map's values; None reads
+            the EXR ``pixel_size`` attribute or, failing that, assumes the value range spans
+            a quarter of the long side (with a warning).
+        alpha: the Phi1 compression strength (slopes in pixel units); small slopes are
+            scaled by ``alpha / 2``, every slope ends below 1.
+        export: how the reliefs are written.
+    """
+
+    kind: str = "depth"
+    pixel_size: float | None = None
+    alpha: float = 4.0
+    export: ExportOptions = field(default_factory=ExportOptions)
+
+
+def relief_for_file(path: Path, config: FromDepthConfig, *, mask_path: Path | None = None) -> tuple[np.ndarray, dict]:
+    """The relief (pixel units, background 0) of one depth or height file, and notes on it.
+
+    The subject mask is ``mask_path`` if given, else ``<stem>.mask.png`` beside the input if
+    present; non-finite pixels are always background. Without any of these there is no
+    background and the relief's lowest point is 0.
+    """
+    values, info = read_height_map(path)
+    finite = np.isfinite(values)
+    notes: dict = {"input": str(path)}
+    if mask_path is None and path.with_name(path.stem + MASK_SUFFIX).exists():
+        mask_path = path.with_name(path.stem + MASK_SUFFIX)
+    mask = None
+    if mask_path is not None:
+        mask = read_mask(mask_path, values.shape) & finite
+        notes["mask"] = str(mask_path)
+        if not mask.any():
+            raise InputError(f"{mask_path}: the mask covers only pixels without a value in {path}; fix the mask")
+    elif not finite.all():
+        mask = finite
+        notes["mask"] = "finite pixels"
+
+    pixel_size = config.pixel_size or info.get("pixel_size")
+    if pixel_size is None:
+        subject = values[mask] if mask is not None else values[finite]
+        value_range = float(np.percentile(subject, 99.5) - np.percentile(subject, 0.5))
+        if value_range <= 0:
+            value_range = float(subject.max() - subject.min())
+        if value_range <= 0:
+            raise InputError(f"{path}: the map is constant, so it holds no relief; check that the right file was given")
+        pixel_size = value_range / (ASSUMED_RANGE_SHARE * max(values.shape))
+        notes["warning"] = (f"no pixel size known; assumed {pixel_size:.4g} value units per pixel "
+                            "(pass --pixel-size to set it)")
+    notes["pixel_size"] = float(pixel_size)
+
+    depth = values if config.kind == "depth" else -values
+    height = depth_to_height(np.where(finite, depth, np.nan), pixel_size)
+    relief = relief_from_height(height, alpha=config.alpha, mask=mask)
+    return relief, notes
+
+
+def run(inputs: list[Path], out_dir: Path, config: FromDepthConfig, *, mask_path: Path | None = None,
+        echo=click.echo) -> int:
+    """Process every input; returns the number that failed."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_bytes_atomic(out_dir / "relief-from-depth.json",
+                       json.dumps({"version": __version__, "config": asdict(config)}, indent=2).encode())
+    failed = 0
+    progress = tqdm(inputs, unit="map", disable=len(inputs) < 2, file=sys.stderr)
+    for path in progress:
+        started = time.perf_counter()
+        try:
+            relief, notes = relief_for_file(path, config, mask_path=mask_path)
+            solve_seconds = time.perf_counter() - started
+            report = export_relief(relief, out_dir, path.stem, config.export)
+        except (InputError, ValueError) as error:
+            failed += 1
+            message = str(error) if str(error).startswith(str(path)) else f"{path}: {error}"
+            tqdm.write(f"error: {message}", file=sys.stderr)
+            continue
+        if "warning" in notes:
+            tqdm.write(f"warning: {path}: {notes['warning']}", file=sys.stderr)
+        summary = {**notes, **report.as_dict(), "version": __version__}
+        summary["seconds"] = {"relief": solve_seconds, **report.seconds}
+        write_bytes_atomic(out_dir / f"{path.stem}.json", json.dumps(summary, indent=2).encode())
+    ok = len(inputs) - failed
+    echo(f"{ok} of {len(inputs)} map(s) done, {failed} failed; outputs in {out_dir}", err=True)
+    return failed
+
+
+@click.command(context_settings={"help_option_names": ["-h", "--help"], "show_default": True})
+@click.argument("inputs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path), help="Output folder.")
+@click.option("--mask", "mask_path", type=click.Path(path_type=Path),
+              help=f"Subject mask for a single input (non-zero = subject). Otherwise <stem>{MASK_SUFFIX} beside each input is used if present.")
+@click.option("--kind", type=click.Choice(["depth", "height"]), default="depth", help="depth: larger is farther; height: larger is nearer.")
+@click.option("--pixel-size", type=float, help="Length of one pixel in the map's value units (default: EXR pixel_size attribute, else estimated).")
+@click.option("--alpha", type=float, default=FromDepthConfig.alpha, help="Gradient compression strength of Phi1.")
+@click.option("--depth-mm", "relief_depth_mm", type=float, default=5.0, help="Relief depth, mm.")
+@click.option("--size-mm", "long_side_mm", type=float, help="Long side of the relief, mm [default: 150].")
+@click.option("--width-mm", type=float, help="Width of the relief, mm (instead of --size-mm).")
+@click.option("--base-mm", type=float, default=3.0, help="Base thickness under the lowest point, mm.")
+@click.option("--polarity", type=click.Choice(["emboss", "engrave"]), default="emboss", help="Raised or sunk relief.")
+@click.option("--formats", default=",".join(DEFAULT_FORMATS), help=f"Comma-separated, from {','.join(ALL_FORMATS)}.")
+@click.option("--max-triangles", type=int, help="Triangle budget of each mesh (default: one vertex per pixel).")
+@click.option("--light-azimuth", type=float, default=315.0, help="Preview light azimuth, degrees (315 = upper left).")
+@click.option("--light-elevation", type=float, default=30.0, help="Preview light elevation, degrees.")
+def main(inputs, out_dir, mask_path, kind, pixel_size, alpha, relief_depth_mm, long_side_mm, width_mm, base_mm,
+         polarity, formats, max_triangles, light_azimuth, light_elevation):
+    """Turn depth or height maps (EXR, 16-bit PNG, TIFF, NPY) into bas-reliefs."""
+    if mask_path is not None and len(inputs) > 1:
+        raise click.UsageError(f"--mask applies to one input, got {len(inputs)}; name masks <stem>{MASK_SUFFIX} instead")
+    if long_side_mm is not None and width_mm is not None:
+        raise click.UsageError("give --size-mm or --width-mm, not both")
+    if long_side_mm is None and width_mm is None:
+        long_side_mm = 150.0
+    try:
+        export = ExportOptions(
+            formats=tuple(f.strip().lower() for f in formats.split(",") if f.strip()),
+            long_side_mm=long_side_mm, width_mm=width_mm, relief_depth_mm=relief_depth_mm, base_mm=base_mm,
+            polarity=polarity, max_triangles=max_triangles,
+            light_azimuth_deg=light_azimuth, light_elevation_deg=light_elevation,
+        )
+        config = replace(FromDepthConfig(), kind=kind, pixel_size=pixel_size, alpha=alpha, export=export)
+        if not alpha > 0:
+            raise ValueError(f"--alpha must be positive, got {alpha}")
+    except ValueError as error:
+        raise click.UsageError(str(error)) from None
+    failed = run(list(inputs), out_dir, config, mask_path=mask_path)
+    sys.exit(1 if failed else 0)

@@ -1,0 +1,21 @@
+"""The numeric core: plain functions on numpy arrays. Imports neither torch nor bpy."""
+
+from relief.core.gradients import divergence, gradient, phi1, phi2, sigmoid_variant
+from relief.core.poisson import integrate_poisson, integrate_poisson_masked, solve_neumann_poisson
+from relief.core.relief import depth_to_height, relief_from_height, scale_relief
+from relief.core.shading import shade
+
+__all__ = [
+    "depth_to_height",
+    "divergence",
+    "gradient",
+    "integrate_poisson",
+    "integrate_poisson_masked",
+    "phi1",
+    "phi2",
+    "relief_from_height",
+    "scale_relief",
+    "shade",
+    "sigmoid_variant",
+    "solve_neumann_poisson",
+]

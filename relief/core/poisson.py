@@ -1,0 +1,126 @@
+"""Poisson integration: the height whose gradient best matches a given gradient field.
+
+Both solvers minimise ``sum (grad h - g)^2`` over the edges of the pixel grid, with the
+gradient of :mod:`relief.core.gradients`. Units: if ``g`` is in height units per pixel,
+the returned height is in those height units (gradient units times pixels).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import scipy.fft
+import scipy.sparse.linalg
+
+from relief.core.gradients import divergence, gradient
+
+
+def integrate_poisson(gx: np.ndarray, gy: np.ndarray, *, workers: int | None = None) -> np.ndarray:
+    """Least-squares integration over the whole grid (Neumann boundary), by a DCT solve.
+
+    The normal equations ``div grad h = div g`` use the Neumann Laplacian, which the
+    type-II DCT diagonalises exactly (eigenvalues ``-4 sin^2(pi k / 2N)`` per axis), so the
+    result is the exact least-squares solution, not an approximation. The free constant is
+    fixed by giving ``h`` zero mean.
+
+    Args:
+        gx, gy: ``(H, W)`` gradient components (float32 or float64), height units per pixel.
+        workers: threads for the FFT; defaults to all cores.
+    Returns:
+        ``(H, W)`` height with zero mean, dtype of the input (float32 stays float32).
+    """
+    f = divergence(gx, gy)
+    if f.ndim != 2:
+        raise ValueError(f"integrate_poisson needs (H, W) arrays, got shape {f.shape}")
+    if not np.issubdtype(f.dtype, np.floating):
+        f = f.astype(np.float64)
+    return solve_neumann_poisson(f, workers=workers, overwrite=True)
+
+
+def integrate_poisson_masked(
+    gx: np.ndarray,
+    gy: np.ndarray,
+    mask: np.ndarray,
+    *,
+    rtol: float = 1e-6,
+    max_iter: int = 500,
+) -> np.ndarray:
+    """Least-squares integration with the height held at zero outside ``mask``.
+
+    Unknowns are the pixels inside the mask; every grid edge touching the mask takes part
+    (an edge from a background pixel into the mask keeps its target, so the silhouette step
+    is whatever ``g`` says there, for example a compressed one); edges with both ends
+    outside are dropped. Solved with conjugate gradients preconditioned by the DCT solve of
+    :func:`integrate_poisson`, which converges in a few dozen iterations on person masks.
+
+    Args:
+        gx, gy: ``(H, W)`` gradient components, height units per pixel.
+        mask: ``(H, W)`` boolean, True where the height is free.
+        rtol: relative residual at which CG stops.
+        max_iter: CG iteration cap; a warning is raised if it is reached.
+    Returns:
+        ``(H, W)`` float64 height, exactly 0 outside the mask.
+    """
+    mask = np.asarray(mask, dtype=bool)
+    if mask.shape != np.shape(gx) or mask.ndim != 2:
+        raise ValueError(f"mask shape {mask.shape} does not match gradient shape {np.shape(gx)}")
+    if not mask.any():
+        return np.zeros(mask.shape)
+    if mask.all():
+        # No pixel is held: the pure Neumann problem, whose constant we fix at min = 0.
+        h = integrate_poisson(np.asarray(gx, np.float64), np.asarray(gy, np.float64))
+        return h - h.min()
+
+    edge_x = np.zeros(mask.shape, dtype=bool)
+    edge_y = np.zeros(mask.shape, dtype=bool)
+    edge_x[:, :-1] = mask[:, :-1] | mask[:, 1:]
+    edge_y[:-1, :] = mask[:-1, :] | mask[1:, :]
+    gx = np.where(edge_x, gx, 0.0)
+    gy = np.where(edge_y, gy, 0.0)
+    n = int(mask.sum())
+
+    def embed(values: np.ndarray) -> np.ndarray:
+        full = np.zeros(mask.shape)
+        full[mask] = values
+        return full
+
+    def normal_operator(values: np.ndarray) -> np.ndarray:
+        hx, hy = gradient(embed(values))
+        return -divergence(hx * edge_x, hy * edge_y)[mask]
+
+    def preconditioner(values: np.ndarray) -> np.ndarray:
+        # The pseudo-inverse of the full-grid Neumann Laplacian, restricted to the mask: a
+        # symmetric positive definite approximation of the inverse of the masked operator.
+        return -solve_neumann_poisson(embed(values))[mask]
+
+    rhs = -divergence(gx, gy)[mask]
+    operator = scipy.sparse.linalg.LinearOperator((n, n), matvec=normal_operator, dtype=np.float64)
+    precond = scipy.sparse.linalg.LinearOperator((n, n), matvec=preconditioner, dtype=np.float64)
+    solution, info = scipy.sparse.linalg.cg(operator, rhs, M=precond, rtol=rtol, maxiter=max_iter)
+    if info > 0:
+        warnings.warn(f"masked Poisson solve stopped after {max_iter} iterations before rtol={rtol}", stacklevel=2)
+    return embed(solution)
+
+
+def solve_neumann_poisson(f: np.ndarray, *, workers: int | None = None, overwrite: bool = False) -> np.ndarray:
+    """Solve ``div grad h = f`` with Neumann boundaries; ``(H, W)`` in and out, zero-mean ``h``.
+
+    ``f`` should sum to zero (it does whenever it is a divergence); its mean is dropped,
+    which gives the least-squares solution otherwise. ``overwrite`` lets the FFT reuse ``f``.
+    """
+    f = np.asarray(f)
+    workers = workers or -1
+    spectrum = scipy.fft.dctn(f, type=2, norm="ortho", workers=workers, overwrite_x=overwrite)
+    spectrum /= _laplacian_eigenvalues(*f.shape, spectrum.dtype)
+    spectrum[0, 0] = 0.0
+    return scipy.fft.idctn(spectrum, type=2, norm="ortho", workers=workers, overwrite_x=True)
+
+
+def _laplacian_eigenvalues(height: int, width: int, dtype) -> np.ndarray:
+    """``(H, W)`` eigenvalues of the Neumann 5-point Laplacian in the DCT-II basis (DC set to 1)."""
+    ky = -4.0 * np.sin(np.pi * np.arange(height) / (2 * height)) ** 2
+    kx = -4.0 * np.sin(np.pi * np.arange(width) / (2 * width)) ** 2
+    eig = (ky[:, None] + kx[None, :]).astype(dtype)
+    eig[0, 0] = 1.0
+    return eig

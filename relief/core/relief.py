@@ -1,0 +1,83 @@
+"""From a height or depth map to a bas-relief height field (Weyrich et al. 2007, with Phi1).
+
+The classical path the paper builds on: take the gradient of the scene's height, compress
+its magnitude with :func:`relief.core.gradients.phi1` (no silhouette threshold: a step of
+any height becomes a step below one pixel unit), integrate the compressed field again, hold
+the background at zero, and scale to the depth the user asked for.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from relief.core.gradients import gradient, phi1
+from relief.core.poisson import integrate_poisson, integrate_poisson_masked
+
+
+def depth_to_height(depth: np.ndarray, pixel_size: float) -> np.ndarray:
+    """Turn a depth map (larger is farther) into a height in pixel units (larger is nearer).
+
+    Args:
+        depth: ``(H, W)`` depth in any length unit; non-finite values are background.
+        pixel_size: the length one pixel spans, in the depth's unit (> 0).
+    Returns:
+        ``(H, W)`` float64 height ``(max_depth - depth) / pixel_size``; non-finite input
+        pixels get height 0 (the far plane), so they carry no gradient of their own.
+    """
+    if not pixel_size > 0:
+        raise ValueError(f"pixel_size must be positive, got {pixel_size}")
+    depth = np.asarray(depth, dtype=np.float64)
+    finite = np.isfinite(depth)
+    if not finite.any():
+        raise ValueError("depth map has no finite value")
+    far = depth[finite].max()
+    return np.where(finite, (far - depth) / pixel_size, 0.0)
+
+
+def relief_from_height(height: np.ndarray, *, alpha: float, mask: np.ndarray | None = None) -> np.ndarray:
+    """Bas-relief of a height field by gradient compression and Poisson integration.
+
+    Args:
+        height: ``(H, W)`` scene height in pixel units (a slope of 1 is 45 degrees).
+        alpha: the compression strength of :func:`phi1` (> 0); small slopes are scaled by
+            ``alpha / 2``, every slope ends below 1.
+        mask: optional ``(H, W)`` bool, True on the subject. Outside it the relief is
+            exactly 0 and gradients between two background pixels are ignored.
+    Returns:
+        ``(H, W)`` float64 relief in pixel units. With a mask the background is 0; without
+        one the lowest point is 0.
+    """
+    height = np.asarray(height, dtype=np.float64)
+    if height.ndim != 2:
+        raise ValueError(f"height must be a 2-D array, got shape {height.shape}")
+    gx, gy = phi1(*gradient(height), alpha)
+    if mask is None:
+        relief = integrate_poisson(gx, gy)
+        return relief - relief.min()
+    mask = np.asarray(mask, dtype=bool)
+    if mask.shape != height.shape:
+        raise ValueError(f"mask shape {mask.shape} differs from height shape {height.shape}")
+    if not mask.any():
+        raise ValueError("mask is empty: no pixel is marked as subject")
+    return integrate_poisson_masked(gx, gy, mask)
+
+
+def scale_relief(relief: np.ndarray, depth: float) -> np.ndarray:
+    """Scale a relief so that it spans ``depth`` from its lowest point (or 0) to its top.
+
+    The background level 0 stays 0; a relief dipping below it keeps the dip, and the span
+    from the dip to the top is ``depth``.
+
+    Args:
+        relief: ``(H, W)`` relief in any unit.
+        depth: the wanted span, in the output unit (for example millimetres), > 0.
+    Returns:
+        ``(H, W)`` float64 relief in the output unit.
+    """
+    if not depth > 0:
+        raise ValueError(f"relief depth must be positive, got {depth}")
+    relief = np.asarray(relief, dtype=np.float64)
+    span = relief.max() - min(relief.min(), 0.0)
+    if span <= 0:
+        return np.zeros_like(relief)
+    return relief * (depth / span)

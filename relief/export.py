@@ -1,0 +1,121 @@
+"""Writing a finished relief in the formats users ask for: height maps, preview, meshes.
+
+Shared by ``relief-from-depth`` and ``relief-predict`` so both give the same files.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from relief.atomic import write_bytes_atomic
+from relief.core import scale_relief, shade
+from relief.io import write_grey_png, write_height_exr, write_height_png16
+from relief.mesh import MESH_FORMATS, export_mesh, relief_solid, solid_size
+
+IMAGE_FORMATS = ("exr", "png", "preview")
+ALL_FORMATS = IMAGE_FORMATS + MESH_FORMATS
+DEFAULT_FORMATS = ("exr", "png", "preview", "stl")
+
+
+@dataclass(frozen=True)
+class ExportOptions:
+    """How a relief becomes files.
+
+    Attributes:
+        formats: any of ``exr`` (float32 heights in mm), ``png`` (16-bit heights, 0 to the
+            relief depth), ``preview`` (shaded 8-bit PNG), ``stl``, ``obj``, ``ply``, ``3mf``.
+        long_side_mm / width_mm: the physical size; exactly one is set.
+        relief_depth_mm: span of the relief surface.
+        base_mm: solid thickness under the relief's lowest point.
+        polarity: ``emboss`` (raised) or ``engrave`` (sunk into the block).
+        max_triangles: mesh triangle budget; None keeps one vertex per pixel.
+        light_azimuth_deg / light_elevation_deg: preview light, see :func:`relief.core.shade`.
+    """
+
+    formats: tuple[str, ...] = DEFAULT_FORMATS
+    long_side_mm: float | None = 150.0
+    width_mm: float | None = None
+    relief_depth_mm: float = 5.0
+    base_mm: float = 3.0
+    polarity: str = "emboss"
+    max_triangles: int | None = None
+    light_azimuth_deg: float = 315.0
+    light_elevation_deg: float = 30.0
+
+    def __post_init__(self):
+        unknown = sorted(set(self.formats) - set(ALL_FORMATS))
+        if unknown:
+            raise ValueError(f"unknown output format(s) {', '.join(unknown)}; choose from {', '.join(ALL_FORMATS)}")
+        if self.polarity not in ("emboss", "engrave"):
+            raise ValueError(f"polarity must be emboss or engrave, got {self.polarity!r}")
+        if (self.long_side_mm is None) == (self.width_mm is None):
+            raise ValueError("give exactly one of long_side_mm and width_mm")
+
+
+@dataclass
+class ExportReport:
+    """What :func:`export_relief` wrote, with the physical figures."""
+
+    files: dict[str, str] = field(default_factory=dict)
+    width_mm: float = 0.0
+    height_mm: float = 0.0
+    relief_depth_mm: float = 0.0
+    base_mm: float = 0.0
+    triangles: int | None = None
+    seconds: dict[str, float] = field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def export_relief(relief: np.ndarray, out_dir: str | Path, stem: str, options: ExportOptions) -> ExportReport:
+    """Write ``relief`` (``(H, W)``, any unit, background at 0) in every requested format.
+
+    The relief is scaled to ``options.relief_depth_mm`` first; height maps store
+    millimetres above the relief's lowest level. Files are ``<stem>.relief.exr``,
+    ``<stem>.relief.png``, ``<stem>.preview.png`` and ``<stem>.<mesh format>``, each written
+    atomically.
+    """
+    out_dir = Path(out_dir)
+    size = solid_size(relief.shape, long_side_mm=options.long_side_mm, width_mm=options.width_mm,
+                      relief_depth_mm=options.relief_depth_mm, base_mm=options.base_mm)
+    report = ExportReport(width_mm=size.width_mm, height_mm=size.height_mm,
+                          relief_depth_mm=size.relief_depth_mm, base_mm=size.base_mm)
+    scaled = scale_relief(relief, options.relief_depth_mm)
+    heights_mm = scaled - min(scaled.min(), 0.0)
+    pixel_mm = size.width_mm / (relief.shape[1] - 1)
+    attributes = {"units": "mm", "pixel_size": float(pixel_mm)}
+
+    started = time.perf_counter()
+    if "exr" in options.formats:
+        report.files["exr"] = _put(out_dir / f"{stem}.relief.exr", lambda p: write_height_exr(p, heights_mm, attributes=attributes))
+    if "png" in options.formats:
+        report.files["png"] = _put(out_dir / f"{stem}.relief.png", lambda p: write_height_png16(p, heights_mm, top=options.relief_depth_mm))
+    if "preview" in options.formats:
+        brightness = shade(heights_mm, pixel_size=pixel_mm, azimuth_deg=options.light_azimuth_deg,
+                           elevation_deg=options.light_elevation_deg)
+        report.files["preview"] = _put(out_dir / f"{stem}.preview.png", lambda p: write_grey_png(p, brightness))
+    report.seconds["images"] = time.perf_counter() - started
+
+    mesh_formats = [fmt for fmt in options.formats if fmt in MESH_FORMATS]
+    if mesh_formats:
+        started = time.perf_counter()
+        mesh = relief_solid(scaled, size, engrave=options.polarity == "engrave", max_triangles=options.max_triangles)
+        report.triangles = int(len(mesh.faces))
+        report.seconds["mesh"] = time.perf_counter() - started
+        started = time.perf_counter()
+        for fmt in mesh_formats:
+            path = out_dir / f"{stem}.{fmt}"
+            write_bytes_atomic(path, export_mesh(mesh, fmt))
+            report.files[fmt] = str(path)
+        report.seconds["mesh_export"] = time.perf_counter() - started
+    return report
+
+
+def _put(path: Path, writer) -> str:
+    writer(path)
+    return str(path)

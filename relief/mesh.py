@@ -1,0 +1,188 @@
+"""Height field to a watertight solid for milling or printing, and its export through trimesh.
+
+The solid is the relief surface on top, four side walls and a flat base at ``z = 0``, in
+millimetres. ``x`` runs along image columns, ``y`` up the image (row 0 is the far ``y``
+edge), so the mesh seen from above (+z) looks like the image.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+
+MESH_FORMATS = ("stl", "obj", "ply", "3mf")
+
+
+@dataclass(frozen=True)
+class SolidSize:
+    """The physical size of a relief solid, millimetres.
+
+    Attributes:
+        width_mm: extent along image columns.
+        height_mm: extent along image rows.
+        relief_depth_mm: span of the relief surface from its lowest to its highest point.
+        base_mm: thickness of the solid below the lowest point of the relief.
+    """
+
+    width_mm: float
+    height_mm: float
+    relief_depth_mm: float
+    base_mm: float
+
+
+def solid_size(shape: tuple[int, int], *, long_side_mm: float | None = None, width_mm: float | None = None,
+               relief_depth_mm: float, base_mm: float) -> SolidSize:
+    """The size of a solid for a ``(H, W)`` height map, given its long side or its width."""
+    if (long_side_mm is None) == (width_mm is None):
+        raise ValueError("give exactly one of long_side_mm and width_mm")
+    rows, cols = shape
+    if rows < 2 or cols < 2:
+        raise ValueError(f"a height map needs at least 2x2 pixels, got {rows}x{cols}")
+    # Vertices sit on pixel centres, so the extent spans (n - 1) pixel steps.
+    if width_mm is None:
+        step = long_side_mm / (max(rows, cols) - 1)
+    else:
+        step = width_mm / (cols - 1)
+    for name, value in (("size", step), ("relief depth", relief_depth_mm), ("base thickness", base_mm)):
+        if not value > 0:
+            raise ValueError(f"{name} must be positive, got {value}")
+    return SolidSize(step * (cols - 1), step * (rows - 1), relief_depth_mm, base_mm)
+
+
+def relief_solid(relief: np.ndarray, size: SolidSize, *, engrave: bool = False,
+                 max_triangles: int | None = None) -> trimesh.Trimesh:
+    """A watertight, outward-oriented solid whose top is the relief.
+
+    Args:
+        relief: ``(H, W)`` relief, any unit; it is rescaled so that its span is
+            ``size.relief_depth_mm``.
+        size: the physical size, from :func:`solid_size`.
+        engrave: False raises the relief above the base (emboss); True sinks it into a
+            block of thickness ``base + depth`` whose top is at the background level.
+        max_triangles: optional budget for the whole solid. The top is then an adaptive
+            triangulation (Delatin's greedy insertion, the method terrain tools use) that
+            spends triangles where the surface bends; the walls and base are added on top
+            of its boundary. Without a budget the top is the full pixel grid.
+    Returns:
+        A ``trimesh.Trimesh`` in millimetres with its lowest face at ``z = 0``.
+    """
+    relief = np.asarray(relief, dtype=np.float64)
+    if relief.ndim != 2 or min(relief.shape) < 2:
+        raise ValueError(f"relief must be a 2-D array of at least 2x2, got shape {relief.shape}")
+    if not np.isfinite(relief).all():
+        raise ValueError("relief contains NaN or infinite values")
+    top = relief - relief.min()
+    span = top.max()
+    top = top * (size.relief_depth_mm / span) if span > 0 else top
+    if engrave:
+        # Sunk: the lowest relief level (the background) is the block's top face and the
+        # subject is cut down into it, deepest where the relief is highest.
+        top = size.relief_depth_mm - top
+    z_top = top + size.base_mm
+
+    if max_triangles is None:
+        rows_idx, cols_idx, faces = _grid_triangulation(*relief.shape)
+    else:
+        rows_idx, cols_idx, faces = _adaptive_triangulation(z_top, max_triangles)
+    step = size.width_mm / (relief.shape[1] - 1)
+    x = cols_idx * step
+    y = (relief.shape[0] - 1 - rows_idx) * step
+    z = z_top[rows_idx, cols_idx]
+    return _close_solid(np.column_stack([x, y, z]), faces, relief.shape)
+
+
+def export_mesh(mesh: trimesh.Trimesh, file_type: str) -> bytes:
+    """The mesh as file bytes: binary STL, OBJ, binary PLY or 3MF (millimetres)."""
+    if file_type not in MESH_FORMATS:
+        raise ValueError(f"unknown mesh format {file_type!r}; choose from {', '.join(MESH_FORMATS)}")
+    if file_type == "ply":
+        return mesh.export(file_type="ply", encoding="binary")
+    data = mesh.export(file_type=file_type)
+    return data.encode() if isinstance(data, str) else data
+
+
+def _grid_triangulation(rows: int, cols: int):
+    """Every pixel centre a vertex, two triangles per grid cell, counter-clockwise from +z."""
+    r, c = np.divmod(np.arange(rows * cols), cols)
+    idx = np.arange(rows * cols).reshape(rows, cols)
+    a = idx[:-1, :-1].ravel()  # upper-left in the image, so higher y
+    b = idx[:-1, 1:].ravel()
+    d = idx[1:, :-1].ravel()
+    e = idx[1:, 1:].ravel()
+    # y grows up the image, so (d, e, b) is counter-clockwise seen from above.
+    faces = np.concatenate([np.column_stack([d, e, b]), np.column_stack([d, b, a])])
+    return r, c, faces
+
+
+def _adaptive_triangulation(z_top: np.ndarray, max_triangles: int):
+    from pydelatin import Delatin
+
+    rows, cols = z_top.shape
+    # Walls and base cost about three triangles per boundary vertex; a first pass tells
+    # how many the boundary gets, and the top's share is cut until the whole fits.
+    budget = int(max_triangles)
+    if budget < 16:
+        raise ValueError(f"a triangle budget below 16 cannot close a solid, got {max_triangles}")
+    top_budget = budget
+    for _ in range(8):
+        tin = Delatin(np.ascontiguousarray(z_top, dtype=np.float32), max_error=0.0, max_triangles=top_budget)
+        verts = np.asarray(tin.vertices)
+        cols_idx = np.rint(verts[:, 0]).astype(np.int64)
+        # Delatin's y axis points up the image: y = 0 is the last row.
+        rows_idx = (rows - 1) - np.rint(verts[:, 1]).astype(np.int64)
+        faces = np.asarray(tin.triangles, dtype=np.int64)
+        on_edge = (cols_idx == 0) | (cols_idx == cols - 1) | (rows_idx == 0) | (rows_idx == rows - 1)
+        total = len(faces) + 3 * int(on_edge.sum())
+        if total <= budget:
+            break
+        top_budget = max(2, top_budget - (total - budget) - 1)
+    else:
+        raise ValueError(f"triangle budget {max_triangles} is too small for a {rows}x{cols} relief")
+    return rows_idx, cols_idx, faces
+
+
+def _close_solid(top_vertices: np.ndarray, top_faces: np.ndarray, shape: tuple[int, int]) -> trimesh.Trimesh:
+    """Add side walls and a flat base under a height-field surface spanning the full rectangle."""
+    boundary = _boundary_loop(top_faces)
+    n_top = len(top_vertices)
+    base = top_vertices[boundary].copy()
+    base[:, 2] = 0.0
+    centre = np.array([[top_vertices[:, 0].max() / 2, top_vertices[:, 1].max() / 2, 0.0]])
+    vertices = np.concatenate([top_vertices, base, centre])
+    loop_top = boundary
+    loop_base = n_top + np.arange(len(boundary))
+    nxt = np.roll(np.arange(len(boundary)), -1)
+    walls = np.concatenate([
+        np.column_stack([loop_top, loop_base, loop_base[nxt]]),
+        np.column_stack([loop_top, loop_base[nxt], loop_top[nxt]]),
+    ])
+    centre_idx = len(vertices) - 1
+    # The rectangle is convex, so a fan from its centre triangulates any boundary loop.
+    bottom = np.column_stack([np.full(len(boundary), centre_idx), loop_base[nxt], loop_base])
+    faces = np.concatenate([top_faces, walls, bottom])
+    mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
+    if mesh.volume < 0:
+        mesh.invert()
+    return mesh
+
+
+def _boundary_loop(faces: np.ndarray) -> np.ndarray:
+    """The boundary vertices of a disc-shaped triangulation, in order along its directed edges."""
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    key = np.sort(edges, axis=1)
+    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    boundary_edges = edges[counts[inverse.ravel()] == 1]
+    following = dict(zip(boundary_edges[:, 0].tolist(), boundary_edges[:, 1].tolist()))
+    start = int(boundary_edges[0, 0])
+    loop = [start]
+    current = following[start]
+    while current != start:
+        loop.append(current)
+        current = following[current]
+        if len(loop) > len(following):
+            raise RuntimeError("the surface boundary is not a single loop")
+    if len(loop) != len(following):
+        raise RuntimeError("the surface boundary is not a single loop")
+    return np.array(loop, dtype=np.int64)
