@@ -1,0 +1,345 @@
+"""The shard format: the contract between ``datagen`` (writer) and ``train`` (reader).
+
+A shard is a POSIX tar file whose members follow the WebDataset naming convention
+(``<key>.<field>``, all members of one sample consecutive), so WebDataset, torchdata or a
+plain ``tar`` read it as a stream, and beside it an index ``<name>.index.json`` listing each
+member's offset, size and SHA-256. The tar is renamed into place last, after its index: a
+``.tar`` that exists is complete. ``docs/shards.md`` is the specification.
+
+numpy, OpenEXR and Pillow only: importing this module loads neither bpy nor torch.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+import tarfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Iterator
+
+import numpy as np
+from PIL import Image
+
+from relief.exr import encode_exr, read_exr
+
+FORMAT_NAME = "photo2relief-shard"
+FORMAT_VERSION = 1
+INDEX_SUFFIX = ".index.json"
+PARTIAL_MARK = ".partial-"
+
+
+class ShardError(ValueError):
+    """A shard that cannot be read; the message names the shard and the member."""
+
+
+@dataclass
+class Sample:
+    """One rendered view.
+
+    Attributes:
+        key: unique name within a dataset, letters, digits, ``_`` and ``-`` (no dots).
+        photos: one ``(H, W, 3)`` uint8 sRGB image per illumination.
+        mask: ``(H, W)`` uint8 or uint16 instance ids, 0 = background, k = person k.
+        meta: JSON-serialisable metadata. Required: ``K`` (3x3 pixel intrinsics),
+            ``cam_to_world`` (4x4, OpenCV camera axes: x right, y down, z forward; metres),
+            ``illuminations`` (one dict with at least ``id`` per photo, same order).
+            Conventionally also ``seed``, ``config`` and ``versions``.
+        depth: ``(H, W)`` float32 planar depth along the camera's z axis, metres; +inf
+            where no surface was hit.
+        height: ``(H, W)`` float32 height, metres, for orthographic views.
+        albedo: ``(H, W, 3)`` float16 or float32 linear diffuse colour.
+        normals: ``(H, W, 3)`` float16 or float32 unit normals in the camera frame (OpenCV
+            axes), facing the camera (z < 0); zero where no surface.
+    At least one of ``depth`` and ``height`` is present.
+    """
+
+    key: str
+    photos: list[np.ndarray]
+    mask: np.ndarray
+    meta: dict
+    depth: np.ndarray | None = None
+    height: np.ndarray | None = None
+    albedo: np.ndarray | None = None
+    normals: np.ndarray | None = None
+
+
+# field -> (allowed dtypes, channels: 0 for (H, W), 3 for (H, W, 3))
+_ARRAY_FIELDS = {
+    "depth": ((np.float32,), 0),
+    "height": ((np.float32,), 0),
+    "albedo": ((np.float16, np.float32), 3),
+    "normals": ((np.float16, np.float32), 3),
+}
+
+
+def encode_sample(sample: Sample) -> list[tuple[str, bytes]]:
+    """The tar members of one sample, ``(name, bytes)`` in writing order."""
+    _check_sample(sample)
+    members = [(f"{sample.key}.json", json.dumps(sample.meta, sort_keys=True, separators=(",", ":")).encode())]
+    for index, photo in enumerate(sample.photos):
+        members.append((f"{sample.key}.photo{index}.png", _encode_png(photo)))
+    members.append((f"{sample.key}.mask.png", _encode_png(sample.mask)))
+    for name in _ARRAY_FIELDS:
+        array = getattr(sample, name)
+        if array is not None:
+            channel = "RGB" if array.ndim == 3 else "Y"
+            members.append((f"{sample.key}.{name}.exr", encode_exr({channel: array})))
+    return members
+
+
+def decode_sample(key: str, members: dict[str, bytes]) -> Sample:
+    """Inverse of :func:`encode_sample`; ``members`` maps field (the name after the key) to bytes."""
+    meta = json.loads(members["json"])
+    photos = [_decode_png(members[f"photo{i}.png"]) for i in range(len(meta["illuminations"]))]
+    arrays = {}
+    for name in _ARRAY_FIELDS:
+        data = members.get(f"{name}.exr")
+        if data is not None:
+            channels, _ = read_exr(io.BytesIO(data))
+            (arrays[name],) = channels.values()
+    return Sample(key=key, photos=photos, mask=_decode_png(members["mask.png"]), meta=meta, **arrays)
+
+
+class ShardWriter:
+    """Write one shard atomically; use as a context manager.
+
+    >>> with ShardWriter("out/shard-000000.tar", meta={"config": {}}) as writer:  # doctest: +SKIP
+    ...     writer.add(sample)
+
+    Members go to a temporary ``.<name>.partial-<pid>.tar`` beside the target. On a clean
+    exit the index is written (atomically) and then the tar is renamed into place; on an
+    exception, or if the process is killed, only the temporary file may remain and no
+    ``<name>.tar`` appears. Tar headers carry no time or owner, so equal samples give
+    byte-identical shards.
+    """
+
+    def __init__(self, path: str | os.PathLike, *, meta: dict | None = None):
+        self.path = Path(path)
+        if self.path.suffix != ".tar":
+            raise ValueError(f"{self.path}: a shard's name must end in .tar")
+        self.meta = meta or {}
+        self._tmp = self.path.with_name(f".{self.path.stem}{PARTIAL_MARK}{os.getpid()}.tar")
+        self._members: list[dict] = []
+        self._keys: list[str] = []
+        self._tar: tarfile.TarFile | None = None
+
+    def __enter__(self) -> "ShardWriter":
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._tar = tarfile.open(self._tmp, "w", format=tarfile.USTAR_FORMAT)
+        return self
+
+    def add(self, sample: Sample) -> None:
+        """Append one sample; its key must be new in this shard."""
+        if self._tar is None:
+            raise RuntimeError("ShardWriter.add outside its with-block")
+        if sample.key in self._keys:
+            raise ValueError(f"{self.path}: sample key {sample.key!r} is already in this shard")
+        for name, data in encode_sample(sample):
+            info = tarfile.TarInfo(name)
+            info.size = len(data)
+            info.mode = 0o644
+            self._tar.addfile(info, io.BytesIO(data))
+            self._members.append({"name": name, "offset": info.offset_data, "size": len(data),
+                                  "sha256": hashlib.sha256(data).hexdigest()})
+        self._keys.append(sample.key)
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        tar, self._tar = self._tar, None
+        try:
+            tar.close()
+            if exc_type is not None:
+                return
+            with open(self._tmp, "rb+") as handle:
+                os.fsync(handle.fileno())
+            index = {
+                "format": FORMAT_NAME,
+                "version": FORMAT_VERSION,
+                "shard": self.path.name,
+                "tar_size": self._tmp.stat().st_size,
+                "samples": self._keys,
+                "members": self._members,
+                "meta": self.meta,
+            }
+            index_path = index_path_for(self.path)
+            index_tmp = index_path.with_name(f".{index_path.name}{PARTIAL_MARK}{os.getpid()}")
+            index_tmp.write_text(json.dumps(index, indent=1, sort_keys=True))
+            with open(index_tmp, "rb+") as handle:
+                os.fsync(handle.fileno())
+            os.replace(index_tmp, index_path)
+            os.replace(self._tmp, self.path)  # the commit point
+        finally:
+            self._tmp.unlink(missing_ok=True)
+
+
+def write_shard(path: str | os.PathLike, samples: Iterable[Sample], *, meta: dict | None = None) -> Path:
+    """Write ``samples`` to the shard ``path`` atomically; returns the path."""
+    with ShardWriter(path, meta=meta) as writer:
+        for sample in samples:
+            writer.add(sample)
+    return Path(path)
+
+
+def index_path_for(shard: str | os.PathLike) -> Path:
+    """``<name>.index.json`` for the shard ``<name>.tar``."""
+    shard = Path(shard)
+    return shard.with_name(shard.stem + INDEX_SUFFIX)
+
+
+def read_index(shard: str | os.PathLike) -> dict:
+    """The index of a shard; :class:`ShardError` if it is missing or unreadable."""
+    path = index_path_for(shard)
+    try:
+        index = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ShardError(f"{shard}: index {path.name} is missing; rewrite the shard") from None
+    except (OSError, ValueError) as error:
+        raise ShardError(f"{shard}: index {path.name} is unreadable ({error}); rewrite the shard") from None
+    if index.get("format") != FORMAT_NAME or index.get("version") != FORMAT_VERSION:
+        raise ShardError(f"{shard}: index is not a {FORMAT_NAME} v{FORMAT_VERSION} index")
+    return index
+
+
+def list_shards(root: str | os.PathLike) -> list[Path]:
+    """Complete shards (``*.tar``, temporary files excluded) under ``root``, sorted by path."""
+    return sorted(p for p in Path(root).rglob("*.tar") if PARTIAL_MARK not in p.name)
+
+
+def iter_samples(shard: str | os.PathLike) -> Iterator[Sample]:
+    """Stream the samples of one shard in order, decoded to numpy arrays.
+
+    Reads the tar sequentially (it works on pipes too); no checksum is checked here, use
+    :func:`verify_shard` for that. Raises :class:`ShardError` naming the member on a
+    truncated or undecodable shard.
+    """
+    key, members, last = None, {}, None
+    try:
+        with tarfile.open(shard, "r|") as tar:
+            for info in tar:
+                if not info.isfile():
+                    continue
+                member_key, _, field_name = info.name.partition(".")
+                data = tar.extractfile(info).read()
+                if len(data) != info.size:
+                    raise ShardError(f"{shard}: member {info.name} is truncated")
+                if member_key != key and key is not None:
+                    yield _decode_or_raise(shard, key, members)
+                    members = {}
+                key, last = member_key, info.name
+                members[field_name] = data
+    except (tarfile.TarError, OSError, EOFError) as error:
+        where = f"after member {last}" if last else "at its start"
+        raise ShardError(f"{shard}: unreadable {where} ({error}); run `datagen verify` and rebuild it") from None
+    if key is not None:
+        yield _decode_or_raise(shard, key, members)
+
+
+def _decode_or_raise(shard, key: str, members: dict[str, bytes]) -> Sample:
+    try:
+        return decode_sample(key, members)
+    except (KeyError, ValueError, OSError) as error:
+        raise ShardError(f"{shard}: sample {key} cannot be decoded ({error}); run `datagen verify`") from None
+
+
+def iter_dataset(root_or_shards) -> Iterator[Sample]:
+    """Samples of every shard of a folder (or of a list of shard paths), shard by shard."""
+    shards = list_shards(root_or_shards) if isinstance(root_or_shards, (str, os.PathLike)) else list(root_or_shards)
+    for shard in shards:
+        yield from iter_samples(shard)
+
+
+def verify_shard(shard: str | os.PathLike) -> list[str]:
+    """Check a shard against its index; returns one line per problem (empty when sound).
+
+    Detects a missing or foreign index, truncation (size or end of stream), corrupt tar
+    headers, members whose bytes differ from their checksum (naming the member), and
+    missing, extra or reordered members.
+    """
+    shard = Path(shard)
+    try:
+        index = read_index(shard)
+    except ShardError as error:
+        return [str(error)]
+    problems = []
+    size = shard.stat().st_size
+    if size != index["tar_size"]:
+        problems.append(f"{shard}: size {size} bytes, index says {index['tar_size']}: truncated or altered")
+    expected = {m["name"]: m for m in index["members"]}
+    seen = []
+    try:
+        with tarfile.open(shard, "r|") as tar:
+            for info in tar:
+                data = tar.extractfile(info).read() if info.isfile() else b""
+                seen.append(info.name)
+                entry = expected.get(info.name)
+                if entry is None:
+                    problems.append(f"{shard}: member {info.name} is not in the index")
+                elif len(data) != entry["size"]:
+                    problems.append(f"{shard}: member {info.name} has {len(data)} bytes, index says {entry['size']}")
+                elif hashlib.sha256(data).hexdigest() != entry["sha256"]:
+                    problems.append(f"{shard}: member {info.name} fails its checksum (corrupted)")
+    except (tarfile.TarError, OSError, EOFError) as error:
+        after = f"after member {seen[-1]}" if seen else "before the first member"
+        following = [m["name"] for m in index["members"]][len(seen):len(seen) + 1]
+        problems.append(f"{shard}: unreadable {after}" + (f" (at member {following[0]})" if following else "") + f": {error}")
+    if not any("unreadable" in p for p in problems):
+        missing = [name for name in expected if name not in seen]
+        if missing:
+            problems.append(f"{shard}: {len(missing)} member(s) missing, first {missing[0]}")
+        elif [name for name in seen if name in expected] != list(expected):
+            problems.append(f"{shard}: members are out of order")
+    return problems
+
+
+def verify_dataset(root: str | os.PathLike) -> dict[str, list[str]]:
+    """:func:`verify_shard` for every shard under ``root``, plus leftover temporary files.
+
+    Returns:
+        shard path -> problems, for every shard and leftover (empty list when sound).
+    """
+    root = Path(root)
+    report = {str(shard): verify_shard(shard) for shard in list_shards(root)}
+    for leftover in sorted(root.rglob(f"*{PARTIAL_MARK}*")):
+        report[str(leftover)] = [f"{leftover}: unfinished shard left by an interrupted writer; delete it or resume the build"]
+    return report
+
+
+def _check_sample(sample: Sample) -> None:
+    where = f"sample {sample.key!r}"
+    if not sample.key or "." in sample.key or "/" in sample.key:
+        raise ValueError(f"{where}: a key must be non-empty and contain no '.' or '/'")
+    for name in ("K", "cam_to_world", "illuminations"):
+        if name not in sample.meta:
+            raise ValueError(f"{where}: meta lacks {name!r}")
+    if len(sample.meta["illuminations"]) != len(sample.photos) or not sample.photos:
+        raise ValueError(f"{where}: {len(sample.photos)} photo(s) but {len(sample.meta['illuminations'])} illumination(s)")
+    if sample.depth is None and sample.height is None:
+        raise ValueError(f"{where}: needs depth or height")
+    shape = sample.mask.shape
+    if sample.mask.ndim != 2 or sample.mask.dtype not in (np.uint8, np.uint16):
+        raise ValueError(f"{where}: mask must be (H, W) uint8 or uint16, got {sample.mask.shape} {sample.mask.dtype}")
+    for photo in sample.photos:
+        if photo.shape != shape + (3,) or photo.dtype != np.uint8:
+            raise ValueError(f"{where}: photos must be {shape + (3,)} uint8, got {photo.shape} {photo.dtype}")
+    for name, (dtypes, channels) in _ARRAY_FIELDS.items():
+        array = getattr(sample, name)
+        if array is None:
+            continue
+        want = shape + ((channels,) if channels else ())
+        if array.shape != want or array.dtype.type not in dtypes:
+            allowed = " or ".join(np.dtype(d).name for d in dtypes)
+            raise ValueError(f"{where}: {name} must be {want} {allowed}, got {array.shape} {array.dtype}")
+
+
+def _encode_png(array: np.ndarray) -> bytes:
+    buffer = io.BytesIO()
+    # compress_level 6 is Pillow's default; stated so the bytes do not drift with it.
+    Image.fromarray(array).save(buffer, format="PNG", compress_level=6)
+    return buffer.getvalue()
+
+
+def _decode_png(data: bytes) -> np.ndarray:
+    with Image.open(io.BytesIO(data)) as image:
+        return np.asarray(image)

@@ -1,0 +1,71 @@
+"""Relief solids are watertight, sized in millimetres, within budget, and export in every format."""
+
+import io
+
+import numpy as np
+import pytest
+import trimesh
+
+from relief.mesh import MESH_FORMATS, export_mesh, relief_solid, solid_size
+
+
+def _bumps(rows=60, cols=90):
+    yy, xx = np.mgrid[0:rows, 0:cols]
+    return np.exp(-((xx - 30) ** 2 + (yy - 20) ** 2) / 60.0) + 0.5 * np.exp(-((xx - 70) ** 2 + (yy - 40) ** 2) / 150.0)
+
+
+@pytest.mark.parametrize("engrave", [False, True])
+@pytest.mark.parametrize("budget", [None, 2000])
+def test_solid_is_watertight_with_the_requested_size(engrave, budget):
+    relief = _bumps()
+    size = solid_size(relief.shape, long_side_mm=120.0, relief_depth_mm=4.0, base_mm=2.5)
+    mesh = relief_solid(relief, size, engrave=engrave, max_triangles=budget)
+    assert mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0
+    (x0, y0, z0), (x1, y1, z1) = mesh.bounds
+    assert (x1 - x0, y1 - y0) == pytest.approx((120.0, 120.0 * 59 / 89), abs=1e-9)
+    assert z0 == 0.0
+    assert z1 == pytest.approx(6.5, abs=0.02 if budget else 1e-9)
+    if budget:
+        assert len(mesh.faces) <= budget
+
+
+def test_width_sets_the_size_and_budget_follows_the_surface():
+    relief = _bumps()
+    size = solid_size(relief.shape, width_mm=45.0, relief_depth_mm=3.0, base_mm=1.0)
+    assert size.width_mm == pytest.approx(45.0)
+    mesh = relief_solid(relief, size, max_triangles=1500)
+    # The adaptive top puts the peak (row 20, column 30) where the image has it.
+    top = mesh.vertices[np.argmax(mesh.vertices[:, 2])]
+    step = 45.0 / 89
+    assert top[0] == pytest.approx(30 * step, abs=2 * step)
+    assert top[1] == pytest.approx((59 - 20) * step, abs=2 * step)
+
+
+def test_emboss_and_engrave_are_mirror_images_in_height():
+    relief = _bumps(20, 30)
+    size = solid_size(relief.shape, long_side_mm=30.0, relief_depth_mm=2.0, base_mm=1.0)
+    up = relief_solid(relief, size)
+    down = relief_solid(relief, size, engrave=True)
+    n = relief.size
+    np.testing.assert_allclose(up.vertices[:n, 2] - 1.0, 3.0 - down.vertices[:n, 2], atol=1e-12)
+
+
+@pytest.mark.parametrize("file_type", MESH_FORMATS)
+def test_every_format_round_trips_through_trimesh(file_type):
+    relief = _bumps(30, 40)
+    size = solid_size(relief.shape, long_side_mm=80.0, relief_depth_mm=3.0, base_mm=2.0)
+    mesh = relief_solid(relief, size, max_triangles=800)
+    loaded = trimesh.load(io.BytesIO(export_mesh(mesh, file_type)), file_type=file_type, force="mesh")
+    loaded.merge_vertices()
+    assert loaded.is_watertight
+    assert loaded.bounds == pytest.approx(mesh.bounds, abs=1e-4)
+    assert abs(loaded.volume - mesh.volume) < 1e-3 * mesh.volume
+
+
+def test_bad_sizes_are_refused():
+    with pytest.raises(ValueError, match="exactly one"):
+        solid_size((10, 10), long_side_mm=10, width_mm=10, relief_depth_mm=1, base_mm=1)
+    with pytest.raises(ValueError, match="relief depth"):
+        solid_size((10, 10), long_side_mm=10, relief_depth_mm=0, base_mm=1)
+    with pytest.raises(ValueError, match="budget"):
+        relief_solid(np.ones((10, 10)), solid_size((10, 10), long_side_mm=10, relief_depth_mm=1, base_mm=1), max_triangles=4)
