@@ -142,7 +142,9 @@ class ShardWriter:
             info.size = len(data)
             info.mode = 0o644
             self._tar.addfile(info, io.BytesIO(data))
-            self._members.append({"name": name, "offset": info.offset_data, "size": len(data),
+            # The data ends the written block run, padded to whole 512-byte blocks.
+            offset = self._tar.offset - -(-len(data) // tarfile.BLOCKSIZE) * tarfile.BLOCKSIZE
+            self._members.append({"name": name, "offset": offset, "size": len(data),
                                   "sha256": hashlib.sha256(data).hexdigest()})
         self._keys.append(sample.key)
 

@@ -1,0 +1,29 @@
+# The two commands of the README: `make example` (the main job) and `make test`.
+# Both bootstrap .venv idempotently: the stamp is rebuilt only when pyproject.toml changes.
+
+PYTHON ?= python3.11
+VENV := .venv
+STAMP := $(VENV)/.photo2relief-installed
+
+.PHONY: example test bench clean-venv
+
+$(STAMP): pyproject.toml
+	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/python -m pip install --quiet --upgrade pip
+	# torch first, pinned: anything looser can pull a multi-GB CUDA build.
+	$(VENV)/bin/python -m pip install --quiet torch==2.13.0
+	$(VENV)/bin/python -m pip install --quiet -e '.[torch,dev]'
+	touch $(STAMP)
+
+# Until the default model ships, the main job turns the bundled example depth map into a relief.
+example: $(STAMP)
+	$(VENV)/bin/relief-from-depth examples/bust.exr --out out/example --formats exr,png,preview,stl,3mf
+
+test: $(STAMP)
+	$(VENV)/bin/python -m pytest
+
+bench: $(STAMP)
+	$(VENV)/bin/python benchmarks/poisson.py
+
+clean-venv:
+	rm -rf $(VENV)
