@@ -1,18 +1,53 @@
-"""The ``datagen`` command."""
+"""The ``datagen`` command: build, verify and preview synthetic datasets."""
 
 from __future__ import annotations
 
+import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import click
 
+from datagen.config import BuildConfig, RenderSettings
 from datagen.shards import verify_dataset
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(context_settings={"help_option_names": ["-h", "--help"], "show_default": True})
 def main():
     """Build and check Photo2Relief's synthetic datasets."""
+
+
+@main.command()
+@click.option("--scenes", type=int, required=True, help="Number of scenes in the dataset (indices 0..N-1).")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("data/synthetic"), help="Dataset folder.")
+@click.option("--resolution", type=int, default=RenderSettings.resolution, help="Square image side, pixels.")
+@click.option("--views", type=int, help="Viewpoints per scene [default: the recipe's, 20].")
+@click.option("--photos-per-view", "--illuminations", "photos_per_view", type=int, help="Illuminations (photos) per view [default: the recipe's, 3].")
+@click.option("--samples", type=int, default=RenderSettings.samples, help="Cycles samples per pixel.")
+@click.option("--seed", type=int, default=0, help="Dataset seed; scene k depends on (seed, k) only.")
+@click.option("--recipe", default="default", help="A recipe name in blender_scenes/ or a TOML path.")
+@click.option("--split", type=click.Choice(["train", "validation"]), default="train", help="Which lights of the manifest to use.")
+@click.option("--shard-index", type=int, default=0, help="This worker's index (0-based) ...")
+@click.option("--shard-count", type=int, default=1, help="... of this many workers sharing the scenes.")
+@click.option("--no-progress", is_flag=True, help="No progress bar.")
+def build(scenes, out, resolution, views, photos_per_view, samples, seed, recipe, split, shard_index, shard_count, no_progress):
+    """Render scenes of posed people into shards; rerun the same command to resume."""
+    from datagen.build import build as run_build
+
+    if scenes < 1 or resolution < 16 or samples < 1:
+        raise click.UsageError("--scenes and --samples must be positive and --resolution at least 16")
+    config = BuildConfig(scenes=scenes, seed=seed, recipe=recipe, views=views, photos_per_view=photos_per_view,
+                         split=split, shard_index=shard_index, shard_count=shard_count,
+                         render=replace(RenderSettings(), resolution=resolution, samples=samples))
+    try:
+        config.my_scenes()
+        report = run_build(config, out, progress=not no_progress)
+    except ValueError as error:
+        raise click.ClickException(str(error)) from None
+    click.echo(json.dumps({"built": len(report.built), "skipped": report.skipped,
+                           "already_done": len(report.already_done)}), err=True)
+    sys.exit(0)
 
 
 @main.command()
@@ -28,3 +63,19 @@ def verify(root: Path):
     if not report:
         click.echo(f"{root}: no shards found", err=True)
     sys.exit(1 if bad or not report else 0)
+
+
+@main.command()
+@click.argument("root", type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), help="PNG to write [default: ROOT/contact-sheet.png].")
+@click.option("--rows", type=int, default=12, help="Samples shown.")
+@click.option("--every", type=int, default=1, help="Show every N-th sample (e.g. 20: one view per scene).")
+def preview(root: Path, out: Path | None, rows: int, every: int):
+    """Write a contact sheet: photos, height, albedo, mask and normals per sample."""
+    from datagen.preview import contact_sheet
+
+    try:
+        path = contact_sheet(root, out or root / "contact-sheet.png", max_rows=rows, every=every)
+    except ValueError as error:
+        raise click.ClickException(str(error)) from None
+    click.echo(str(path))

@@ -1,0 +1,72 @@
+"""Contact sheets of a dataset: photos, height, albedo, mask and normals side by side."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+from datagen.shards import Sample, iter_dataset
+from relief.atomic import atomic_path
+
+# Mask ids 1, 2, 3, ... get these colours; background stays black.
+MASK_COLOURS = np.array([[0, 0, 0], [230, 80, 60], [70, 160, 230], [250, 200, 60], [120, 220, 120]], np.uint8)
+
+
+def sample_row(sample: Sample) -> np.ndarray:
+    """One ``(H, W * (photos + 4), 3)`` uint8 row: the photos, height, albedo, mask, normals."""
+    mask = sample.mask
+    height = _height_image(sample.depth if sample.depth is not None else -sample.height, mask)
+    albedo = _srgb(np.nan_to_num(sample.albedo.astype(np.float32))) if sample.albedo is not None else np.zeros_like(sample.photos[0])
+    colours = MASK_COLOURS[np.minimum(mask, len(MASK_COLOURS) - 1)]
+    normals = sample.normals.astype(np.float32) if sample.normals is not None else np.zeros(mask.shape + (3,))
+    # Camera-frame normals face the camera (z < 0); show them as the usual normal-map colours.
+    normal_image = np.clip((normals * np.array([0.5, -0.5, -0.5]) + 0.5) * 255, 0, 255).astype(np.uint8)
+    normal_image[np.linalg.norm(normals, axis=-1) == 0] = 0
+    return np.concatenate([*sample.photos, height, albedo, colours, normal_image], axis=1)
+
+
+def contact_sheet(root: str | Path, out: str | Path, *, max_rows: int = 12, every: int = 1) -> Path:
+    """Write a contact sheet PNG of the first ``max_rows`` samples (every ``every``-th) of a dataset."""
+    rows, labels = [], []
+    for index, sample in enumerate(iter_dataset(root)):
+        if index % every:
+            continue
+        rows.append(sample_row(sample))
+        ids = ", ".join(p["id"] for p in sample.meta["illuminations"])
+        labels.append(f"{sample.key}: {ids}")
+        if len(rows) == max_rows:
+            break
+    if not rows:
+        raise ValueError(f"{root}: no samples to show")
+    width = max(r.shape[1] for r in rows)
+    padded = [np.pad(r, ((0, 0), (0, width - r.shape[1]), (0, 0))) for r in rows]
+    label_height = 14
+    sheet = Image.new("RGB", (width, sum(r.shape[0] + label_height for r in padded)), (32, 32, 32))
+    draw = ImageDraw.Draw(sheet)
+    y = 0
+    for row, label in zip(padded, labels):
+        draw.text((4, y + 1), label, fill=(230, 230, 230))
+        sheet.paste(Image.fromarray(row), (0, y + label_height))
+        y += row.shape[0] + label_height
+    out = Path(out)
+    with atomic_path(out) as tmp:
+        sheet.save(tmp, format="PNG")
+    return out
+
+
+def _height_image(depth: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Persons' depth as brightness (near = bright), normalised over the persons' pixels."""
+    image = np.zeros(depth.shape, np.float64)
+    people = (mask > 0) & np.isfinite(depth)
+    if people.any():
+        near, far = np.percentile(depth[people], [1, 99])
+        image[people] = np.clip((far - depth[people]) / max(far - near, 1e-6), 0, 1) * 0.85 + 0.15
+    return np.repeat((image * 255).astype(np.uint8)[..., None], 3, axis=-1)
+
+
+def _srgb(linear: np.ndarray) -> np.ndarray:
+    linear = np.clip(linear, 0, 1)
+    encoded = np.where(linear <= 0.0031308, 12.92 * linear, 1.055 * linear ** (1 / 2.4) - 0.055)
+    return (encoded * 255).round().astype(np.uint8)
