@@ -10,7 +10,10 @@ orphans are purged, so memory stays flat over many scenes.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import sys
 import tempfile
 from pathlib import Path
 
@@ -151,7 +154,8 @@ class Renderer:
     def _render(self) -> dict[str, np.ndarray]:
         path = self._tmp / "render.exr"
         self.scene.render.filepath = str(path)
-        bpy.ops.render.render(write_still=True)
+        with _quiet_stdout():
+            bpy.ops.render.render(write_still=True)
         channels, _ = read_exr(path)
         return _split_passes(channels)
 
@@ -260,6 +264,21 @@ class Renderer:
         self._images.clear()
         bpy.data.orphans_purge(do_local_ids=True, do_linked_ids=True, do_recursive=True)
         made.clear()
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    """Silence Blender's per-render log lines, which it writes to file descriptor 1 from C."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
 
 
 def _collection_of(block):

@@ -114,7 +114,7 @@ def build(config: BuildConfig, out: str | Path, *, progress: bool = True, manife
             bar.write(f"scene {scene} skipped after {config.max_attempts} attempts: {failures[-1]['error']}", file=sys.stderr)
             report.skipped.append(scene)
         seconds = time.perf_counter() - started
-        rss = _rss_mb()
+        rss = rss_mb()
         report.seconds_per_scene.append(seconds)
         report.rss_mb_after_scene.append(rss)
         _log(out, {"event": "scene_done", "scene": scene, "seconds": round(seconds, 3), "rss_mb": round(rss, 1)})
@@ -186,7 +186,7 @@ def _log(out: Path, event: dict) -> None:
         handle.write(json.dumps({"time": round(time.time(), 3), "pid": os.getpid(), **event}) + "\n")
 
 
-def _rss_mb() -> float:
+def rss_mb() -> float:
     """Resident memory of this process now, MiB."""
     with open("/proc/self/statm") as handle:
         pages = int(handle.read().split()[1])

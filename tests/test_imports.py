@@ -6,7 +6,10 @@ import sys
 import pytest
 
 
-@pytest.mark.parametrize("module", ["relief.core", "relief.mesh", "relief.cli.from_depth", "datagen", "datagen.shards", "datagen.cli"])
+@pytest.mark.parametrize("module", [
+    "relief.core", "relief.mesh", "relief.cli.from_depth", "datagen", "datagen.shards", "datagen.cli",
+    "datagen.sampling", "datagen.recipe", "datagen.lights", "datagen.poses", "datagen.build", "datagen.preview",
+])
 def test_light_modules_do_not_load_torch_or_bpy(module):
     code = f"import sys, {module}; heavy = [m for m in ('torch', 'bpy') if m in sys.modules]; print(heavy); sys.exit(bool(heavy))"
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
