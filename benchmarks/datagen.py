@@ -24,18 +24,24 @@ from __future__ import annotations
 import argparse
 import os
 import resource
+import sys
 import time
 from dataclasses import replace
+from pathlib import Path
 
-import numpy as np
+# Run as a script, this file's folder leads sys.path and its name would shadow the datagen
+# package; drop that entry before importing it.
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
-from datagen.blender import Renderer
-from datagen.bodies import BodyModel, check_clearance
-from datagen.build import rss_mb
-from datagen.config import RenderSettings
-from datagen.lights import load_manifest, verify_files
-from datagen.recipe import load_recipe
-from datagen.sampling import sample_scene
+import numpy as np  # noqa: E402
+
+from datagen.blender import Renderer  # noqa: E402
+from datagen.bodies import BodyModel, check_clearance  # noqa: E402
+from datagen.build import rss_mb  # noqa: E402
+from datagen.config import RenderSettings  # noqa: E402
+from datagen.lights import load_manifest, verify_files  # noqa: E402
+from datagen.recipe import load_recipe  # noqa: E402
+from datagen.sampling import sample_scene  # noqa: E402
 
 
 def cpu_seconds() -> float:

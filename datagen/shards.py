@@ -209,14 +209,23 @@ def list_shards(root: str | os.PathLike) -> list[Path]:
     return sorted(p for p in Path(root).rglob("*.tar") if PARTIAL_MARK not in p.name)
 
 
-def iter_samples(shard: str | os.PathLike) -> Iterator[Sample]:
-    """Stream the samples of one shard in order, decoded to numpy arrays.
+def iter_raw_samples(shard: str | os.PathLike, *, verify: bool = False, on_error=None) -> Iterator[tuple[str, dict[str, bytes]]]:
+    """Stream ``(key, {field: bytes})`` per sample, in order, without decoding.
 
-    Reads the tar sequentially (it works on pipes too); no checksum is checked here, use
-    :func:`verify_shard` for that. Raises :class:`ShardError` naming the member on a
-    truncated or undecodable shard.
+    Reads the tar sequentially (it works on pipes too). With ``verify`` every member's
+    SHA-256 is checked against the index as it streams. Problems (a failed checksum, a
+    truncated or corrupt tar) raise :class:`ShardError` naming the member, or, when
+    ``on_error`` is given, are passed to it as one line: a sample with a bad member is then
+    skipped and an unreadable rest of the shard ends it.
     """
-    key, members, last = None, {}, None
+    digests = {m["name"]: m["sha256"] for m in read_index(shard)["members"]} if verify else None
+    key, members, last, bad = None, {}, None, None
+
+    def report(message):
+        if on_error is None:
+            raise ShardError(message)
+        on_error(message)
+
     try:
         with tarfile.open(shard, "r|") as tar:
             for info in tar:
@@ -224,18 +233,42 @@ def iter_samples(shard: str | os.PathLike) -> Iterator[Sample]:
                     continue
                 member_key, _, field_name = info.name.partition(".")
                 data = tar.extractfile(info).read()
-                if len(data) != info.size:
-                    raise ShardError(f"{shard}: member {info.name} is truncated")
                 if member_key != key and key is not None:
-                    yield _decode_or_raise(shard, key, members)
-                    members = {}
+                    if bad is None:
+                        yield key, members
+                    else:
+                        report(bad)
+                    members, bad = {}, None
                 key, last = member_key, info.name
                 members[field_name] = data
+                if len(data) != info.size:
+                    bad = f"{shard}: member {info.name} is truncated; sample {key} skipped"
+                elif digests is not None and hashlib.sha256(data).hexdigest() != digests.get(info.name):
+                    bad = f"{shard}: member {info.name} fails its checksum; sample {key} skipped"
     except (tarfile.TarError, OSError, EOFError) as error:
         where = f"after member {last}" if last else "at its start"
-        raise ShardError(f"{shard}: unreadable {where} ({error}); run `datagen verify` and rebuild it") from None
+        report(f"{shard}: unreadable {where} ({error}); the rest of the shard is skipped; run `datagen verify`")
+        return
     if key is not None:
-        yield _decode_or_raise(shard, key, members)
+        if bad is None:
+            yield key, members
+        else:
+            report(bad)
+
+
+def iter_samples(shard: str | os.PathLike, *, verify: bool = False, on_error=None) -> Iterator[Sample]:
+    """Stream the samples of one shard in order, decoded to numpy arrays.
+
+    See :func:`iter_raw_samples` for ``verify`` and ``on_error``; an undecodable sample is
+    reported the same way.
+    """
+    for key, members in iter_raw_samples(shard, verify=verify, on_error=on_error):
+        try:
+            yield _decode_or_raise(shard, key, members)
+        except ShardError as error:
+            if on_error is None:
+                raise
+            on_error(str(error))
 
 
 def _decode_or_raise(shard, key: str, members: dict[str, bytes]) -> Sample:

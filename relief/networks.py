@@ -1,0 +1,133 @@
+"""SNet and DNet: DenseNet-like encoder-decoders from small named blocks (torch).
+
+The network maps ``(B, 4, H, W)`` (the masked photo in [0, 1] and the mask) to
+``(B, 1, H, W)``: a height in pixel units for SNet, a Laplacian-domain detail for DNet. Any
+``H, W`` works (odd sizes too): pooling rounds up and every upsampling goes to the exact
+size of its skip connection.
+
+Designed for the CPU first: a stride-2 stem puts every dense block at half resolution or
+below, and the full resolution is touched only by the stem and the output head. Variants
+are data (:data:`VARIANTS`), not subclasses.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+VARIANTS: dict[str, dict] = {
+    # The structure network: four dense blocks down (at 1/2, 1/4, 1/8, 1/16), one per level up.
+    "snet": dict(stem=24, growth=12, down_layers=(3, 4, 5, 6), up_layers=(3, 3, 3, 2), compression=0.5),
+    # The detail network: shallower and narrower, it sees local texture at full resolution.
+    "dnet": dict(stem=16, growth=8, down_layers=(2, 3, 4), up_layers=(2, 2, 2), compression=0.5),
+    # A tiny variant for tests.
+    "tiny": dict(stem=8, growth=4, down_layers=(1, 2), up_layers=(1, 1), compression=0.5),
+}
+IN_CHANNELS = 4
+
+
+class DenseLayer(nn.Module):
+    """BN-ReLU-Conv3x3 adding ``growth`` channels, concatenated to its input."""
+
+    def __init__(self, channels: int, growth: int):
+        super().__init__()
+        self.norm = nn.BatchNorm2d(channels)
+        self.conv = nn.Conv2d(channels, growth, 3, padding=1, bias=False)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.cat([x, self.conv(F.relu(self.norm(x)))], dim=1)
+
+
+class DenseBlock(nn.Sequential):
+    """``layers`` dense layers; output channels ``channels + layers * growth``."""
+
+    def __init__(self, channels: int, growth: int, layers: int):
+        super().__init__(*(DenseLayer(channels + i * growth, growth) for i in range(layers)))
+        self.out_channels = channels + layers * growth
+
+
+class Transition(nn.Sequential):
+    """BN-ReLU-Conv1x1 compression and 2x2 average pooling (rounding odd sizes up)."""
+
+    def __init__(self, channels: int, out_channels: int):
+        super().__init__(nn.BatchNorm2d(channels), nn.ReLU(inplace=True),
+                         nn.Conv2d(channels, out_channels, 1, bias=False),
+                         nn.AvgPool2d(2, ceil_mode=True))
+
+
+class UpStep(nn.Module):
+    """Upsample to the skip's size, concatenate it, fuse with a 1x1 conv and a dense block."""
+
+    def __init__(self, channels: int, skip_channels: int, growth: int, layers: int):
+        super().__init__()
+        width = max(growth * 2, (channels + skip_channels) // 2)
+        self.fuse = nn.Sequential(nn.BatchNorm2d(channels + skip_channels), nn.ReLU(inplace=True),
+                                  nn.Conv2d(channels + skip_channels, width, 1, bias=False))
+        self.block = DenseBlock(width, growth, layers)
+        self.out_channels = self.block.out_channels
+
+    def forward(self, x: torch.Tensor, skip: torch.Tensor) -> torch.Tensor:
+        x = F.interpolate(x, size=skip.shape[-2:], mode="bilinear", align_corners=False)
+        return self.block(self.fuse(torch.cat([x, skip], dim=1)))
+
+
+class ReliefNet(nn.Module):
+    """The DenseNet-like encoder-decoder; build one with :func:`build_network`."""
+
+    def __init__(self, *, stem: int, growth: int, down_layers: tuple[int, ...], up_layers: tuple[int, ...],
+                 compression: float):
+        super().__init__()
+        if len(up_layers) != len(down_layers):
+            raise ValueError("up_layers needs one entry per down level")
+        self.stem = nn.Sequential(nn.Conv2d(IN_CHANNELS, stem, 3, stride=2, padding=1, bias=False),
+                                  nn.BatchNorm2d(stem), nn.ReLU(inplace=True))
+        self.down = nn.ModuleList()
+        self.transitions = nn.ModuleList()
+        channels, skips = stem, []
+        for index, layers in enumerate(down_layers):
+            block = DenseBlock(channels, growth, layers)
+            self.down.append(block)
+            channels = block.out_channels
+            skips.append(channels)
+            if index < len(down_layers) - 1:
+                out = int(channels * compression)
+                self.transitions.append(Transition(channels, out))
+                channels = out
+        self.up = nn.ModuleList()
+        for skip, layers in zip(reversed([stem] + skips[:-1]), up_layers):
+            step = UpStep(channels, skip, growth, layers)
+            self.up.append(step)
+            channels = step.out_channels
+        # Full resolution: the upsampled features meet the input itself.
+        self.head = nn.Sequential(nn.Conv2d(channels + IN_CHANNELS, 16, 3, padding=1), nn.ReLU(inplace=True),
+                                  nn.Conv2d(16, 1, 3, padding=1))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """``(B, 4, H, W)`` -> ``(B, 1, H, W)``."""
+        if x.dim() != 4 or x.shape[1] != IN_CHANNELS:
+            raise ValueError(f"expected input (B, {IN_CHANNELS}, H, W), got {tuple(x.shape)}")
+        features = [self.stem(x)]
+        y = features[0]
+        for index, block in enumerate(self.down):
+            y = block(y)
+            if index < len(self.transitions):
+                features.append(y)
+                y = self.transitions[index](y)
+        for step, skip in zip(self.up, reversed(features)):
+            y = step(y, skip)
+        y = F.interpolate(y, size=x.shape[-2:], mode="bilinear", align_corners=False)
+        return self.head(torch.cat([y, x], dim=1))
+
+
+def build_network(variant: str | dict) -> ReliefNet:
+    """A network from a variant name in :data:`VARIANTS` or a dict of the same keys."""
+    if isinstance(variant, str) and variant not in VARIANTS:
+        raise ValueError(f"unknown network variant {variant!r}; choose from {', '.join(VARIANTS)}")
+    spec = VARIANTS[variant] if isinstance(variant, str) else variant
+    return ReliefNet(**{k: tuple(v) if isinstance(v, list) else v for k, v in spec.items()})
+
+
+def network_input(photo: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """``(B, 3, H, W)`` photo in [0, 1] and ``(B, 1, H, W)`` mask -> the ``(B, 4, H, W)`` input."""
+    return torch.cat([photo * mask, mask], dim=1)

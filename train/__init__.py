@@ -1,0 +1,1 @@
+"""train: the trainer of SNet and DNet (``relief-train``). Imports torch."""

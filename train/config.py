@@ -1,0 +1,84 @@
+"""The configuration of one ``relief-train`` run: frozen dataclasses, saved into every checkpoint."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+from train.losses import LossParams
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One training stage.
+
+    Attributes:
+        name: the stage's (and its exported model's) name, e.g. ``snet-l2``.
+        network: a variant of :data:`relief.networks.VARIANTS`.
+        loss: ``l2``, ``l1``, ``normal`` or ``detail``.
+        epochs: the most epochs; early stopping may end the stage sooner.
+        init_from: a previous stage whose best weights start this one (fine-tuning).
+        style: the ``relief-predict --style`` this stage's model serves (None for DNet).
+    """
+
+    name: str
+    network: str
+    loss: str
+    epochs: int
+    init_from: str | None = None
+    style: str | None = None
+
+
+# The paper's schedule: SNet on L2s for 30 epochs (Adam, 2e-4), then fine-tuned 5 epochs on
+# L1s and 5 on Ln for the three styles; DNet on Ld.
+PAPER_STAGES = (
+    Stage("snet-l2", "snet", "l2", 30, style="l2"),
+    Stage("snet-l1", "snet", "l1", 5, init_from="snet-l2", style="l1"),
+    Stage("snet-normal", "snet", "normal", 5, init_from="snet-l2", style="normal"),
+    Stage("dnet", "dnet", "detail", 30),
+)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything that determines a run.
+
+    Attributes:
+        data: the shard folder.
+        stages: the schedule, run in order.
+        lr: Adam's learning rate.
+        batch_size: per process.
+        crop: square training crop, pixels (the whole image if it is smaller).
+        workers: data-loader worker processes per process.
+        seed: every random choice of the run (data order, crops, jitter, initial weights).
+        val_every: every ``val_every``-th shard (scene) is held out for validation; photos
+            under lights of the manifest's validation split are held out too.
+        patience: validations without improvement before a stage stops early.
+        checkpoint_every: steps between checkpoints (and at the end of every epoch).
+        log_every: steps between TensorBoard scalars; images every 10 logs.
+        shuffle_buffer: samples mixed in each worker's shuffle buffer.
+        loss: the loss constants.
+    """
+
+    data: str
+    stages: tuple[Stage, ...] = PAPER_STAGES
+    lr: float = 2e-4
+    batch_size: int = 8
+    crop: int = 256
+    workers: int = 2
+    seed: int = 0
+    val_every: int = 10
+    patience: int = 3
+    checkpoint_every: int = 200
+    log_every: int = 20
+    shuffle_buffer: int = 32
+    loss: LossParams = field(default_factory=LossParams)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+    @staticmethod
+    def from_dict(raw: dict) -> "TrainConfig":
+        raw = dict(raw)
+        raw["stages"] = tuple(Stage(**s) for s in raw["stages"])
+        raw["loss"] = LossParams(**raw["loss"])
+        return TrainConfig(**raw)

@@ -1,0 +1,188 @@
+"""Streaming training data from shards: worker processes, crops, flips, colour and exposure jitter.
+
+Each data-loader worker of each process streams its own shards (the epoch's shard order is
+a permutation drawn from (seed, epoch); worker g of G takes every G-th), verifies every
+member against the shard index, mixes samples in a small shuffle buffer, and yields exactly
+``items_per_worker`` items (cycling its shards if it runs short). Equal counts make the
+data loader's round-robin over workers exact, so a resumed run skips precisely the batches
+it had already used and continues with the same data order. All randomness of an item
+comes from (seed, epoch, worker, item number).
+
+A sample with a corrupt member is skipped with a warning naming the member; the count of
+such skips travels with the batches (``batch["corrupt"]``) and is logged.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import IterableDataset, get_worker_info
+
+from datagen.lights import load_manifest
+from datagen.shards import decode_sample, iter_raw_samples, list_shards, read_index
+from train.targets import height_target
+
+
+@dataclass(frozen=True)
+class Split:
+    """Which shards and photos belong to the training or the validation split."""
+
+    train_shards: list[Path]
+    val_shards: list[Path]
+    validation_lights: frozenset[str]
+
+    @staticmethod
+    def of(root: str | Path, val_every: int) -> "Split":
+        shards = list_shards(root)
+        if not shards:
+            raise ValueError(f"{root}: no shards found; build a dataset with `datagen build`")
+        held = [s for i, s in enumerate(shards) if val_every and i % val_every == val_every - 1]
+        lights = frozenset(e["id"] for e in load_manifest() if e["split"] == "validation")
+        return Split([s for s in shards if s not in held], held, lights)
+
+    def train_photos(self, meta: dict) -> list[int]:
+        return [i for i, light in enumerate(meta["illuminations"]) if light["id"] not in self.validation_lights]
+
+    def val_photos(self, meta: dict, held_out: bool) -> list[int]:
+        return list(range(len(meta["illuminations"]))) if held_out else [
+            i for i, light in enumerate(meta["illuminations"]) if light["id"] in self.validation_lights]
+
+
+def count_samples(shards: list[Path]) -> int:
+    return sum(len(read_index(s)["samples"]) for s in shards)
+
+
+def make_item(members: dict[str, bytes], key: str, photo: int, *, crop: int, rng: np.random.Generator | None) -> dict:
+    """Decode one sample and build a training item for one of its photos.
+
+    Returns:
+        ``input`` (4, C, C) float32 (masked photo in [0, 1] and mask), ``height`` (1, C, C)
+        target in pixel units, ``mask`` (1, C, C) float32. ``rng`` None: centre crop, no
+        flip, no jitter (validation).
+    """
+    sample = decode_sample(key, members)
+    mask = (sample.mask > 0).astype(np.float32)
+    if sample.depth is None:
+        raise ValueError(f"sample {key} has no depth; the trainer needs planar depth")
+    height = height_target(sample.depth, sample.mask, float(sample.meta["K"][0][0]))
+    image = sample.photos[photo].astype(np.float32) / 255.0
+    rows, cols = mask.shape
+    size = min(crop, rows, cols)
+    if rng is None:
+        top, left = (rows - size) // 2, (cols - size) // 2
+    else:
+        top, left = int(rng.integers(0, rows - size + 1)), int(rng.integers(0, cols - size + 1))
+    window = (slice(top, top + size), slice(left, left + size))
+    image, mask, height = image[window], mask[window], height[window]
+    if rng is not None:
+        if rng.random() < 0.5:
+            image, mask, height = image[:, ::-1], mask[:, ::-1], height[:, ::-1]
+        image = _jitter(image, rng)
+    image = np.ascontiguousarray(image.transpose(2, 0, 1))
+    mask = np.ascontiguousarray(mask)[None]
+    return {
+        "input": torch.from_numpy(np.concatenate([image * mask, mask])),
+        "height": torch.from_numpy(np.ascontiguousarray(height)[None]),
+        "mask": torch.from_numpy(mask),
+    }
+
+
+def _jitter(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Exposure (in linear light), brightness, contrast, saturation and white balance jitter."""
+    linear = image ** 2.2 * rng.uniform(0.6, 1.6) * rng.uniform(0.9, 1.1, 3)
+    image = np.clip(linear, 0, 1) ** (1 / 2.2)
+    grey = image.mean(axis=2, keepdims=True)
+    image = grey + (image - grey) * rng.uniform(0.7, 1.3)  # saturation
+    mean = image.mean()
+    image = mean + (image - mean) * rng.uniform(0.8, 1.2)  # contrast
+    return np.clip(image, 0.0, 1.0).astype(np.float32)
+
+
+class TrainStream(IterableDataset):
+    """The training items of one process; call :meth:`set_epoch` before each epoch."""
+
+    def __init__(self, split: Split, *, crop: int, batch_size: int, seed: int, workers: int,
+                 rank: int = 0, world: int = 1, shuffle_buffer: int = 32):
+        self.split, self.crop, self.batch_size, self.seed = split, crop, batch_size, seed
+        self.workers, self.rank, self.world, self.shuffle_buffer = max(workers, 1), rank, world, shuffle_buffer
+        total = count_samples(split.train_shards)
+        per_worker = total // (self.workers * world)
+        self.items_per_worker = per_worker - per_worker % batch_size
+        if self.items_per_worker == 0:
+            raise ValueError(f"{total} training samples are too few for {world} process(es) x {self.workers} worker(s) "
+                             f"x batch {batch_size}; use fewer workers or a smaller batch")
+        self.epoch, self.skip_batches = 0, 0
+
+    @property
+    def batches_per_epoch(self) -> int:
+        return self.workers * self.items_per_worker // self.batch_size
+
+    def set_epoch(self, epoch: int, skip_batches: int = 0) -> None:
+        """Select the epoch, and how many of its first batches (of this process) to skip."""
+        self.epoch, self.skip_batches = epoch, skip_batches
+
+    def __iter__(self):
+        info = get_worker_info()
+        worker = info.id if info else 0
+        workers = info.num_workers if info else 1
+        if workers != self.workers:
+            raise RuntimeError(f"TrainStream was sized for {self.workers} workers but runs with {workers}")
+        g, total = self.rank * workers + worker, self.world * workers
+        order = np.random.default_rng([self.seed, self.epoch]).permutation(len(self.split.train_shards))
+        mine = [self.split.train_shards[i] for i in order[g::total]] or [self.split.train_shards[order[g % len(order)]]]
+        # The loader takes batch b from worker b % workers, so this worker's share of the
+        # skipped batches is the count of b < skip_batches with b % workers == worker.
+        skipped = max(0, -(-(self.skip_batches - worker) // workers)) * self.batch_size
+        corrupt = [0]
+
+        def warn(message):
+            corrupt[0] += 1
+            print(f"warning: {message}", file=sys.stderr)
+
+        stream = self._shuffled(mine, np.random.default_rng([self.seed, self.epoch, g, 1]), warn)
+        for number in range(self.items_per_worker):
+            key, members, photos = next(stream)
+            if number < skipped:
+                continue
+            rng = np.random.default_rng([self.seed, self.epoch, g, 2, number])
+            item = make_item(members, key, photos[int(rng.integers(len(photos)))], crop=self.crop, rng=rng)
+            item["corrupt"] = torch.tensor(corrupt[0])
+            corrupt[0] = 0
+            yield item
+
+    def _shuffled(self, shards: list[Path], rng: np.random.Generator, warn):
+        """Raw training samples of ``shards``, cycling, through a shuffle buffer."""
+        buffer = []
+        while True:
+            found = False
+            for shard in shards:
+                for key, members in iter_raw_samples(shard, verify=True, on_error=warn):
+                    photos = self.split.train_photos(json.loads(members["json"]))
+                    if not photos:
+                        continue
+                    found = True
+                    buffer.append((key, members, photos))
+                    if len(buffer) >= self.shuffle_buffer:
+                        yield buffer.pop(int(rng.integers(len(buffer))))
+            if not found and not buffer:
+                raise RuntimeError(f"no usable training sample in {[str(s) for s in shards]}")
+            while buffer and len(buffer) > self.shuffle_buffer // 2:
+                yield buffer.pop(int(rng.integers(len(buffer))))
+
+
+def validation_items(split: Split, *, crop: int, limit: int | None = None, warn=None):
+    """Every validation item once, in a fixed order: held-out scenes, and validation lights."""
+    count = 0
+    held = set(split.val_shards)
+    for shard in split.val_shards + split.train_shards:
+        for key, members in iter_raw_samples(shard, verify=True, on_error=warn or (lambda m: print(f"warning: {m}", file=sys.stderr))):
+            for photo in split.val_photos(json.loads(members["json"]), shard in held):
+                yield make_item(members, key, photo, crop=crop, rng=None)
+                count += 1
+                if limit is not None and count >= limit:
+                    return
