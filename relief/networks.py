@@ -17,12 +17,13 @@ from torch import nn
 from torch.nn import functional as F
 
 VARIANTS: dict[str, dict] = {
-    # The structure network: four dense blocks down (at 1/2, 1/4, 1/8, 1/16), one per level up.
-    "snet": dict(stem=24, growth=12, down_layers=(3, 4, 5, 6), up_layers=(3, 3, 3, 2), compression=0.5),
-    # The detail network: shallower and narrower, it sees local texture at full resolution.
-    "dnet": dict(stem=16, growth=8, down_layers=(2, 3, 4), up_layers=(2, 2, 2), compression=0.5),
+    # The structure network: dense blocks at 1/4, 1/8, 1/16 and 1/32 of the input size.
+    "snet": dict(stem=16, entry=32, growth=14, down_layers=(3, 5, 6, 8), up_layers=(2, 3, 3), half=16,
+                 compression=0.5),
+    # The detail network: shallower and narrower; it sees local texture.
+    "dnet": dict(stem=12, entry=24, growth=8, down_layers=(2, 3, 4), up_layers=(2, 2), half=12, compression=0.5),
     # A tiny variant for tests.
-    "tiny": dict(stem=8, growth=4, down_layers=(1, 2), up_layers=(1, 1), compression=0.5),
+    "tiny": dict(stem=8, entry=8, growth=4, down_layers=(1, 2), up_layers=(1,), half=8, compression=0.5),
 }
 IN_CHANNELS = 4
 
@@ -73,51 +74,65 @@ class UpStep(nn.Module):
 
 
 class ReliefNet(nn.Module):
-    """The DenseNet-like encoder-decoder; build one with :func:`build_network`."""
+    """The DenseNet-like encoder-decoder; build one with :func:`build_network`.
 
-    def __init__(self, *, stem: int, growth: int, down_layers: tuple[int, ...], up_layers: tuple[int, ...],
-                 compression: float):
+    Resolutions: a stride-2 stem (1/2), a stride-2 entry conv (1/4), dense blocks with
+    transitions down to ``1/2^(len(down_layers)+1)``, dense up-steps back to 1/4, a light
+    step at 1/2 that meets the stem's features, and a head at full resolution that meets the
+    input. Skip connections join every encoder level to the decoder.
+    """
+
+    def __init__(self, *, stem: int, entry: int, growth: int, down_layers: tuple[int, ...],
+                 up_layers: tuple[int, ...], half: int, compression: float):
         super().__init__()
-        if len(up_layers) != len(down_layers):
-            raise ValueError("up_layers needs one entry per down level")
-        self.stem = nn.Sequential(nn.Conv2d(IN_CHANNELS, stem, 3, stride=2, padding=1, bias=False),
-                                  nn.BatchNorm2d(stem), nn.ReLU(inplace=True))
+        if len(up_layers) != len(down_layers) - 1:
+            raise ValueError("up_layers needs one entry per down level but the deepest")
+        self.stem = _conv_bn_relu(IN_CHANNELS, stem, stride=2)
+        self.entry = _conv_bn_relu(stem, entry, stride=2)
         self.down = nn.ModuleList()
         self.transitions = nn.ModuleList()
-        channels, skips = stem, []
+        channels, skips = entry, []
         for index, layers in enumerate(down_layers):
             block = DenseBlock(channels, growth, layers)
             self.down.append(block)
             channels = block.out_channels
-            skips.append(channels)
             if index < len(down_layers) - 1:
+                skips.append(channels)
                 out = int(channels * compression)
                 self.transitions.append(Transition(channels, out))
                 channels = out
         self.up = nn.ModuleList()
-        for skip, layers in zip(reversed([stem] + skips[:-1]), up_layers):
+        for skip, layers in zip(reversed(skips), up_layers):
             step = UpStep(channels, skip, growth, layers)
             self.up.append(step)
             channels = step.out_channels
-        # Full resolution: the upsampled features meet the input itself.
-        self.head = nn.Sequential(nn.Conv2d(channels + IN_CHANNELS, 16, 3, padding=1), nn.ReLU(inplace=True),
-                                  nn.Conv2d(16, 1, 3, padding=1))
+        self.reduce = nn.Sequential(nn.BatchNorm2d(channels), nn.ReLU(inplace=True), nn.Conv2d(channels, half, 1, bias=False))
+        self.at_half = _conv_bn_relu(half + stem, half)
+        self.head = nn.Conv2d(half + IN_CHANNELS, 1, 3, padding=1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """``(B, 4, H, W)`` -> ``(B, 1, H, W)``."""
         if x.dim() != 4 or x.shape[1] != IN_CHANNELS:
             raise ValueError(f"expected input (B, {IN_CHANNELS}, H, W), got {tuple(x.shape)}")
-        features = [self.stem(x)]
-        y = features[0]
+        stem = self.stem(x)
+        y = self.entry(stem)
+        skips = []
         for index, block in enumerate(self.down):
             y = block(y)
             if index < len(self.transitions):
-                features.append(y)
+                skips.append(y)
                 y = self.transitions[index](y)
-        for step, skip in zip(self.up, reversed(features)):
+        for step, skip in zip(self.up, reversed(skips)):
             y = step(y, skip)
+        y = F.interpolate(self.reduce(y), size=stem.shape[-2:], mode="bilinear", align_corners=False)
+        y = self.at_half(torch.cat([y, stem], dim=1))
         y = F.interpolate(y, size=x.shape[-2:], mode="bilinear", align_corners=False)
         return self.head(torch.cat([y, x], dim=1))
+
+
+def _conv_bn_relu(channels: int, out_channels: int, *, stride: int = 1) -> nn.Sequential:
+    return nn.Sequential(nn.Conv2d(channels, out_channels, 3, stride=stride, padding=1, bias=False),
+                         nn.BatchNorm2d(out_channels), nn.ReLU(inplace=True))
 
 
 def build_network(variant: str | dict) -> ReliefNet:

@@ -3,11 +3,13 @@
 from relief.core.gradients import divergence, gradient, phi1, phi2, sigmoid_variant
 from relief.core.poisson import integrate_poisson, integrate_poisson_masked, solve_neumann_poisson
 from relief.core.relief import depth_to_height, relief_from_height, scale_relief
+from relief.core.fusion import fuse_scales, upsample_height
 from relief.core.shading import shade
 
 __all__ = [
     "depth_to_height",
     "divergence",
+    "fuse_scales",
     "gradient",
     "integrate_poisson",
     "integrate_poisson_masked",
@@ -18,4 +20,5 @@ __all__ = [
     "shade",
     "sigmoid_variant",
     "solve_neumann_poisson",
+    "upsample_height",
 ]

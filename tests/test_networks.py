@@ -1,0 +1,52 @@
+"""Every network variant runs forward and backward at odd sizes, keeps the shape, makes no NaN."""
+
+import pytest
+import torch
+
+from relief.core import fuse_scales
+from relief.networks import VARIANTS, build_network, network_input
+
+
+@pytest.mark.parametrize("variant", sorted(VARIANTS))
+@pytest.mark.parametrize("size", [(100, 77), (33, 64)])
+def test_forward_backward_keeps_shape(variant, size):
+    torch.manual_seed(0)
+    net = build_network(variant)
+    photo = torch.rand(2, 3, *size)
+    mask = (torch.rand(2, 1, *size) > 0.5).float()
+    out = net(network_input(photo, mask))
+    assert out.shape == (2, 1, *size)
+    assert torch.isfinite(out).all()
+    out.square().mean().backward()
+    grads = [p.grad for p in net.parameters()]
+    assert all(g is not None and torch.isfinite(g).all() for g in grads)
+
+
+def test_variants_are_data():
+    custom = dict(VARIANTS["tiny"], growth=6)
+    assert build_network(custom)(torch.rand(1, 4, 20, 24)).shape == (1, 1, 20, 24)
+    with pytest.raises(ValueError, match="unknown network variant"):
+        build_network("resnet")
+    with pytest.raises(ValueError, match="expected input"):
+        build_network("tiny")(torch.rand(1, 3, 16, 16))
+
+
+def test_fusion_keeps_structure_and_adds_detail_in_the_laplacian():
+    import numpy as np
+
+    from relief.core import divergence, gradient
+
+    rng = np.random.default_rng(0)
+    structure = rng.normal(size=(16, 20)).cumsum(axis=1)
+    fused = fuse_scales(structure, np.zeros((64, 80)))
+    from relief.core.fusion import upsample_height
+
+    base = upsample_height(structure, (64, 80))
+    np.testing.assert_allclose(fused, base, atol=1e-8)
+    assert np.ptp(base) == pytest.approx(4 * np.ptp(structure), rel=0.1)  # heights rescale with size
+    detail = rng.normal(size=(64, 80))
+    mask = np.zeros((64, 80), bool)
+    mask[10:50, 20:60] = True
+    fused = fuse_scales(structure, detail, mask=mask)
+    added = np.where(mask, detail, 0.0)
+    np.testing.assert_allclose(divergence(*gradient(fused)), divergence(*gradient(base)) + added - added.mean(), atol=1e-8)

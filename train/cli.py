@@ -1,0 +1,66 @@
+"""``relief-train``: train SNet (three styles) and DNet on a shard folder."""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import click
+
+from train.config import PAPER_STAGES, TrainConfig
+from train.losses import LossParams
+
+
+@click.command(context_settings={"help_option_names": ["-h", "--help"], "show_default": True})
+@click.option("--data", required=True, type=click.Path(exists=True, file_okay=False), help="Shard folder (datagen build --out).")
+@click.option("--out", "run_dir", required=True, type=click.Path(file_okay=False, path_type=Path), help="Run folder.")
+@click.option("--resume", is_flag=True, help="Continue the run in --out where it stopped.")
+@click.option("--stages", default=",".join(s.name for s in PAPER_STAGES), help="Stages to run, in order.")
+@click.option("--epochs", type=int, help="Override every stage's epoch count.")
+@click.option("--snet", default="snet", help="SNet variant (relief.networks.VARIANTS).")
+@click.option("--dnet", default="dnet", help="DNet variant.")
+@click.option("--lr", type=float, default=TrainConfig.lr)
+@click.option("--batch-size", type=int, default=TrainConfig.batch_size)
+@click.option("--crop", type=int, default=TrainConfig.crop)
+@click.option("--workers", type=int, default=TrainConfig.workers, help="Data-loader worker processes.")
+@click.option("--seed", type=int, default=TrainConfig.seed)
+@click.option("--val-every", type=int, default=TrainConfig.val_every, help="Hold out every N-th scene.")
+@click.option("--patience", type=int, default=TrainConfig.patience, help="Epochs without validation gain before a stage stops.")
+@click.option("--checkpoint-every", type=int, default=TrainConfig.checkpoint_every)
+@click.option("--log-every", type=int, default=TrainConfig.log_every)
+@click.option("--alpha", type=float, default=LossParams.alpha)
+@click.option("--alpha1", type=float, default=LossParams.alpha1)
+@click.option("--alpha2", type=float, default=LossParams.alpha2)
+@click.option("--eta", type=float, default=LossParams.eta)
+@click.option("--device", default="cpu", help="cpu or cuda.")
+@click.option("--max-steps", type=int, help="Stop after this many steps (resume later).")
+@click.option("--no-progress", is_flag=True)
+def main(data, run_dir, resume, stages, epochs, snet, dnet, lr, batch_size, crop, workers, seed, val_every, patience,
+         checkpoint_every, log_every, alpha, alpha1, alpha2, eta, device, max_steps, no_progress):
+    """Train the structure network (L2s, then L1s and Ln fine-tuning) and the detail network."""
+    from train.trainer import ConfigMismatch, train
+
+    wanted = [s.strip() for s in stages.split(",") if s.strip()]
+    known = {s.name: s for s in PAPER_STAGES}
+    unknown = [s for s in wanted if s not in known]
+    if unknown:
+        raise click.UsageError(f"unknown stage(s) {', '.join(unknown)}; choose from {', '.join(known)}")
+    chosen = []
+    for name in wanted:
+        stage = known[name]
+        stage = replace(stage, network=snet if stage.network == "snet" else dnet, epochs=epochs or stage.epochs)
+        if stage.init_from and stage.init_from not in wanted:
+            stage = replace(stage, init_from=None)
+        chosen.append(stage)
+    config = TrainConfig(data=str(Path(data).resolve()), stages=tuple(chosen), lr=lr, batch_size=batch_size, crop=crop,
+                         workers=workers, seed=seed, val_every=val_every, patience=patience,
+                         checkpoint_every=checkpoint_every, log_every=log_every,
+                         loss=LossParams(alpha=alpha, alpha1=alpha1, alpha2=alpha2, eta=eta))
+    try:
+        results = train(config, run_dir, resume=resume, device=device, progress=not no_progress, max_steps=max_steps)
+    except (ConfigMismatch, ValueError) as error:
+        raise click.ClickException(str(error)) from None
+    click.echo(json.dumps({"validation_loss": results}), err=True)
+    sys.exit(0)

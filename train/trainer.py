@@ -1,0 +1,252 @@
+"""The training loop of ``relief-train``: stages, validation, early stopping, resume, DDP.
+
+Run folder layout::
+
+    RUN/config.json                    the TrainConfig
+    RUN/checkpoints/<stage>/last.safetensors   model + optimizer + state (resume point)
+    RUN/checkpoints/<stage>/best.safetensors   best validation weights so far
+    RUN/models/<stage>.safetensors + .json     the exported model of a finished stage
+    RUN/tensorboard/                   scalars and images
+
+Under ``torchrun --nproc-per-node N`` each process reads its own part of the shards and
+DistributedDataParallel averages gradients (gloo on CPU, nccl on GPUs); rank 0 writes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
+
+from relief import __version__
+from relief import torch_ops as T
+from relief.atomic import write_bytes_atomic
+from relief.core import shade
+from relief.networks import VARIANTS, build_network
+from train.checkpoint import load_checkpoint, save_checkpoint, save_model_file
+from train.config import Stage, TrainConfig
+from train.data import Split, TrainStream, validation_items
+from train.losses import LOSSES, structure_target
+
+VALIDATION_LIMIT = 512  # validation items per evaluation
+
+
+class ConfigMismatch(ValueError):
+    """A resumed run whose configuration differs from the one it was started with."""
+
+
+def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False, device: str = "cpu",
+          progress: bool = True, max_steps: int | None = None) -> dict:
+    """Run (or resume) every stage of ``config``; returns ``{stage: validation loss}``.
+
+    ``max_steps`` stops after that many optimizer steps in this call (for tests and
+    benchmarks); a later ``resume=True`` call continues exactly where it stopped.
+    """
+    run_dir = Path(run_dir)
+    rank, world = _init_distributed(device)
+    if rank == 0:
+        _claim_run(run_dir, config, resume)
+    if world > 1:
+        torch.distributed.barrier()
+    split = Split.of(config.data, config.val_every)
+    data_id = _data_identity(config.data, split)
+    writer = _tensorboard(run_dir, rank)
+    results, budget = {}, [max_steps]
+    for index, stage in enumerate(config.stages):
+        exported = run_dir / "models" / f"{stage.name}.json"
+        if exported.exists():
+            results[stage.name] = json.loads(exported.read_text())["validation"]["loss"]
+            continue
+        result = _run_stage(config, index, stage, split, run_dir, rank, world, device, writer, progress, budget, data_id)
+        if result is None:  # the step budget ran out
+            break
+        results[stage.name] = result
+    if writer is not None:
+        writer.close()
+    return results
+
+
+def _run_stage(config, index, stage: Stage, split, run_dir, rank, world, device, writer, progress, budget, data_id):
+    torch.manual_seed(config.seed * 1000 + index)
+    model = build_network(stage.network).to(device)
+    if stage.init_from:
+        load_checkpoint(run_dir / "checkpoints" / stage.init_from / "best.safetensors", model, None)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
+    folder = run_dir / "checkpoints" / stage.name
+    state = {"epoch": 0, "step_in_epoch": 0, "step": 0, "best": math.inf, "bad_epochs": 0, "corrupt": 0}
+    if (folder / "last.safetensors").exists():
+        saved = load_checkpoint(folder / "last.safetensors", model, optimizer)
+        _check_same(saved["config"], config.as_dict(), folder)
+        state.update(saved["progress"])
+    network = model
+    if world > 1:
+        network = torch.nn.parallel.DistributedDataParallel(model)
+    loss_fn = LOSSES[stage.loss]
+    stream = TrainStream(split, crop=config.crop, batch_size=config.batch_size, seed=config.seed + index,
+                         workers=config.workers, rank=rank, world=world, shuffle_buffer=config.shuffle_buffer)
+
+    def checkpoint():
+        if rank == 0:
+            save_checkpoint(folder / "last.safetensors", model, optimizer,
+                            {"config": config.as_dict(), "stage": stage.name, "progress": state})
+
+    while state["epoch"] < stage.epochs and state["bad_epochs"] < config.patience:
+        stream.set_epoch(state["epoch"], skip_batches=state["step_in_epoch"])
+        loader = DataLoader(stream, batch_size=config.batch_size, num_workers=config.workers)
+        from tqdm import tqdm
+
+        bar = tqdm(total=stream.batches_per_epoch, initial=state["step_in_epoch"], disable=not progress or rank != 0,
+                   desc=f"{stage.name} epoch {state['epoch'] + 1}/{stage.epochs}", file=sys.stderr, unit="step")
+        model.train()
+        tick = time.perf_counter()
+        for batch in loader:
+            if budget[0] is not None and budget[0] <= 0:
+                bar.close()
+                checkpoint()
+                return None
+            inputs, height, mask = (batch[k].to(device) for k in ("input", "height", "mask"))
+            loss = loss_fn(network(inputs), height, mask, config.loss)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+            state["step"] += 1
+            state["step_in_epoch"] += 1
+            state["corrupt"] += int(batch["corrupt"].sum())
+            if budget[0] is not None:
+                budget[0] -= 1
+            bar.update(1)
+            bar.set_postfix(loss=f"{loss.item():.4f}")
+            if writer is not None and state["step"] % config.log_every == 0:
+                seconds = time.perf_counter() - tick
+                writer.add_scalar(f"{stage.name}/loss_{stage.loss}", loss.item(), state["step"])
+                writer.add_scalar(f"{stage.name}/lr", optimizer.param_groups[0]["lr"], state["step"])
+                writer.add_scalar(f"{stage.name}/samples_per_second", config.batch_size * world * config.log_every / seconds, state["step"])
+                writer.add_scalar(f"{stage.name}/corrupt_samples_skipped", state["corrupt"], state["step"])
+                if state["step"] % (config.log_every * 10) == 0:
+                    _log_images(writer, stage, inputs, network, height, mask, config, state["step"])
+                tick = time.perf_counter()
+            if state["step"] % config.checkpoint_every == 0:
+                checkpoint()
+        bar.close()
+        val = validate(model, stage, split, config, device)
+        state["epoch"] += 1
+        state["step_in_epoch"] = 0
+        if writer is not None:
+            writer.add_scalar(f"{stage.name}/validation_loss", val, state["step"])
+        if val < state["best"]:
+            state["best"], state["bad_epochs"] = val, 0
+            if rank == 0:
+                save_checkpoint(folder / "best.safetensors", model, optimizer, {"validation": val, "epoch": state["epoch"]})
+        else:
+            state["bad_epochs"] += 1
+        checkpoint()
+    if rank == 0:
+        best = run_dir / "checkpoints" / stage.name / "best.safetensors"
+        load_checkpoint(best, model, None)
+        info = {
+            "format": "photo2relief-model", "version": 1, "stage": stage.name, "style": stage.style,
+            "network": {"variant": stage.network, **{k: list(v) if isinstance(v, tuple) else v
+                                                      for k, v in VARIANTS[stage.network].items()}},
+            "loss": stage.loss, "loss_params": asdict(config.loss), "input": "masked photo RGB in [0, 1] + mask",
+            "output": "height in pixel units" if stage.loss != "detail" else "detail Laplacian in pixel units",
+            "trained_resolution": config.crop, "training_data": data_id,
+            "validation": {"loss": state["best"], "epochs": state["epoch"], "corrupt_samples_skipped": state["corrupt"]},
+            "train_config": config.as_dict(), "photo2relief": __version__, "torch": torch.__version__,
+        }
+        save_model_file(run_dir / "models" / stage.name, model, info)
+    if world > 1:
+        torch.distributed.barrier()
+    return state["best"]
+
+
+@torch.no_grad()
+def validate(model, stage: Stage, split: Split, config: TrainConfig, device: str) -> float:
+    """Mean loss of ``stage`` over the validation items (a fixed set, the same every time)."""
+    model.eval()
+    total, count = 0.0, 0
+    for item in validation_items(split, crop=config.crop, limit=VALIDATION_LIMIT):
+        inputs, height, mask = (item[k][None].to(device) for k in ("input", "height", "mask"))
+        total += float(LOSSES[stage.loss](model(inputs), height, mask, config.loss))
+        count += 1
+    model.train()
+    if count == 0:
+        raise ValueError(f"{config.data}: no validation items; lower --val-every or add scenes")
+    return total / count
+
+
+def _log_images(writer, stage, inputs, network, height, mask, config, step) -> None:
+    """The first item: photo, the prediction shaded, and the target reconstructed from Phi1."""
+    with torch.no_grad():
+        pred = network(inputs[:1])[0, 0].float().cpu().numpy()
+        target = T.integrate_poisson(*structure_target(height[:1], config.loss))[0, 0].cpu().numpy()
+    photo = inputs[0, :3].cpu().numpy()
+    m = mask[0, 0].cpu().numpy()
+    shaded = [shade(np.where(m > 0, h - h[m > 0].min() if (m > 0).any() else h, 0.0)) for h in (pred, target)]
+    if stage.loss == "detail":
+        shaded[0] = np.clip(0.5 + pred, 0, 1).astype(np.float32)
+    writer.add_image(f"{stage.name}/photo", photo, step)
+    writer.add_image(f"{stage.name}/prediction_shaded", shaded[0][None], step)
+    writer.add_image(f"{stage.name}/target_reconstruction_shaded", shaded[1][None], step)
+
+
+def _claim_run(run_dir: Path, config: TrainConfig, resume: bool) -> None:
+    path = run_dir / "config.json"
+    if path.exists():
+        if not resume:
+            raise ConfigMismatch(f"{run_dir}: already holds a run; pass --resume to continue it or choose another --out")
+        _check_same(json.loads(path.read_text()), config.as_dict(), run_dir)
+        return
+    if resume:
+        raise ConfigMismatch(f"{run_dir}: no run to resume (no config.json)")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    write_bytes_atomic(path, json.dumps(config.as_dict(), indent=1).encode())
+
+
+def _check_same(saved: dict, current: dict, where) -> None:
+    saved_nets = [(s["name"], s["network"]) for s in saved["stages"]]
+    current_nets = [(s["name"], s["network"]) for s in current["stages"]]
+    if saved_nets != current_nets:
+        raise ConfigMismatch(f"{where}: was trained with networks {saved_nets}, not {current_nets}; "
+                             "resuming with another architecture is refused: start a new run")
+    if saved != current:
+        changed = sorted(k for k in current if saved.get(k) != current[k])
+        raise ConfigMismatch(f"{where}: the run was started with other settings ({', '.join(changed)}); "
+                             "resume with the same options or start a new run")
+
+
+def _data_identity(root: str, split: Split) -> dict:
+    """What the model was trained on: the dataset's build record and its shards' index digests."""
+    digest = hashlib.sha256()
+    for shard in split.train_shards + split.val_shards:
+        digest.update(shard.name.encode())
+        digest.update(shard.with_name(shard.stem + ".index.json").read_bytes())
+    build = Path(root) / "build.json"
+    return {"path": str(Path(root).resolve()), "shards": len(split.train_shards) + len(split.val_shards),
+            "validation_shards": len(split.val_shards), "index_sha256": digest.hexdigest(),
+            "build": json.loads(build.read_text()) if build.exists() else None}
+
+
+def _tensorboard(run_dir: Path, rank: int):
+    if rank != 0:
+        return None
+    from torch.utils.tensorboard import SummaryWriter
+
+    return SummaryWriter(str(run_dir / "tensorboard"))
+
+
+def _init_distributed(device: str) -> tuple[int, int]:
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world == 1:
+        return 0, 1
+    if not torch.distributed.is_initialized():
+        torch.distributed.init_process_group(backend="nccl" if device.startswith("cuda") else "gloo")
+    return torch.distributed.get_rank(), world
