@@ -7,6 +7,7 @@ Run folder layout::
     RUN/checkpoints/<stage>/best.safetensors   best validation weights so far
     RUN/models/<stage>.safetensors + .json     the exported model of a finished stage
     RUN/tensorboard/                   scalars and images
+    RUN/train-log.jsonl                the logged losses, one JSON line each
 
 Under ``torchrun --nproc-per-node N`` each process reads its own part of the shards and
 DistributedDataParallel averages gradients (gloo on CPU, nccl on GPUs); rank 0 writes.
@@ -127,6 +128,9 @@ def _run_stage(config, index, stage: Stage, split, run_dir, rank, world, device,
             bar.set_postfix(loss=f"{loss.item():.4f}")
             if writer is not None and state["step"] % config.log_every == 0:
                 seconds = time.perf_counter() - tick
+                with open(run_dir / "train-log.jsonl", "a") as log:
+                    log.write(json.dumps({"stage": stage.name, "step": state["step"], "epoch": state["epoch"],
+                                          "loss": loss.item(), "corrupt": state["corrupt"]}) + "\n")
                 writer.add_scalar(f"{stage.name}/loss_{stage.loss}", loss.item(), state["step"])
                 writer.add_scalar(f"{stage.name}/lr", optimizer.param_groups[0]["lr"], state["step"])
                 writer.add_scalar(f"{stage.name}/samples_per_second", config.batch_size * world * config.log_every / seconds, state["step"])
@@ -212,6 +216,7 @@ def _claim_run(run_dir: Path, config: TrainConfig, resume: bool) -> None:
 
 
 def _check_same(saved: dict, current: dict, where) -> None:
+    saved, current = json.loads(json.dumps(saved)), json.loads(json.dumps(current))  # tuples -> lists
     saved_nets = [(s["name"], s["network"]) for s in saved["stages"]]
     current_nets = [(s["name"], s["network"]) for s in current["stages"]]
     if saved_nets != current_nets:

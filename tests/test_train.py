@@ -1,0 +1,111 @@
+"""relief-train end to end on tiny synthetic shards: overfit, resume, DDP, refusals, corrupt data."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from synthetic_shards import make_training_shards
+
+pytestmark = pytest.mark.slow
+TRAIN = str(Path(sys.executable).with_name("relief-train"))
+TINY = ["--snet", "tiny", "--dnet", "tiny", "--crop", "32", "--batch-size", "4", "--workers", "2", "--val-every", "3",
+        "--log-every", "1", "--no-progress"]
+
+
+@pytest.fixture(scope="module")
+def shards(tmp_path_factory):
+    return make_training_shards(tmp_path_factory.mktemp("shards"), scenes=6, views=8, size=32)
+
+
+def _train(data, out, *extra, check=True):
+    return subprocess.run([TRAIN, "--data", str(data), "--out", str(out), *TINY, *extra], capture_output=True, text=True,
+                          check=check)
+
+
+def _log(run):
+    return [json.loads(line) for line in (Path(run) / "train-log.jsonl").read_text().splitlines()]
+
+
+def test_training_overfits_a_tiny_set(tmp_path):
+    data = make_training_shards(tmp_path / "one", scenes=2, views=4, size=32)  # one scene trains, one validates
+    run = tmp_path / "run"
+    _train(data, run, "--stages", "snet-l2", "--epochs", "150", "--patience", "1000", "--val-every", "2",
+           "--workers", "0", "--lr", "3e-3", "--snet", "dnet")
+    losses = [e["loss"] for e in _log(run)]
+    assert len(losses) == 150
+    assert np.mean(losses[-10:]) < np.mean(losses[:3]) / 10, (losses[:3], losses[-10:])
+    info = json.loads((run / "models" / "snet-l2.json").read_text())
+    assert info["style"] == "l2" and info["network"]["variant"] == "dnet" and info["training_data"]["shards"] == 2
+
+
+def test_full_schedule_exports_every_style(shards, tmp_path):
+    result = _train(shards, tmp_path, "--epochs", "1")
+    assert set(json.loads(result.stderr.strip().splitlines()[-1])["validation_loss"]) == {"snet-l2", "snet-l1", "snet-normal", "dnet"}
+    for name in ("snet-l2", "snet-l1", "snet-normal", "dnet"):
+        assert (tmp_path / "models" / f"{name}.safetensors").exists()
+    assert list((tmp_path / "tensorboard").iterdir())
+
+
+def test_a_killed_run_resumes_to_the_uninterrupted_result(shards, tmp_path):
+    args = ["--stages", "snet-l2,dnet", "--epochs", "3", "--checkpoint-every", "2"]
+    _train(shards, tmp_path / "whole", *args)
+    proc = subprocess.Popen([TRAIN, "--data", str(shards), "--out", str(tmp_path / "cut"), *TINY, *args],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    last = tmp_path / "cut" / "checkpoints" / "snet-l2" / "last.safetensors"
+    deadline = time.time() + 120
+    while not last.exists() and time.time() < deadline:
+        time.sleep(0.02)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert not (tmp_path / "cut" / "models" / "dnet.safetensors").exists()
+    _train(shards, tmp_path / "cut", *args, "--resume")
+    for name in ("snet-l2", "dnet"):
+        assert (tmp_path / "cut" / "models" / f"{name}.safetensors").read_bytes() == \
+            (tmp_path / "whole" / "models" / f"{name}.safetensors").read_bytes(), name
+
+
+def test_resume_with_another_architecture_is_refused(shards, tmp_path):
+    _train(shards, tmp_path, "--stages", "snet-l2", "--epochs", "1")
+    result = _train(shards, tmp_path, "--stages", "snet-l2", "--epochs", "1", "--snet", "dnet", "--resume", check=False)
+    assert result.returncode != 0 and "another architecture is refused" in result.stderr
+    result = _train(shards, tmp_path, "--stages", "snet-l2", "--epochs", "1", check=False)
+    assert result.returncode != 0 and "--resume" in result.stderr
+
+
+def test_corrupt_members_are_skipped_with_a_warning_and_counted(shards, tmp_path):
+    from datagen.shards import read_index
+
+    data = tmp_path / "data"
+    data.mkdir()
+    for path in shards.iterdir():
+        (data / path.name).write_bytes(path.read_bytes())
+    shard = data / "scene-000000.tar"
+    member = next(m for m in read_index(shard)["members"] if m["name"] == "s000000_v03.photo0.png")
+    raw = bytearray(shard.read_bytes())
+    raw[member["offset"] + 40] ^= 0xFF
+    shard.write_bytes(bytes(raw))
+    result = _train(data, tmp_path / "run", "--stages", "snet-l2", "--epochs", "1", "--workers", "0")
+    assert "member s000000_v03.photo0.png fails its checksum; sample s000000_v03 skipped" in result.stderr
+    assert _log(tmp_path / "run")[-1]["corrupt"] >= 1
+    info = json.loads((tmp_path / "run" / "models" / "snet-l2.json").read_text())
+    assert info["validation"]["corrupt_samples_skipped"] >= 1
+
+
+def test_two_process_torchrun_on_cpu(shards, tmp_path):
+    result = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", "2", "--master-port", "29731",
+                             TRAIN, "--data", str(shards), "--out", str(tmp_path), *TINY, "--workers", "1",
+                             "--stages", "snet-l2", "--epochs", "2"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    weights = tmp_path / "models" / "snet-l2.safetensors"
+    assert weights.exists()
+    from safetensors.torch import load_file
+
+    assert all(torch.isfinite(t).all() for t in load_file(str(weights)).values() if t.is_floating_point())
