@@ -12,7 +12,8 @@ $(STAMP): pyproject.toml
 	$(VENV)/bin/python -m pip install --quiet --upgrade pip
 	# torch first, pinned: anything looser can pull a multi-GB CUDA build.
 	$(VENV)/bin/python -m pip install --quiet torch==2.13.0
-	$(VENV)/bin/python -m pip install --quiet -e '.[torch,datagen,dev]'
+	$(VENV)/bin/python -m pip install --quiet -e '.[torch,datagen,masks,dev]'
+	$(VENV)/bin/python -m pip install --quiet --no-deps mediapipe==0.10.21
 	touch $(STAMP)
 
 # Until the default model ships, the main job turns the bundled example depth map into a relief.

@@ -27,8 +27,10 @@ _SLEEVE_LONG = ("lowerarm01", "lowerarm02")
 _BOTTOM_BONES = ("root", "spine05", "pelvis", "upperleg01", "upperleg02")
 _LEG_LONG = ("lowerleg01", "lowerleg02")
 _SHOE_BONES = ("foot", "toe")
-# Clothing and hair are pushed out along their normals so the skin does not show through.
+# Clothing and hair are pushed out along their normals so the skin does not show through;
+# the skirt, which hangs over the top's hem, further out than the top.
 CLOTH_OFFSET_M = 0.004
+SKIRT_OFFSET_M = 0.012
 # A pose is rejected when more triangles than this collide (the rest pose has a few).
 MAX_COLLIDING_TRIANGLES = 40
 
@@ -137,6 +139,7 @@ class BodyModel:
         }
         if appearance.get("skirt") is not None:
             parts["skirt"] = groups["helper-skirt"]
+            del parts["bottom"]  # bare legs under a skirt; trousers would show through it
         if appearance.get("hair") is not None:
             parts["hair"] = groups["helper-hair"]
         return {name: faces.astype(np.int32) for name, faces in parts.items()}
@@ -181,7 +184,8 @@ def _offset_cloth(vertices: np.ndarray, parts: dict[str, np.ndarray]) -> np.ndar
         if faces is None or not len(faces):
             continue
         used = np.unique(faces)
-        out[used] += CLOTH_OFFSET_M * _vertex_normals(vertices, faces)[used]
+        offset = SKIRT_OFFSET_M if name == "skirt" else CLOTH_OFFSET_M
+        out[used] += offset * _vertex_normals(vertices, faces)[used]
     return out
 
 

@@ -84,13 +84,15 @@ def relief_solid(relief: np.ndarray, size: SolidSize, *, engrave: bool = False,
 
     if max_triangles is None:
         rows_idx, cols_idx, faces = _grid_triangulation(*relief.shape)
+        boundary = _grid_boundary(*relief.shape)
     else:
         rows_idx, cols_idx, faces = _adaptive_triangulation(z_top, max_triangles)
+        boundary = _boundary_loop(faces)
     step = size.width_mm / (relief.shape[1] - 1)
     x = cols_idx * step
     y = (relief.shape[0] - 1 - rows_idx) * step
     z = z_top[rows_idx, cols_idx]
-    return _close_solid(np.column_stack([x, y, z]), faces, relief.shape)
+    return _close_solid(np.column_stack([x, y, z]), faces, boundary)
 
 
 def export_mesh(mesh: trimesh.Trimesh, file_type: str) -> bytes:
@@ -133,6 +135,11 @@ def _adaptive_triangulation(z_top: np.ndarray, max_triangles: int):
         # Delatin's y axis points up the image: y = 0 is the last row.
         rows_idx = (rows - 1) - np.rint(verts[:, 1]).astype(np.int64)
         faces = np.asarray(tin.triangles, dtype=np.int64)
+        # Orient every triangle counter-clockwise seen from above (x right, y up the image).
+        x, y = cols_idx.astype(np.float64), -rows_idx.astype(np.float64)
+        a, b, c = faces[:, 0], faces[:, 1], faces[:, 2]
+        clockwise = (x[b] - x[a]) * (y[c] - y[a]) - (y[b] - y[a]) * (x[c] - x[a]) < 0
+        faces[clockwise] = faces[clockwise][:, ::-1]
         on_edge = (cols_idx == 0) | (cols_idx == cols - 1) | (rows_idx == 0) | (rows_idx == rows - 1)
         total = len(faces) + 3 * int(on_edge.sum())
         if total <= budget:
@@ -143,9 +150,11 @@ def _adaptive_triangulation(z_top: np.ndarray, max_triangles: int):
     return rows_idx, cols_idx, faces
 
 
-def _close_solid(top_vertices: np.ndarray, top_faces: np.ndarray, shape: tuple[int, int]) -> trimesh.Trimesh:
-    """Add side walls and a flat base under a height-field surface spanning the full rectangle."""
-    boundary = _boundary_loop(top_faces)
+def _close_solid(top_vertices: np.ndarray, top_faces: np.ndarray, boundary: np.ndarray) -> trimesh.Trimesh:
+    """Add side walls and a flat base under a height-field surface spanning the full rectangle.
+
+    ``boundary`` lists the surface's boundary vertices in the direction of its faces' edges.
+    """
     n_top = len(top_vertices)
     base = top_vertices[boundary].copy()
     base[:, 2] = 0.0
@@ -162,27 +171,36 @@ def _close_solid(top_vertices: np.ndarray, top_faces: np.ndarray, shape: tuple[i
     # The rectangle is convex, so a fan from its centre triangulates any boundary loop.
     bottom = np.column_stack([np.full(len(boundary), centre_idx), loop_base[nxt], loop_base])
     faces = np.concatenate([top_faces, walls, bottom])
-    mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
-    if mesh.volume < 0:
-        mesh.invert()
-    return mesh
+    # The top is counter-clockwise from above, so walls and base built along its boundary
+    # face outwards too (the tests check winding and a positive volume).
+    return trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
+
+
+def _grid_boundary(rows: int, cols: int) -> np.ndarray:
+    """The boundary of :func:`_grid_triangulation`, counter-clockwise seen from above."""
+    idx = np.arange(rows * cols).reshape(rows, cols)
+    # y grows up the image: along the last row to the right, up the last column, back
+    # along the first row, down the first column.
+    return np.concatenate([idx[-1, :-1], idx[:0:-1, -1], idx[0, :0:-1], idx[:-1, 0]])
 
 
 def _boundary_loop(faces: np.ndarray) -> np.ndarray:
     """The boundary vertices of a disc-shaped triangulation, in order along its directed edges."""
-    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    key = np.sort(edges, axis=1)
-    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    boundary_edges = edges[counts[inverse.ravel()] == 1]
-    following = dict(zip(boundary_edges[:, 0].tolist(), boundary_edges[:, 1].tolist()))
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]).astype(np.int64)
+    n = int(faces.max()) + 1
+    keys = np.minimum(edges[:, 0], edges[:, 1]) * n + np.maximum(edges[:, 0], edges[:, 1])
+    _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
+    boundary_edges = edges[counts[inverse] == 1]
+    following = np.full(n, -1, dtype=np.int64)
+    following[boundary_edges[:, 0]] = boundary_edges[:, 1]
     start = int(boundary_edges[0, 0])
     loop = [start]
-    current = following[start]
+    current = int(following[start])
     while current != start:
-        loop.append(current)
-        current = following[current]
-        if len(loop) > len(following):
+        if current < 0 or len(loop) > len(boundary_edges):
             raise RuntimeError("the surface boundary is not a single loop")
-    if len(loop) != len(following):
+        loop.append(current)
+        current = int(following[current])
+    if len(loop) != len(boundary_edges):
         raise RuntimeError("the surface boundary is not a single loop")
     return np.array(loop, dtype=np.int64)

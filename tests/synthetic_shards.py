@@ -31,7 +31,8 @@ def dome_sample(key: str, rng: np.random.Generator, size: int = 48, photos: int 
         normal_y[front] = ((v - cv) / rv / dz)[front]
     normals = np.stack([normal_x, normal_y, -np.ones_like(normal_x)], -1)
     normals /= np.linalg.norm(normals, axis=-1, keepdims=True)
-    albedo = np.where(mask[..., None] > 0, rng.uniform(0.3, 0.8, 3), 0.5)
+    backdrop = rng.uniform(0.3, 0.7, (size, size, 1)) * rng.uniform(0.8, 1.0, 3)  # a textured wall
+    albedo = np.where(mask[..., None] > 0, rng.uniform(0.3, 0.8, 3), backdrop)
     images, lights = [], []
     for index in range(photos):
         light = np.array([rng.uniform(-0.7, 0.7), rng.uniform(-0.7, 0.2), -1.0])

@@ -16,11 +16,11 @@ def test_light_modules_do_not_load_torch_or_bpy(module):
     assert result.returncode == 0, f"{module} loads {result.stdout.strip()} {result.stderr}"
 
 
-def test_relief_never_imports_train_or_datagen_blender_side():
+def test_relief_never_imports_train_or_bpy():
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1] / "relief"
     for path in root.rglob("*.py"):
         text = path.read_text()
-        for forbidden in ("import train", "from train", "import bpy", "from datagen"):
+        for forbidden in ("import train", "from train", "import bpy"):
             assert forbidden not in text, f"{path} contains {forbidden!r}"

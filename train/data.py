@@ -25,7 +25,7 @@ from torch.utils.data import IterableDataset, get_worker_info
 
 from datagen.lights import load_manifest
 from datagen.shards import decode_sample, iter_raw_samples, list_shards, read_index
-from train.targets import height_target
+from relief.core.targets import height_target
 
 
 @dataclass(frozen=True)

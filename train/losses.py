@@ -2,7 +2,7 @@
 
 The domain Omega is every forward-difference edge with at least one end on a person (so the
 silhouette steps are part of it, compressed by Phi1) -- :func:`edge_domain`. N is its size.
-Tensors are ``(B, 1, H, W)``; heights are in pixel units (see :mod:`train.targets`).
+Tensors are ``(B, 1, H, W)``; heights are in pixel units (see :mod:`relief.core.targets`).
 
 - ``L2s = 1/N sum ||grad h_s - g||^2``, ``L1s = 1/N sum ||grad h_s - g||_1`` with
   ``g = Phi1(grad h, alpha)``.

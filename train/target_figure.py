@@ -16,7 +16,7 @@ from PIL import Image, ImageDraw
 
 from datagen.shards import iter_dataset
 from relief.core import divergence, gradient, integrate_poisson_masked, phi1, phi2, shade, solve_neumann_poisson
-from train.targets import height_target
+from relief.core.targets import height_target
 
 ALPHAS = (1.0, 2.0, 4.0, 8.0)
 BANDS = ((1.0, 4.0), (2.0, 12.0), (4.0, 24.0))

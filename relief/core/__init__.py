@@ -5,12 +5,14 @@ from relief.core.poisson import integrate_poisson, integrate_poisson_masked, sol
 from relief.core.relief import depth_to_height, relief_from_height, scale_relief
 from relief.core.fusion import fuse_scales, upsample_height
 from relief.core.shading import shade
+from relief.core.targets import height_target
 
 __all__ = [
     "depth_to_height",
     "divergence",
     "fuse_scales",
     "gradient",
+    "height_target",
     "integrate_poisson",
     "integrate_poisson_masked",
     "phi1",

@@ -1,0 +1,89 @@
+"""Reading photographs: JPEG, PNG, TIFF, WebP; 8/16 bit; grey, RGB, RGBA, CMYK; EXIF orientation.
+
+Every failure is an :class:`relief.io.InputError` with one line naming the file and the fix.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, ImageOps
+
+from relief.io import InputError
+
+PHOTO_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".webp")
+MIN_SIDE = 32
+# Decompression-bomb guard: larger photos are refused before they are decoded.
+MAX_PIXELS = 80_000_000
+
+
+@dataclass
+class Photo:
+    """A decoded photograph.
+
+    Attributes:
+        rgb: ``(H, W, 3)`` float32 sRGB in [0, 1], upright (EXIF orientation applied).
+        alpha: ``(H, W)`` float32 in [0, 1], or None when the file has no (or an opaque) alpha.
+        bit_depth: 8 or 16.
+    """
+
+    rgb: np.ndarray
+    alpha: np.ndarray | None
+    bit_depth: int
+
+
+def read_photo(path: str | Path) -> Photo:
+    """Decode a photograph; :class:`InputError` for anything that is not a usable photo."""
+    path = Path(path)
+    if path.suffix.lower() not in PHOTO_SUFFIXES:
+        raise InputError(f"{path}: not a photo type ({path.suffix or 'no suffix'}); use JPEG, PNG, TIFF or WebP")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            with Image.open(path) as image:
+                if image.width * image.height > MAX_PIXELS:
+                    raise InputError(f"{path}: {image.width}x{image.height} pixels is more than the limit of "
+                                     f"{MAX_PIXELS // 1_000_000} megapixels; downscale the photo")
+                image.load()
+                image = ImageOps.exif_transpose(image)
+                return _to_photo(path, image)
+    except InputError:
+        raise
+    except (Image.DecompressionBombError, Image.DecompressionBombWarning):
+        raise InputError(f"{path}: more pixels than the limit of {MAX_PIXELS // 1_000_000} megapixels "
+                         "(decompression-bomb guard); downscale the photo") from None
+    except Exception as error:  # noqa: BLE001 - every decoder error becomes one line
+        detail = " ".join(str(error).split()) or type(error).__name__
+        raise InputError(f"{path}: cannot be read as an image ({detail}); check that the file is complete") from None
+
+
+def _to_photo(path: Path, image: Image.Image) -> Photo:
+    if min(image.size) < MIN_SIDE:
+        raise InputError(f"{path}: {image.width}x{image.height} pixels is too small; use a photo at least {MIN_SIDE} pixels on each side")
+    mode = image.mode
+    alpha = None
+    bit_depth = 8
+    if mode in ("I;16", "I;16B", "I;16L", "I"):
+        grey = np.asarray(image, dtype=np.float32)
+        grey = grey / (65535.0 if grey.max() > 255 or mode.startswith("I;16") else 255.0)
+        rgb = np.repeat(grey[..., None], 3, axis=-1)
+        bit_depth = 16
+    elif mode == "F":
+        grey = np.asarray(image, dtype=np.float32)
+        rgb = np.repeat(np.clip(grey / max(float(grey.max()), 1e-6), 0, 1)[..., None], 3, axis=-1)
+        bit_depth = 16
+    else:
+        if mode in ("RGBA", "LA", "PA") or (mode == "P" and "transparency" in image.info):
+            rgba = np.asarray(image.convert("RGBA"), dtype=np.float32) / 255.0
+            alpha = rgba[..., 3]
+            rgb = rgba[..., :3]
+        elif mode == "CMYK":
+            rgb = np.asarray(image.convert("RGB"), dtype=np.float32) / 255.0
+        else:
+            rgb = np.asarray(image.convert("RGB"), dtype=np.float32) / 255.0
+    if alpha is not None and alpha.min() >= 1.0:
+        alpha = None
+    return Photo(np.ascontiguousarray(rgb, dtype=np.float32), alpha, bit_depth)

@@ -1,0 +1,150 @@
+"""relief-predict and relief-eval with a small model trained in the test itself."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+from click.testing import CliRunner
+from PIL import Image
+
+from relief.cli.evaluate import main as evaluate
+from relief.cli.predict import main as predict
+from relief.exr import read_exr
+from synthetic_shards import make_training_shards
+
+pytestmark = pytest.mark.slow
+HOPPER = Path(__file__).resolve().parents[1] / "examples" / "photos" / "grace_hopper.jpg"
+
+
+@pytest.fixture(scope="module")
+def model(tmp_path_factory):
+    from train.config import Stage, TrainConfig
+    from train.trainer import train
+
+    root = tmp_path_factory.mktemp("model")
+    data = make_training_shards(root / "data", scenes=3, views=6, size=48)
+    config = TrainConfig(data=str(data), stages=(Stage("snet-l2", "tiny", "l2", 2, style="l2"), Stage("dnet", "tiny", "detail", 1)),
+                         batch_size=4, crop=48, workers=0, val_every=3, log_every=1000)
+    train(config, root / "run", progress=False)
+    return root / "run" / "models" / "snet-l2.safetensors"
+
+
+def _person_photo(size=(96, 128), seed=0):
+    """A 'person' (an ellipse) on a background, and its mask."""
+    rng = np.random.default_rng(seed)
+    width, height = size
+    v, u = np.mgrid[0:height, 0:width]
+    mask = ((u - width / 2) / (width * 0.2)) ** 2 + ((v - height / 2) / (height * 0.35)) ** 2 < 1
+    rgb = np.where(mask[..., None], [200, 150, 120], [60, 90, 140]) + rng.integers(0, 20, (height, width, 3))
+    return rgb.astype(np.uint8), mask
+
+
+def _save_mask(mask, path):
+    Image.fromarray((mask * 255).astype(np.uint8)).save(path)
+
+
+def _run(model, *args):
+    return CliRunner().invoke(predict, [*map(str, args), "--model", str(model)], catch_exceptions=False)
+
+
+def test_every_input_kind_is_read(model, tmp_path):
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    rgb, mask = _person_photo()
+    kinds = {
+        "rgb.jpg": Image.fromarray(rgb), "grey.png": Image.fromarray(rgb).convert("L"),
+        "cmyk.jpg": Image.fromarray(rgb).convert("CMYK"), "photo.tif": Image.fromarray(rgb),
+        "photo.webp": Image.fromarray(rgb),
+        "grey16.png": Image.fromarray((np.asarray(Image.fromarray(rgb).convert("L"), np.uint16) * 257)),
+    }
+    for name, image in kinds.items():
+        image.save(photos / name, **({"quality": 95} if name.endswith(".jpg") else {}))
+        _save_mask(mask, photos / f"{Path(name).stem}.mask.png")
+    rgba = np.dstack([rgb, (mask * 255).astype(np.uint8)])
+    Image.fromarray(rgba, "RGBA").save(photos / "alpha.png")  # mask from the alpha channel
+    rotated = Image.fromarray(rgb)
+    exif = rotated.getexif()
+    exif[0x0112] = 6  # EXIF orientation: rotate 90 degrees clockwise to display
+    rotated.save(photos / "rotated.jpg", exif=exif)
+    _save_mask(np.rot90(mask, -1), photos / "rotated.mask.png")
+    out = tmp_path / "out"
+    result = _run(model, photos, "--out", out, "--formats", "exr,png,stl", "--size-mm", 80)
+    assert result.exit_code == 0, result.output
+    assert "8 of 8 photo(s) done, 0 failed" in result.output
+    for name in list(kinds) + ["alpha.png", "rotated.jpg"]:
+        stem = Path(name).stem
+        report = json.loads((out / f"{stem}.json").read_text())
+        expected = (rgb.shape[0], rgb.shape[1]) if stem == "rotated" else (rgb.shape[1], rgb.shape[0])
+        assert tuple(report["size"]) == expected, name
+        assert report["mask_source"] == ("alpha" if stem == "alpha" else f"sidecar:{photos / (stem + '.mask.png')}")
+        relief = read_exr(out / f"{stem}.relief.exr")[0]["Y"]
+        assert relief.shape == (expected[1], expected[0])
+        saved_mask = np.asarray(Image.open(out / f"{stem}.mask.png")) > 127
+        assert (relief[~saved_mask] == 0).all()
+    mesh = trimesh.load(out / "rgb.stl")
+    assert mesh.is_watertight
+    assert max(mesh.extents[:2]) == pytest.approx(80.0, abs=1e-6)
+    assert (out / "contact-sheet.png").exists()
+
+
+def test_bad_photos_are_refused_and_the_rest_finish(model, tmp_path):
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    rgb, mask = _person_photo()
+    Image.fromarray(rgb).save(photos / "good.jpg")
+    _save_mask(mask, photos / "good.mask.png")
+    (photos / "garbage.jpg").write_bytes(b"this is not a jpeg")
+    data = (photos / "good.jpg").read_bytes()
+    (photos / "truncated.jpg").write_bytes(data[: len(data) // 3])
+    Image.fromarray(rgb[:16, :16]).save(photos / "tiny.png")
+    Image.new("L", (10000, 9000)).save(photos / "huge.png")
+    (photos / "notes.png").write_text("hello")
+    Image.fromarray(rgb).save(photos / "sized.png")
+    _save_mask(mask[:50], photos / "sized.mask.png")
+    Image.fromarray(np.full((96, 128, 3), 128, np.uint8)).save(photos / "empty.png")  # nobody to find
+    result = _run(model, photos, "--out", tmp_path / "out", "--formats", "exr")
+    assert result.exit_code == 1
+    errors = {line.split(":")[1].strip().split("/")[-1]: line for line in result.output.splitlines() if line.startswith("error:")}
+    expected = {"garbage.jpg": "cannot be read", "truncated.jpg": "cannot be read", "tiny.png": "too small",
+                "huge.png": "megapixels", "notes.png": "cannot be read", "sized.mask.png": "resize the mask",
+                "empty.png": "no person found"}
+    for name, needle in expected.items():
+        assert any(name in line and needle in line for line in errors.values()), (name, errors)
+    assert "1 of 8 photo(s) done, 7 failed" in result.output
+    assert (tmp_path / "out" / "good.relief.exr").exists()
+    assert not list((tmp_path / "out").glob(".*partial*"))
+
+
+def test_automatic_mask_on_a_real_photo(model, tmp_path):
+    result = _run(model, HOPPER, "--out", tmp_path, "--formats", "png")
+    assert result.exit_code == 0, result.output
+    report = json.loads((tmp_path / "grace_hopper.json").read_text())
+    assert report["mask_source"] == "automatic (1 person)"
+    mask = np.asarray(Image.open(tmp_path / "grace_hopper.mask.png")) > 127
+    assert 0.3 < mask.mean() < 0.8 and mask[-1, mask.shape[1] // 2] and not mask[5, -5]  # body yes, sky no
+
+
+def test_a_2048_photo_takes_the_two_scale_path(model, tmp_path):
+    rgb, mask = _person_photo((2048, 1536))
+    Image.fromarray(rgb).save(tmp_path / "big.png")
+    _save_mask(mask, tmp_path / "big.mask.png")
+    result = _run(model, tmp_path / "big.png", "--out", tmp_path / "out", "--formats", "exr")
+    assert result.exit_code == 0, result.output
+    report = json.loads((tmp_path / "out" / "big.json").read_text())
+    assert report["used_detail"] and max(report["structure_size"]) < 2048
+    assert read_exr(tmp_path / "out" / "big.relief.exr")[0]["Y"].shape == (1536, 2048)
+
+
+def test_eval_ranks_the_oracle_first(model, tmp_path):
+    data = make_training_shards(tmp_path / "heldout", scenes=1, views=4, size=48, seed=99)
+    result = CliRunner().invoke(evaluate, [str(data), "--model", str(model), "--out", str(tmp_path / "eval")],
+                                catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    summary = json.loads((tmp_path / "eval" / "eval.json").read_text())["summary"]
+    ranking = sorted(summary, key=lambda m: summary[m]["angular_error_deg"])
+    assert ranking[0] == "oracle" and summary["oracle"]["angular_error_deg"] < 1e-6
+    assert set(summary) == {"model", "luminance", "dome", "oracle"}
+    assert summary["luminance"]["background_gradient"] > summary["model"]["background_gradient"] == 0.0
+    assert (tmp_path / "eval" / "eval.md").read_text().count("|") > 20 and (tmp_path / "eval" / "cases.png").exists()
