@@ -5,7 +5,7 @@ PYTHON ?= python3.11
 VENV := .venv
 STAMP := $(VENV)/.photo2relief-installed
 
-.PHONY: example test bench clean-venv
+.PHONY: example example-depth test bench clean-venv
 
 $(STAMP): pyproject.toml
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -16,15 +16,22 @@ $(STAMP): pyproject.toml
 	$(VENV)/bin/python -m pip install --quiet --no-deps mediapipe==0.10.21
 	touch $(STAMP)
 
-# Until the default model ships, the main job turns the bundled example depth map into a relief.
+# The main job: the bundled example photos to reliefs with the shipped default model.
 example: $(STAMP)
-	$(VENV)/bin/relief-from-depth examples/bust.exr --out out/example --formats exr,png,preview,stl,3mf
+	$(VENV)/bin/relief-predict examples/photos --out out/example --formats exr,png,preview,stl,3mf
+
+# The classical path on the bundled example depth map.
+example-depth: $(STAMP)
+	$(VENV)/bin/relief-from-depth examples/bust.exr --out out/example-depth --formats exr,png,preview,stl,3mf
 
 test: $(STAMP)
 	$(VENV)/bin/python -m pytest
 
 bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/poisson.py
+	$(VENV)/bin/python benchmarks/train.py
+	$(VENV)/bin/python benchmarks/predict.py
+	$(VENV)/bin/python benchmarks/datagen.py
 
 clean-venv:
 	rm -rf $(VENV)

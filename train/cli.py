@@ -18,7 +18,7 @@ from train.losses import LossParams
 @click.option("--out", "run_dir", required=True, type=click.Path(file_okay=False, path_type=Path), help="Run folder.")
 @click.option("--resume", is_flag=True, help="Continue the run in --out where it stopped.")
 @click.option("--stages", default=",".join(s.name for s in PAPER_STAGES), help="Stages to run, in order.")
-@click.option("--epochs", type=int, help="Override every stage's epoch count.")
+@click.option("--epochs", help="Override epoch counts: N for every stage, or per stage as snet-l2=60,dnet=20.")
 @click.option("--snet", default="snet", help="SNet variant (relief.networks.VARIANTS).")
 @click.option("--dnet", default="dnet", help="DNet variant.")
 @click.option("--lr", type=float, default=TrainConfig.lr)
@@ -47,10 +47,11 @@ def main(data, run_dir, resume, stages, epochs, snet, dnet, lr, batch_size, crop
     unknown = [s for s in wanted if s not in known]
     if unknown:
         raise click.UsageError(f"unknown stage(s) {', '.join(unknown)}; choose from {', '.join(known)}")
+    per_stage = _epochs(epochs, wanted)
     chosen = []
     for name in wanted:
         stage = known[name]
-        stage = replace(stage, network=snet if stage.network == "snet" else dnet, epochs=epochs or stage.epochs)
+        stage = replace(stage, network=snet if stage.network == "snet" else dnet, epochs=per_stage.get(name, stage.epochs))
         if stage.init_from and stage.init_from not in wanted:
             stage = replace(stage, init_from=None)
         chosen.append(stage)
@@ -64,3 +65,18 @@ def main(data, run_dir, resume, stages, epochs, snet, dnet, lr, batch_size, crop
         raise click.ClickException(str(error)) from None
     click.echo(json.dumps({"validation_loss": results}), err=True)
     sys.exit(0)
+
+
+def _epochs(text: str | None, stages: list[str]) -> dict[str, int]:
+    if not text:
+        return {}
+    try:
+        if "=" not in text:
+            return {name: int(text) for name in stages}
+        pairs = dict(item.split("=") for item in text.split(","))
+        unknown = set(pairs) - set(stages)
+        if unknown:
+            raise click.UsageError(f"--epochs names stage(s) not run: {', '.join(sorted(unknown))}")
+        return {name: int(value) for name, value in pairs.items()}
+    except ValueError:
+        raise click.UsageError(f"--epochs must be N or stage=N,...; got {text!r}") from None
