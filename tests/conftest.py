@@ -2,8 +2,14 @@
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from datagen.shards import Sample
+
+# Property tests check values, not speed: on a loaded 2-core machine one example can take
+# longer than hypothesis' default 200 ms deadline, which would fail the test for nothing.
+settings.register_profile("photo2relief", deadline=None)
+settings.load_profile("photo2relief")
 
 
 def make_sample(key: str, seed: int, *, size=(24, 32), photos=2) -> Sample:

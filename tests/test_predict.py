@@ -148,3 +148,17 @@ def test_eval_ranks_the_oracle_first(model, tmp_path):
     assert set(summary) == {"model", "luminance", "dome", "oracle"}
     assert summary["luminance"]["background_gradient"] > summary["model"]["background_gradient"] == 0.0
     assert (tmp_path / "eval" / "eval.md").read_text().count("|") > 20 and (tmp_path / "eval" / "cases.png").exists()
+
+
+@pytest.mark.parametrize("style", ["l2", "l1", "normal"])
+def test_the_shipped_default_model_loads_and_predicts(style):
+    import torch
+
+    from relief.model import load_model, style_path
+
+    network, info = load_model(style_path(style))
+    assert info["style"] == style and info["training_data"]["shards"] >= 2
+    out = network(torch.rand(1, 4, 65, 90))
+    assert out.shape == (1, 1, 65, 90) and torch.isfinite(out).all()
+    detail, detail_info = load_model(style_path(style).with_name("dnet.safetensors"))
+    assert detail_info["loss"] == "detail" and detail(torch.rand(1, 4, 40, 33)).shape == (1, 1, 40, 33)
