@@ -17,16 +17,21 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-from PIL import Image
+# Run as a script, this file's folder leads sys.path and its neighbour datagen.py would
+# shadow the datagen package; drop that entry before importing anything.
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
-from relief.export import ExportOptions
-from relief.masks import PersonSegmenter
-from relief.predict import PredictConfig, Predictor
+import numpy as np  # noqa: E402
+from PIL import Image  # noqa: E402
+
+from relief.export import ExportOptions  # noqa: E402
+from relief.masks import PersonSegmenter  # noqa: E402
+from relief.predict import PredictConfig, Predictor  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -49,12 +54,13 @@ def photo_timings(predictor: Predictor, side: int, tmp: Path) -> dict:
     scale = side / max(image.size)
     path = tmp / f"photo{side}.png"
     image.resize((round(image.width * scale), round(image.height * scale)), Image.Resampling.LANCZOS).save(path)
-    predictor.predict(path, tmp)  # warm-up
+    out = tmp / "out"  # apart from the photo, so that no saved mask becomes a sidecar
+    predictor.predict(path, out)  # warm-up
     runs = []
     for _ in range(3):
         reset_peak()
         started = time.perf_counter()
-        result = predictor.predict(path, tmp)
+        result = predictor.predict(path, out)
         runs.append((time.perf_counter() - started, result, peak_rss_mb()))
     wall, result, peak = sorted(runs, key=lambda r: r[0])[1]
     return {"side": side, "wall": wall, "seconds": result.seconds, "peak_mb": peak, "triangles": result.export.triangles,
@@ -89,7 +95,9 @@ def main() -> None:
     parser.add_argument("--data", type=Path, default=ROOT / "data" / "scenes2-256")
     parser.add_argument("--photos", type=int, default=30)
     args = parser.parse_args()
-    predictor = Predictor(PredictConfig(export=ExportOptions(formats=("preview", "stl"))))
+    # relief-predict's defaults: a 2 M triangle budget met by a coarser grid.
+    predictor = Predictor(PredictConfig(export=ExportOptions(formats=("preview", "stl"), max_triangles=2_000_000,
+                                                             mesh_method="grid")))
     print(f"machine: {os.cpu_count()} cores; model {predictor.model_id['snet']}; structure size {predictor.structure_size}")
     with tempfile.TemporaryDirectory() as tmp:
         for side, goal in ((1024, 2.5), (2048, 8.0)):

@@ -33,6 +33,7 @@ class ExportOptions:
         base_mm: solid thickness under the relief's lowest point.
         polarity: ``emboss`` (raised) or ``engrave`` (sunk into the block).
         max_triangles: mesh triangle budget; None keeps one vertex per pixel.
+        mesh_method: how a budget is met: ``adaptive`` (Delatin) or ``grid`` (faster).
         light_azimuth_deg / light_elevation_deg: preview light, see :func:`relief.core.shade`.
     """
 
@@ -43,6 +44,7 @@ class ExportOptions:
     base_mm: float = 3.0
     polarity: str = "emboss"
     max_triangles: int | None = None
+    mesh_method: str = "adaptive"
     light_azimuth_deg: float = 315.0
     light_elevation_deg: float = 30.0
 
@@ -104,7 +106,8 @@ def export_relief(relief: np.ndarray, out_dir: str | Path, stem: str, options: E
     mesh_formats = [fmt for fmt in options.formats if fmt in MESH_FORMATS]
     if mesh_formats:
         started = time.perf_counter()
-        mesh = relief_solid(scaled, size, engrave=options.polarity == "engrave", max_triangles=options.max_triangles)
+        mesh = relief_solid(scaled, size, engrave=options.polarity == "engrave", max_triangles=options.max_triangles,
+                            method=options.mesh_method)
         report.triangles = int(len(mesh.faces))
         report.seconds["mesh"] = time.perf_counter() - started
         started = time.perf_counter()

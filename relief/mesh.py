@@ -52,7 +52,7 @@ def solid_size(shape: tuple[int, int], *, long_side_mm: float | None = None, wid
 
 
 def relief_solid(relief: np.ndarray, size: SolidSize, *, engrave: bool = False,
-                 max_triangles: int | None = None) -> trimesh.Trimesh:
+                 max_triangles: int | None = None, method: str = "adaptive") -> trimesh.Trimesh:
     """A watertight, outward-oriented solid whose top is the relief.
 
     Args:
@@ -65,6 +65,9 @@ def relief_solid(relief: np.ndarray, size: SolidSize, *, engrave: bool = False,
             triangulation (Delatin's greedy insertion, the method terrain tools use) that
             spends triangles where the surface bends; the walls and base are added on top
             of its boundary. Without a budget the top is the full pixel grid.
+        method: with a budget, ``adaptive`` (Delatin) or ``grid``: a regular grid as fine
+            as the budget allows (the relief resampled by area), much faster for very
+            large reliefs. A budget the full grid already meets keeps the full grid.
     Returns:
         A ``trimesh.Trimesh`` in millimetres with its lowest face at ``z = 0``.
     """
@@ -81,6 +84,17 @@ def relief_solid(relief: np.ndarray, size: SolidSize, *, engrave: bool = False,
         # subject is cut down into it, deepest where the relief is highest.
         top = size.relief_depth_mm - top
     z_top = top + size.base_mm
+    if method not in ("adaptive", "grid"):
+        raise ValueError(f"mesh method must be adaptive or grid, got {method!r}")
+    rows, cols = relief.shape
+    if max_triangles is not None and _grid_triangles(rows, cols) <= max_triangles:
+        max_triangles = None
+    if max_triangles is not None and method == "grid":
+        z_top, step = _coarser_grid(z_top, max_triangles, size)
+        rows_idx, cols_idx, faces = _grid_triangulation(*z_top.shape)
+        boundary = _grid_boundary(*z_top.shape)
+        x, y = cols_idx * step, (z_top.shape[0] - 1 - rows_idx) * step
+        return _close_solid(np.column_stack([x, y, z_top[rows_idx, cols_idx]]), faces, boundary)
 
     if max_triangles is None:
         rows_idx, cols_idx, faces = _grid_triangulation(*relief.shape)
@@ -103,6 +117,27 @@ def export_mesh(mesh: trimesh.Trimesh, file_type: str) -> bytes:
         return mesh.export(file_type="ply", encoding="binary")
     data = mesh.export(file_type=file_type)
     return data.encode() if isinstance(data, str) else data
+
+
+def _grid_triangles(rows: int, cols: int) -> int:
+    """Triangles of the full-grid solid: the top, and three per boundary vertex."""
+    return 2 * (rows - 1) * (cols - 1) + 3 * 2 * (rows + cols - 2)
+
+
+def _coarser_grid(z_top: np.ndarray, max_triangles: int, size: SolidSize) -> tuple[np.ndarray, float]:
+    """The surface resampled (by area) to the finest grid within the budget, and its step in mm."""
+    from PIL import Image
+
+    rows, cols = z_top.shape
+    factor = np.sqrt(_grid_triangles(rows, cols) / max_triangles)
+    while True:
+        new_cols = max(2, int(cols / factor))
+        new_rows = max(2, int(round(new_cols * (rows - 1) / (cols - 1))) + 1)
+        if _grid_triangles(new_rows, new_cols) <= max_triangles or new_cols == 2:
+            break
+        factor *= 1.01
+    image = Image.fromarray(z_top.astype(np.float32), mode="F").resize((new_cols, new_rows), Image.Resampling.BOX)
+    return np.asarray(image, dtype=np.float64), size.width_mm / (new_cols - 1)
 
 
 def _grid_triangulation(rows: int, cols: int):

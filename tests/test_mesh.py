@@ -69,3 +69,14 @@ def test_bad_sizes_are_refused():
         solid_size((10, 10), long_side_mm=10, relief_depth_mm=0, base_mm=1)
     with pytest.raises(ValueError, match="budget"):
         relief_solid(np.ones((10, 10)), solid_size((10, 10), long_side_mm=10, relief_depth_mm=1, base_mm=1), max_triangles=4)
+
+
+def test_grid_method_meets_the_budget_and_keeps_the_size():
+    relief = _bumps(300, 400)
+    size = solid_size(relief.shape, long_side_mm=100.0, relief_depth_mm=3.0, base_mm=2.0)
+    mesh = relief_solid(relief, size, max_triangles=20000, method="grid")
+    assert mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0
+    assert 15000 < len(mesh.faces) <= 20000
+    assert mesh.bounds[1][0] == pytest.approx(100.0) and mesh.bounds[1][1] == pytest.approx(100.0 * 299 / 399, rel=0.01)
+    # A budget the full grid meets keeps one vertex per pixel.
+    assert len(relief_solid(relief[:20, :30], size, max_triangles=10**6, method="grid").vertices) > 20 * 30

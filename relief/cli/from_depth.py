@@ -134,10 +134,12 @@ def run(inputs: list[Path], out_dir: Path, config: FromDepthConfig, *, mask_path
 @click.option("--polarity", type=click.Choice(["emboss", "engrave"]), default="emboss", help="Raised or sunk relief.")
 @click.option("--formats", default=",".join(DEFAULT_FORMATS), help=f"Comma-separated, from {','.join(ALL_FORMATS)}.")
 @click.option("--max-triangles", type=int, help="Triangle budget of each mesh (default: one vertex per pixel).")
+@click.option("--mesh-method", type=click.Choice(["adaptive", "grid"]), default="adaptive",
+              help="How the budget is met: Delatin's adaptive triangulation or a coarser regular grid (faster).")
 @click.option("--light-azimuth", type=float, default=315.0, help="Preview light azimuth, degrees (315 = upper left).")
 @click.option("--light-elevation", type=float, default=30.0, help="Preview light elevation, degrees.")
 def main(inputs, out_dir, mask_path, kind, pixel_size, alpha, relief_depth_mm, long_side_mm, width_mm, base_mm,
-         polarity, formats, max_triangles, light_azimuth, light_elevation):
+         polarity, formats, max_triangles, mesh_method, light_azimuth, light_elevation):
     """Turn depth or height maps (EXR, 16-bit PNG, TIFF, NPY) into bas-reliefs."""
     if mask_path is not None and len(inputs) > 1:
         raise click.UsageError(f"--mask applies to one input, got {len(inputs)}; name masks <stem>{MASK_SUFFIX} instead")
@@ -149,7 +151,7 @@ def main(inputs, out_dir, mask_path, kind, pixel_size, alpha, relief_depth_mm, l
         export = ExportOptions(
             formats=tuple(f.strip().lower() for f in formats.split(",") if f.strip()),
             long_side_mm=long_side_mm, width_mm=width_mm, relief_depth_mm=relief_depth_mm, base_mm=base_mm,
-            polarity=polarity, max_triangles=max_triangles,
+            polarity=polarity, max_triangles=max_triangles, mesh_method=mesh_method,
             light_azimuth_deg=light_azimuth, light_elevation_deg=light_elevation,
         )
         config = replace(FromDepthConfig(), kind=kind, pixel_size=pixel_size, alpha=alpha, export=export)

@@ -72,9 +72,12 @@ def contact_sheet(rows: list[tuple[Path, Path, Path]], out: Path) -> None:
 @click.option("--width-mm", type=float, help="Width, mm (instead of --size-mm).")
 @click.option("--base-mm", type=float, default=3.0, help="Base thickness, mm.")
 @click.option("--polarity", type=click.Choice(["emboss", "engrave"]), default="emboss")
-@click.option("--max-triangles", type=int, help="Triangle budget per mesh (default: one vertex per pixel).")
+@click.option("--max-triangles", type=int, default=2_000_000,
+              help="Triangle budget per mesh; 0 for one vertex per pixel whatever the size.")
+@click.option("--mesh-method", type=click.Choice(["grid", "adaptive"]), default="grid",
+              help="How the budget is met: a coarser regular grid (fast) or Delatin's adaptive triangulation.")
 def main(inputs, out_dir, style, model, detail_model, mask_dir, structure_size, detail_weight, device, formats,
-         relief_depth_mm, long_side_mm, width_mm, base_mm, polarity, max_triangles):
+         relief_depth_mm, long_side_mm, width_mm, base_mm, polarity, max_triangles, mesh_method):
     """Turn photographs of people into bas-reliefs (height maps, preview, meshes)."""
     if long_side_mm is not None and width_mm is not None:
         raise click.UsageError("give --size-mm or --width-mm, not both")
@@ -85,7 +88,8 @@ def main(inputs, out_dir, style, model, detail_model, mask_dir, structure_size, 
     try:
         export = ExportOptions(formats=tuple(sorted(wanted, key=lambda f: ALL_FORMATS.index(f) if f in ALL_FORMATS else -1)),
                                long_side_mm=long_side_mm, width_mm=width_mm, relief_depth_mm=relief_depth_mm,
-                               base_mm=base_mm, polarity=polarity, max_triangles=max_triangles)
+                               base_mm=base_mm, polarity=polarity, max_triangles=max_triangles or None,
+                               mesh_method=mesh_method)
     except ValueError as error:
         raise click.UsageError(str(error)) from None
     config = PredictConfig(style=style, model=str(model) if model else None,
