@@ -36,11 +36,6 @@ def sidecar_mask_path(photo: Path, mask_dir: Path | None) -> Path | None:
     return None
 
 
-def load_sidecar(path: Path, shape: tuple[int, int]) -> np.ndarray:
-    """A sidecar mask as ``(H, W)`` bool; InputError if unreadable, of the wrong size or empty."""
-    return read_mask(path, shape)
-
-
 class PersonSegmenter:
     """Automatic person masks with mediapipe 0.10.21's pose model (bundled weights, CPU)."""
 
@@ -94,7 +89,7 @@ def choose_mask(photo_path: Path, rgb: np.ndarray, alpha: np.ndarray | None, *, 
     shape = rgb.shape[:2]
     sidecar = sidecar_mask_path(photo_path, mask_dir)
     if sidecar is not None:
-        return load_sidecar(sidecar, shape), f"sidecar:{sidecar}"
+        return read_mask(sidecar, shape), f"sidecar:{sidecar}"
     if alpha is not None:
         mask = alpha > 0.5
         if not mask.any():
