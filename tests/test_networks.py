@@ -47,6 +47,13 @@ def test_fusion_keeps_structure_and_adds_detail_in_the_laplacian():
     detail = rng.normal(size=(64, 80))
     mask = np.zeros((64, 80), bool)
     mask[10:50, 20:60] = True
-    fused = fuse_scales(structure, detail, mask=mask)
-    added = np.where(mask, detail, 0.0)
-    np.testing.assert_allclose(divergence(*gradient(fused)), divergence(*gradient(base)) + added - added.mean(), atol=1e-8)
+    added = fuse_scales(structure, detail, mask=mask) - base
+    # The detail layer's Laplacian is DNet's output (less its mean) where it carries only
+    # high frequencies, and it leaves the structure's low frequencies alone.
+    from scipy.ndimage import gaussian_filter
+
+    plain = fuse_scales(np.zeros((64, 80)), detail, mask=mask)  # equal sizes: no high-pass
+    assert np.abs(gaussian_filter(added, 8)).max() < 0.25 * np.abs(gaussian_filter(plain, 8)).max()
+    inside = np.where(mask, detail - detail[mask].mean(), 0.0)
+    np.testing.assert_allclose(divergence(*gradient(plain)), inside - inside.mean(), atol=1e-8)
+    assert fuse_scales(structure, detail, mask=mask, detail_weight=0.0) == pytest.approx(base)

@@ -1,15 +1,18 @@
 """Fusing the two scales: SNet's structure at low resolution with DNet's detail at full resolution.
 
-The paper leaves the fusion open. We fuse in the Laplacian domain, where DNet already works
-(its target is ``div Phi2(grad h)``, the Laplacian of a detail layer):
+The paper leaves the fusion open. DNet's output is, by its loss, the Laplacian of a detail
+layer (``div Phi2(grad h)``), so we integrate it with the DCT Poisson solver (inside the
+mask, with its mean there removed so that no bowl appears), keep only the frequencies that
+the structure's coarser grid cannot hold (a high-pass at the scale factor between the two
+resolutions), and add it to the upsampled structure:
 
-    lap(h) = lap(upsample(h_s)) + weight * mask * h_d,    h = Neumann Poisson solve
+    h = upsample(h_s) + weight * highpass(Poisson(mask * h_d))
 
-and integrate with the DCT solver. Why: adding detail as a Laplacian cannot create seams or
-offsets between regions (the integration is global and exact in the least-squares sense),
-the structure's low frequencies are kept exactly where there is no detail, and the solve
-costs tens of milliseconds at 2048x2048. Adding a detail *height* instead would need DNet
-to predict absolute heights, which its loss does not define.
+Why: integrating globally cannot create seams or offsets between regions; the high-pass
+leaves SNet's shape (its low frequencies) untouched, so DNet only adds the grain it was
+trained for, and a small bias in DNet's output cannot tilt or bend the relief; the solve
+costs tens of milliseconds at 2048x2048. Adding a detail *height* would need DNet to
+predict absolute heights, which its loss does not define.
 """
 
 from __future__ import annotations
@@ -17,7 +20,8 @@ from __future__ import annotations
 import numpy as np
 from PIL import Image
 
-from relief.core.gradients import divergence, gradient
+from scipy.ndimage import gaussian_filter
+
 from relief.core.poisson import solve_neumann_poisson
 
 
@@ -42,11 +46,16 @@ def fuse_scales(structure: np.ndarray, detail: np.ndarray, *, mask: np.ndarray |
         mask: optional ``(H, W)`` bool; detail is added only inside it.
         detail_weight: how much detail to add (1 = as predicted).
     Returns:
-        ``(H, W)`` float64 height in full-resolution pixel units, with the structure's mean.
+        ``(H, W)`` float64 height in full-resolution pixel units.
     """
     detail = np.asarray(detail, dtype=np.float64)
     base = upsample_height(structure, detail.shape)
-    laplacian = divergence(*gradient(base))
-    added = detail if mask is None else np.where(mask, detail, 0.0)
-    fused = solve_neumann_poisson(laplacian + detail_weight * added)
-    return fused + base.mean()
+    inside = np.ones(detail.shape, bool) if mask is None else np.asarray(mask, bool)
+    if not inside.any():
+        return base
+    added = np.where(inside, detail - detail[inside].mean(), 0.0)
+    layer = solve_neumann_poisson(added)
+    factor = detail.shape[1] / structure.shape[1]
+    if factor > 1:
+        layer = layer - gaussian_filter(layer, sigma=factor, mode="nearest")
+    return base + detail_weight * layer
