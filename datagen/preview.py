@@ -8,6 +8,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from datagen.shards import Sample, iter_dataset
+from datagen.tonemap import srgb_uint8
 from relief.atomic import atomic_path
 
 # Mask ids 1, 2, 3, ... get these colours; background stays black.
@@ -18,7 +19,7 @@ def sample_row(sample: Sample) -> np.ndarray:
     """One ``(H, W * (photos + 4), 3)`` uint8 row: the photos, height, albedo, mask, normals."""
     mask = sample.mask
     height = _height_image(sample.depth if sample.depth is not None else -sample.height, mask)
-    albedo = _srgb(np.nan_to_num(sample.albedo.astype(np.float32))) if sample.albedo is not None else np.zeros_like(sample.photos[0])
+    albedo = srgb_uint8(np.nan_to_num(sample.albedo.astype(np.float32))) if sample.albedo is not None else np.zeros_like(sample.photos[0])
     colours = MASK_COLOURS[np.minimum(mask, len(MASK_COLOURS) - 1)]
     normals = sample.normals.astype(np.float32) if sample.normals is not None else np.zeros(mask.shape + (3,))
     # Camera-frame normals face the camera (z < 0); show them as the usual normal-map colours.
@@ -64,9 +65,3 @@ def _height_image(depth: np.ndarray, mask: np.ndarray) -> np.ndarray:
         near, far = np.percentile(depth[people], [1, 99])
         image[people] = np.clip((far - depth[people]) / max(far - near, 1e-6), 0, 1) * 0.85 + 0.15
     return np.repeat((image * 255).astype(np.uint8)[..., None], 3, axis=-1)
-
-
-def _srgb(linear: np.ndarray) -> np.ndarray:
-    linear = np.clip(linear, 0, 1)
-    encoded = np.where(linear <= 0.0031308, 12.92 * linear, 1.055 * linear ** (1 / 2.4) - 0.055)
-    return (encoded * 255).round().astype(np.uint8)

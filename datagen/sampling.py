@@ -122,12 +122,14 @@ def _place(rng: np.random.Generator, recipe: Recipe, persons: list[dict]) -> Non
     The spacing uses a nominal footprint (0.3 m for adults, less for children); the body
     module checks the real footprints and the scene is redrawn if two still overlap.
     """
-    x = 0.0
-    for index, person in enumerate(persons):
+    x, previous = 0.0, None
+    for person in persons:
         radius = 0.3 if person["age_group"] == "adult" else 0.22
-        if index:
+        offset = 0.0
+        if previous is not None:
             x += previous + radius + _u(rng, recipe.gap_m)
-        person["position_m"] = [x, _u(rng, recipe.depth_spread_m) * float(rng.choice([-1, 1])) if index else 0.0]
+            offset = _u(rng, recipe.depth_spread_m) * float(rng.choice([-1, 1]))
+        person["position_m"] = [x, offset]
         person["footprint_m"] = radius
         previous = radius
     centre = (persons[0]["position_m"][0] + persons[-1]["position_m"][0]) / 2

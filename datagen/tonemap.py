@@ -25,6 +25,11 @@ def tonemap_photo(linear: np.ndarray, *, key: float = 0.18) -> np.ndarray:
     scaled = luminance * (key / log_average)
     mapped = scaled * (1.0 + scaled / WHITE**2) / (1.0 + scaled)
     ratio = np.where(luminance > 0, mapped / np.maximum(luminance, 1e-12), 0.0)
-    display = np.clip(rgb * ratio[..., None], 0.0, 1.0)
+    return srgb_uint8(rgb * ratio[..., None])
+
+
+def srgb_uint8(linear: np.ndarray) -> np.ndarray:
+    """Linear display values (clipped to [0, 1]) -> 8-bit sRGB, the standard transfer curve."""
+    display = np.clip(linear, 0.0, 1.0)
     encoded = np.where(display <= 0.0031308, 12.92 * display, 1.055 * display ** (1 / 2.4) - 0.055)
     return np.rint(encoded * 255.0).astype(np.uint8)

@@ -20,6 +20,7 @@ from relief.export import ExportOptions, ExportReport, export_relief
 from relief.io import write_grey_png
 from relief.masks import PersonSegmenter, choose_mask
 from relief.model import DEFAULT_MODEL_DIR, load_model, style_path
+from relief.networks import network_input
 from relief.photos import read_photo
 
 # Training crops show people at about 60% of the frame's height; photos of people usually
@@ -140,7 +141,7 @@ class Predictor:
         m = torch.from_numpy(mask.astype(np.float32))[None, None]
         x = torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1)))[None]
         with torch.no_grad():
-            out = network(torch.cat([x * m, m], dim=1).to(self.config.device))
+            out = network(network_input(x, m).to(self.config.device))
         return out[0, 0].double().cpu().numpy()
 
 

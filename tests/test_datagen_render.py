@@ -1,7 +1,6 @@
 """Real Blender renders, tiny: known geometry, mask ids, determinism, resume, verify, skips."""
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -116,8 +115,9 @@ def test_build_writes_all_passes_and_mask_ids_match_persons(reference):
         assert sample.meta["config"]["seed"] == 11 and sample.meta["versions"]["blender"].startswith("5.0")
     # Every person of a scene shows in at least one of its views.
     for scene in {s.meta["scene"] for s in samples}:
-        seen = set().union(*(set(np.unique(s.mask)) for s in samples if s.meta["scene"] == scene))
-        assert seen - {0} == set(range(1, len(samples[0].meta["persons"]) + 1)) or scene != samples[0].meta["scene"]
+        views = [s for s in samples if s.meta["scene"] == scene]
+        seen = set().union(*(set(np.unique(s.mask)) for s in views))
+        assert seen - {0} == set(range(1, len(views[0].meta["persons"]) + 1)), scene
 
 
 def test_same_seed_gives_bit_identical_samples(reference, tmp_path):

@@ -73,7 +73,7 @@ def _sheet(cases, out: Path) -> None:
     columns = ("photo", "oracle", "model", "luminance", "dome")
     sheet = Image.new("RGB", (size * len(columns), len(cases) * (size + 14)), (30, 30, 30))
     draw = ImageDraw.Draw(sheet)
-    for index, (error, key, rgb, mask, methods) in enumerate(cases):
+    for index, (error, key, rgb, _mask, methods) in enumerate(cases):
         y = index * (size + 14)
         draw.text((3, y + 1), f"{key}: model {error:.1f} deg", fill=(235, 235, 235))
         tiles = [(rgb * 255).astype(np.uint8)] + [

@@ -86,7 +86,7 @@ def main(inputs, out_dir, style, model, detail_model, mask_dir, structure_size, 
     # The preview is always written: the contact sheet shows it.
     wanted = {f.strip().lower() for f in formats.split(",") if f.strip()} | {"preview"}
     try:
-        export = ExportOptions(formats=tuple(sorted(wanted, key=lambda f: ALL_FORMATS.index(f) if f in ALL_FORMATS else -1)),
+        export = ExportOptions(formats=tuple(sorted(wanted)),
                                long_side_mm=long_side_mm, width_mm=width_mm, relief_depth_mm=relief_depth_mm,
                                base_mm=base_mm, polarity=polarity, max_triangles=max_triangles or None,
                                mesh_method=mesh_method)
