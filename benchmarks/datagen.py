@@ -35,13 +35,13 @@ sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__)
 
 import numpy as np  # noqa: E402
 
-from datagen.blender import Renderer  # noqa: E402
-from datagen.bodies import BodyModel, check_clearance  # noqa: E402
+from datagen.bodies import BodyModel  # noqa: E402
 from datagen.build import rss_mb  # noqa: E402
-from datagen.config import RenderSettings  # noqa: E402
-from datagen.lights import load_manifest, verify_files  # noqa: E402
+from datagen.config import BuildConfig, RenderSettings  # noqa: E402
+from datagen.factory import SceneFactory  # noqa: E402
+from datagen.lights import resolve_lights, verify_files  # noqa: E402
 from datagen.recipe import load_recipe  # noqa: E402
-from datagen.sampling import sample_scene  # noqa: E402
+from relief.manifest import load_manifest  # noqa: E402
 
 
 def cpu_seconds() -> float:
@@ -49,25 +49,21 @@ def cpu_seconds() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def scene_with_people(bodies, recipe, lights, scene, **kwargs):
-    desc = sample_scene(0, scene, recipe, lights, **kwargs)
-    people = [bodies.person(spec) for spec in desc["persons"]]
-    check_clearance(people)
-    return desc, people
+def factory(bodies, recipe, lights, **render) -> SceneFactory:
+    """The build's own scene factory with these render settings (seed 0, default recipe)."""
+    return SceneFactory(BuildConfig(scenes=1, render=replace(RenderSettings(), **render)), recipe, lights, bodies=bodies)
 
 
-def cost(bodies, recipe, lights, by_id, files, resolution: int) -> dict:
-    renderer = Renderer(replace(RenderSettings(), resolution=resolution))
-    warm_desc, warm_people = scene_with_people(bodies, recipe, lights, 1, views=1, photos_per_view=1)
-    list(renderer.render_scene(warm_desc, warm_people, by_id, files))  # kernels and caches
+def cost(bodies, recipe, lights, resolution: int) -> dict:
+    scenes = factory(bodies, recipe, lights, resolution=resolution)
+    list(scenes.samples(1, views=1, photos_per_view=1))  # kernels and caches
     wall, cpu = time.perf_counter(), cpu_seconds()
-    desc, people = scene_with_people(bodies, recipe, lights, 0, views=3, photos_per_view=3)
-    views = list(renderer.render_scene(desc, people, by_id, files))
+    samples = list(scenes.samples(0, views=3, photos_per_view=3))
     wall, cpu = time.perf_counter() - wall, cpu_seconds() - cpu
-    photos = sum(len(v["photos"]) for v in views)
-    return {"resolution": resolution, "persons": len(people), "views": len(views), "photos": photos,
-            "wall_per_view": wall / len(views), "wall_per_photo": wall / photos,
-            "cpu_per_view": cpu / len(views), "cpu_per_photo": cpu / photos}
+    photos = sum(len(s.photos) for s in samples)
+    return {"resolution": resolution, "persons": len(samples[0].meta["persons"]), "views": len(samples),
+            "photos": photos, "wall_per_view": wall / len(samples), "wall_per_photo": wall / photos,
+            "cpu_per_view": cpu / len(samples), "cpu_per_photo": cpu / photos}
 
 
 def psnr(a: np.ndarray, b: np.ndarray) -> float:
@@ -75,28 +71,26 @@ def psnr(a: np.ndarray, b: np.ndarray) -> float:
     return float(10 * np.log10(255.0**2 / max(mse, 1e-12)))
 
 
-def quality(bodies, recipe, lights, by_id, files) -> list[dict]:
-    desc, people = scene_with_people(bodies, recipe, lights, 0, views=1, photos_per_view=1)
+def quality(bodies, recipe, lights) -> list[dict]:
     # The adaptive sampler is off in the reference so that every pixel gets its samples.
-    reference_settings = replace(RenderSettings(), samples=1024, denoise=False, adaptive_threshold=0.0)
-    (reference,) = Renderer(reference_settings).render_scene(desc, people, by_id, files)
+    reference_scenes = factory(bodies, recipe, lights, samples=1024, denoise=False, adaptive_threshold=0.0)
+    (reference,) = reference_scenes.samples(0, views=1, photos_per_view=1)
     rows = []
     for samples, denoise in [(4, True), (8, True), (16, True), (32, True), (64, True), (16, False), (64, False), (256, False)]:
-        renderer = Renderer(replace(RenderSettings(), samples=samples, denoise=denoise))
-        list(renderer.render_scene(desc, people, by_id, files))  # warm
+        scenes = factory(bodies, recipe, lights, samples=samples, denoise=denoise)
+        list(scenes.samples(0, views=1, photos_per_view=1))  # warm
         cpu = cpu_seconds()
-        (out,) = renderer.render_scene(desc, people, by_id, files)
+        (out,) = scenes.samples(0, views=1, photos_per_view=1)
         rows.append({"samples": samples, "denoise": denoise, "cpu_seconds": cpu_seconds() - cpu,
-                     "psnr_db": psnr(out["photos"][0], reference["photos"][0])})
+                     "psnr_db": psnr(out.photos[0], reference.photos[0])})
     return rows
 
 
-def memory(bodies, recipe, lights, by_id, files) -> list[float]:
-    renderer = Renderer(replace(RenderSettings(), resolution=128))
+def memory(bodies, recipe, lights) -> list[float]:
+    scenes = factory(bodies, recipe, lights, resolution=128)
     rss = []
     for scene in range(10):
-        desc, people = scene_with_people(bodies, recipe, lights, scene, views=2, photos_per_view=1)
-        list(renderer.render_scene(desc, people, by_id, files))
+        list(scenes.samples(scene, views=2, photos_per_view=1))
         rss.append(rss_mb())
     return rss
 
@@ -107,13 +101,11 @@ def main() -> None:
     args = parser.parse_args()
     recipe = load_recipe("default")
     entries = load_manifest()
-    files = verify_files(entries)
-    by_id = {e["id"]: e for e in entries}
-    lights = [e for e in entries if e["split"] == "train"]
+    lights = resolve_lights(entries, verify_files(entries), split="train")
     bodies = BodyModel()
     print(f"machine: {os.cpu_count()} cores; default settings: {RenderSettings()}")
 
-    results = [cost(bodies, recipe, lights, by_id, files, res) for res in (256, 512)]
+    results = [cost(bodies, recipe, lights, res) for res in (256, 512)]
     for r in results:
         print(f"{r['resolution']}x{r['resolution']} ({r['persons']} persons, {r['views']} views, {r['photos']} photos): "
               f"{r['wall_per_view']:.2f} s/view, {r['wall_per_photo']:.2f} s/photo wall; "
@@ -126,13 +118,13 @@ def main() -> None:
           f"{500 * 60 * r256['cpu_per_photo'] / 3600:.1f} CPU-core-hours")
 
     if not args.skip_quality:
-        rows = quality(bodies, recipe, lights, by_id, files)
+        rows = quality(bodies, recipe, lights)
         print("quality at 256x256 against a 1024-sample reference (same run):")
         for row in rows:
             print(f"  samples {row['samples']:4d} denoise {'on ' if row['denoise'] else 'off'}: "
                   f"{row['cpu_seconds']:6.2f} CPU-core-s, PSNR {row['psnr_db']:5.1f} dB")
 
-    rss = memory(bodies, recipe, lights, by_id, files)
+    rss = memory(bodies, recipe, lights)
     growth = (rss[-1] - rss[1]) / rss[1] * 100
     print("resident memory after each of 10 scenes (MiB): " + ", ".join(f"{v:.0f}" for v in rss))
     print(f"growth from scene 2 to scene 10: {growth:+.1f}% (goal: under 5%)")

@@ -68,7 +68,7 @@ def photo_timings(predictor: Predictor, side: int, tmp: Path) -> dict:
 
 
 def mask_quality(data: Path, limit: int) -> dict:
-    from datagen.shards import iter_dataset
+    from relief.shards import iter_dataset
 
     segmenter = PersonSegmenter()
     ious, complete, seconds = [], [], []

@@ -1,9 +1,9 @@
-"""The only module that imports bpy: scene descriptions in, numpy arrays out.
+"""The only module that imports bpy: a scene description and meshes in, numpy arrays out.
 
-:class:`Renderer` builds one scene (ground, optional backdrop, dressed persons) from a
-description made by :mod:`datagen.sampling` and meshes from :mod:`datagen.bodies`, renders
-each view with Cycles on the CPU, and returns the photos and the light-independent passes
-as numpy arrays. The passes come from a view's first render; later photos of the view
+:meth:`Renderer.render` builds one scene (ground, optional backdrop, dressed persons) from a
+framed :class:`datagen.scene.Scene` and meshes from :mod:`datagen.bodies`, renders each view
+with Cycles on the CPU, and returns the photos and the light-independent passes as numpy
+arrays. It decides nothing: materials, cameras and lights all come from the description. The passes come from a view's first render; later photos of the view
 change only the world light. Between scenes every datablock the scene made is removed and
 orphans are purged, so memory stays flat over many scenes.
 """
@@ -16,6 +16,7 @@ import os
 import sys
 import tempfile
 from pathlib import Path
+from typing import Iterator
 
 import bpy
 import mathutils
@@ -23,12 +24,12 @@ import numpy as np
 
 from datagen.bodies import PersonMesh
 from datagen.config import RenderSettings
+from datagen.scene import Camera, Light, Material, PhotoLight, Scene, View
 from datagen.tonemap import tonemap_photo
 from relief.exr import read_exr
 
 # Depth beyond this is "no surface" (Cycles writes 1e10 for the world).
 FAR_DEPTH = 1e9
-PART_MATERIALS = ("skin", "eyes", "top", "bottom", "shoes", "skirt", "hair")
 
 
 class Renderer:
@@ -92,63 +93,55 @@ class Renderer:
         layer.use_pass_object_index = True
 
     # -- one scene -------------------------------------------------------------------
-    def render_scene(self, desc: dict, people: list[PersonMesh], lights: dict[str, dict], light_files: dict[str, str]):
-        """Yield one dict of arrays per view of the scene; the scene is removed afterwards.
+    def render(self, scene: Scene, people: list[PersonMesh]) -> Iterator[dict]:
+        """Yield the pixels of each view of a framed scene description; the scene is removed afterwards.
 
         Args:
-            desc: the scene description (datagen.sampling.sample_scene).
+            scene: a description whose views have cameras (:func:`datagen.cameras.frame_views`)
+                at this renderer's resolution.
             people: the persons' meshes, in the description's order (mask id = index + 1).
-            lights: manifest entries by id; light_files: id -> verified HDRI file path.
         Yields:
             ``{"photos": [(H, W, 3) uint8], "depth": (H, W) float32 m (inf = none),
-            "normals": (H, W, 3) float16 camera frame, "albedo": (H, W, 3) float16,
-            "mask": (H, W) uint8, "K": 3x3, "cam_to_world": 4x4}``.
+            "normals": (H, W, 3) float16 camera frame (OpenCV axes), "albedo": (H, W, 3)
+            float16, "mask": (H, W) uint8}``.
         """
         made: list = []
         try:
-            self._build(desc, people, made)
-            centre, radius = _bounding_sphere(people)
-            for view_index, view in enumerate(desc["views"]):
-                yield self._render_view(desc, view_index, view, centre, radius, lights, light_files, made)
+            self._build(scene, people, made)
+            for view_index, view in enumerate(scene.views):
+                yield self._render_view(scene, view_index, view, made)
         finally:
             self._clear(made)
 
-    def _build(self, desc: dict, people: list[PersonMesh], made: list) -> None:
-        ground = _plane("ground", 80.0, made)
-        ground.data.materials.append(_material("ground", desc["ground"]["albedo"], desc["ground"]["roughness"], made))
-        if desc.get("backdrop"):
-            wall = _plane("backdrop", 30.0, made)
-            angle = math.radians(desc["backdrop"]["azimuth_deg"])
-            d = desc["backdrop"]["distance_m"]
+    def _build(self, scene: Scene, people: list[PersonMesh], made: list) -> None:
+        ground = _plane("ground", scene.ground.size_m, made)
+        ground.data.materials.append(_material("ground", scene.ground.material, made))
+        if scene.backdrop is not None:
+            backdrop = scene.backdrop
+            wall = _plane("backdrop", backdrop.size_m, made)
+            angle = math.radians(backdrop.azimuth_deg)
             wall.rotation_euler = (math.pi / 2, 0.0, angle)
-            wall.location = (-d * math.sin(angle), d * math.cos(angle), 0.0)
-            wall.data.materials.append(_material("backdrop", desc["backdrop"]["albedo"], 0.9, made))
-        for index, (spec, person) in enumerate(zip(desc["persons"], people), start=1):
-            look = spec["appearance"]
-            colours = {
-                "skin": (look["skin"], 0.55), "eyes": ([0.55, 0.5, 0.45], 0.2),
-                "top": (look["top"], look["cloth_roughness"]), "bottom": (look["bottom"], look["cloth_roughness"]),
-                "shoes": ([c * 0.3 for c in look["bottom"]], 0.6), "skirt": (look["skirt"], look["cloth_roughness"]),
-                "hair": (look["hair"], 0.45),
-            }
+            wall.location = (-backdrop.distance_m * math.sin(angle), backdrop.distance_m * math.cos(angle), 0.0)
+            wall.data.materials.append(_material("backdrop", backdrop.material, made))
+        for index, (spec, person) in enumerate(zip(scene.persons, people), start=1):
             for part, faces in person.parts.items():
-                if not len(faces):
-                    continue
-                colour, roughness = colours[part]
-                material = _material(f"p{index}-{part}", colour, roughness, made, skin=part == "skin")
-                _mesh_object(f"p{index}-{part}", person.vertices, faces, material, index, made)
+                if len(faces):
+                    material = _material(f"p{index}-{part}", spec.materials[part], made)
+                    _mesh_object(f"p{index}-{part}", person.vertices, faces, material, index, made)
 
-    def _render_view(self, desc, view_index, view, centre, radius, lights, light_files, made) -> dict:
-        camera = self._camera(view, centre, radius, made)
+    def _render_view(self, scene: Scene, view_index: int, view: View, made: list) -> dict:
+        if view.camera is None or view.camera.resolution != self.settings.resolution:
+            raise ValueError(f"view {view_index} has no camera framed at {self.settings.resolution} px; "
+                             "call datagen.cameras.frame_views first")
+        camera = self._camera(view.camera, made)
         out: dict = {"photos": []}
-        for photo_index, photo in enumerate(view["photos"]):
-            self._set_world(lights[photo["illumination"]], photo, light_files, made)
-            self.scene.cycles.seed = (desc["render_seed"] + 1009 * view_index + 31 * photo_index) % (2**31)
+        for photo_index, photo in enumerate(view.photos):
+            self._set_world(photo, made)
+            self.scene.cycles.seed = (scene.render_seed + 1009 * view_index + 31 * photo_index) % (2**31)
             passes = self._render()
             if photo_index == 0:
                 out.update(self._data_passes(passes, camera))
-            out["photos"].append(tonemap_photo(passes["combined"], key=photo["exposure_key"]))
-        out["K"], out["cam_to_world"] = _intrinsics(camera, self.settings.resolution), _cam_to_world_cv(camera)
+            out["photos"].append(tonemap_photo(passes["combined"], key=photo.exposure_key))
         return out
 
     def _render(self) -> dict[str, np.ndarray]:
@@ -175,85 +168,85 @@ class Renderer:
             "mask": np.rint(passes["index"]).astype(np.uint8),
         }
 
-    def _camera(self, view: dict, centre: np.ndarray, radius: float, made: list):
+    def _camera(self, spec: Camera, made: list):
+        """A Blender camera with the description's lens and pose (OpenCV axes -> Blender's)."""
         data = bpy.data.cameras.new("camera")
         made.append(data)
-        data.lens = view["focal_mm"]
-        data.sensor_width = view["sensor_mm"]
+        data.lens = spec.focal_mm
+        data.sensor_width = spec.sensor_mm
         data.sensor_fit = "HORIZONTAL"
-        data.clip_start = 0.05
-        data.clip_end = 500.0
+        data.clip_start, data.clip_end = spec.clip_m
         camera = bpy.data.objects.new("camera", data)
         made.append(camera)
         self.scene.collection.objects.link(camera)
-        half_fov = math.atan(view["sensor_mm"] / 2 / view["focal_mm"])
-        distance = radius * view["margin"] / math.sin(half_fov)
-        az, el = math.radians(view["azimuth_deg"]), math.radians(view["elevation_deg"])
-        target = centre + np.array(view["look_at_jitter"]) * radius
-        position = target + distance * np.array([math.sin(az) * math.cos(el), -math.cos(az) * math.cos(el), math.sin(el)])
-        position[2] = max(position[2], 0.15)  # never below the ground
-        direction = mathutils.Vector(target - position)
-        rotation = direction.to_track_quat("-Z", "Y").to_matrix().to_4x4()
-        roll = mathutils.Matrix.Rotation(math.radians(view["roll_deg"]), 4, "Z")
-        camera.matrix_world = mathutils.Matrix.Translation(mathutils.Vector(position)) @ rotation @ roll
+        camera.matrix_world = mathutils.Matrix((np.array(spec.cam_to_world) @ np.diag([1.0, -1.0, -1.0, 1.0])).tolist())
         self.scene.camera = camera
         bpy.context.view_layer.update()
         return camera
 
-    def _set_world(self, entry: dict, photo: dict, light_files: dict, made: list) -> None:
-        world = bpy.data.worlds.new(f"world-{entry['id']}")
+    def _set_world(self, photo: PhotoLight, made: list) -> None:
+        light = photo.light
+        world = bpy.data.worlds.new(f"world-{light.id}")
         made.append(world)
         nodes, links = world.node_tree.nodes, world.node_tree.links
         nodes.clear()
         output = nodes.new("ShaderNodeOutputWorld")
         background = nodes.new("ShaderNodeBackground")
-        params = entry["params"]
-        background.inputs["Strength"].default_value = params.get("strength", 1.0) * photo["strength"]
-        rotation = math.radians(photo["rotation_deg"])
-        if entry["kind"] == "hdri_file":
-            image = self._images.get(entry["id"])
-            if image is None:
-                image = bpy.data.images.load(light_files[entry["id"]], check_existing=True)
-                self._images[entry["id"]] = image
-            texture = nodes.new("ShaderNodeTexEnvironment")
-            texture.image = image
-            coords = nodes.new("ShaderNodeTexCoord")
-            mapping = nodes.new("ShaderNodeMapping")
-            mapping.inputs["Rotation"].default_value = (0.0, 0.0, rotation)
-            links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
-            links.new(mapping.outputs["Vector"], texture.inputs["Vector"])
-            links.new(texture.outputs["Color"], background.inputs["Color"])
-        elif entry["kind"] == "sky":
-            sky = nodes.new("ShaderNodeTexSky")
-            sky.sky_type = params["sky_type"]
-            sky.sun_elevation = math.radians(params["sun_elevation_deg"])
-            sky.sun_rotation = rotation
-            for name in ("air_density", "aerosol_density", "ozone_density"):
-                if name in params:
-                    setattr(sky, name, params[name])
-            links.new(sky.outputs["Color"], background.inputs["Color"])
-        else:  # overcast: CIE overcast luminance (1 + 2 sin(elevation)) / 3 times the zenith value
-            coords = nodes.new("ShaderNodeTexCoord")
-            split = nodes.new("ShaderNodeSeparateXYZ")
-            clamp = nodes.new("ShaderNodeMath")
-            clamp.operation = "MAXIMUM"
-            clamp.inputs[1].default_value = 0.0
-            ramp = nodes.new("ShaderNodeMath")
-            ramp.operation = "MULTIPLY_ADD"
-            ramp.inputs[1].default_value = 2.0 / 3.0
-            ramp.inputs[2].default_value = 1.0 / 3.0
-            tint = nodes.new("ShaderNodeMixRGB")
-            tint.blend_type = "MULTIPLY"
-            tint.inputs["Fac"].default_value = 1.0
-            tint.inputs["Color2"].default_value = (*params["tint"], 1.0)
-            links.new(coords.outputs["Generated"], split.inputs["Vector"])
-            links.new(split.outputs["Z"], clamp.inputs[0])
-            links.new(clamp.outputs["Value"], ramp.inputs[0])
-            links.new(ramp.outputs["Value"], tint.inputs["Color1"])
-            links.new(tint.outputs["Color"], background.inputs["Color"])
-            background.inputs["Strength"].default_value *= params["zenith_radiance"]
+        background.inputs["Strength"].default_value = light.params.get("strength", 1.0) * photo.strength
+        colour = _WORLDS[light.kind](self, nodes, links, light, photo, background)
+        links.new(colour, background.inputs["Color"])
         links.new(background.outputs["Background"], output.inputs["Surface"])
         self.scene.world = world
+
+    def _world_hdri_file(self, nodes, links, light: Light, photo: PhotoLight, background):
+        """An equirectangular HDRI turned by the photo's rotation."""
+        image = self._images.get(light.id)
+        if image is None:
+            image = bpy.data.images.load(light.file, check_existing=True)
+            self._images[light.id] = image
+        texture = nodes.new("ShaderNodeTexEnvironment")
+        texture.image = image
+        coords = nodes.new("ShaderNodeTexCoord")
+        mapping = nodes.new("ShaderNodeMapping")
+        mapping.inputs["Rotation"].default_value = (0.0, 0.0, math.radians(photo.rotation_deg))
+        links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
+        links.new(mapping.outputs["Vector"], texture.inputs["Vector"])
+        return texture.outputs["Color"]
+
+    def _world_sky(self, nodes, links, light: Light, photo: PhotoLight, background):
+        """Blender's Sky Texture, the sun turned by the photo's rotation."""
+        params = light.params
+        sky = nodes.new("ShaderNodeTexSky")
+        sky.sky_type = params["sky_type"]
+        sky.sun_elevation = math.radians(params["sun_elevation_deg"])
+        sky.sun_rotation = math.radians(photo.rotation_deg)
+        for name in ("air_density", "aerosol_density", "ozone_density"):
+            if name in params:
+                setattr(sky, name, params[name])
+        return sky.outputs["Color"]
+
+    def _world_overcast(self, nodes, links, light: Light, photo: PhotoLight, background):
+        """CIE overcast sky: luminance ``(1 + 2 sin(elevation)) / 3`` times the zenith value, tinted."""
+        params = light.params
+        coords = nodes.new("ShaderNodeTexCoord")
+        split = nodes.new("ShaderNodeSeparateXYZ")
+        clamp = nodes.new("ShaderNodeMath")
+        clamp.operation = "MAXIMUM"
+        clamp.inputs[1].default_value = 0.0
+        ramp = nodes.new("ShaderNodeMath")
+        ramp.operation = "MULTIPLY_ADD"
+        ramp.inputs[1].default_value = 2.0 / 3.0
+        ramp.inputs[2].default_value = 1.0 / 3.0
+        tint = nodes.new("ShaderNodeMixRGB")
+        tint.blend_type = "MULTIPLY"
+        tint.inputs["Fac"].default_value = 1.0
+        tint.inputs["Color2"].default_value = (*params["tint"], 1.0)
+        links.new(coords.outputs["Generated"], split.inputs["Vector"])
+        links.new(split.outputs["Z"], clamp.inputs[0])
+        links.new(clamp.outputs["Value"], ramp.inputs[0])
+        links.new(ramp.outputs["Value"], tint.inputs["Color1"])
+        background.inputs["Strength"].default_value *= params["zenith_radiance"]
+        return tint.outputs["Color"]
 
     def _clear(self, made: list) -> None:
         """Remove everything the scene made, then purge orphans (meshes, materials, images)."""
@@ -320,16 +313,16 @@ def _mesh_object(name: str, vertices: np.ndarray, faces: np.ndarray, material, p
     return obj
 
 
-def _material(name: str, colour, roughness: float, made: list, *, skin: bool = False):
+def _material(name: str, spec: Material, made: list):
     material = bpy.data.materials.new(name)
     made.append(material)
     bsdf = material.node_tree.nodes.get("Principled BSDF")
-    bsdf.inputs["Base Color"].default_value = (*colour, 1.0)
-    bsdf.inputs["Roughness"].default_value = roughness
-    if skin:  # a little subsurface scattering keeps skin from looking like plastic
-        bsdf.inputs["Subsurface Weight"].default_value = 0.15
-        bsdf.inputs["Subsurface Radius"].default_value = (1.0, 0.35, 0.2)
-        bsdf.inputs["Subsurface Scale"].default_value = 0.01
+    bsdf.inputs["Base Color"].default_value = (*spec.colour, 1.0)
+    bsdf.inputs["Roughness"].default_value = spec.roughness
+    if spec.subsurface > 0:
+        bsdf.inputs["Subsurface Weight"].default_value = spec.subsurface
+        bsdf.inputs["Subsurface Radius"].default_value = spec.subsurface_radius
+        bsdf.inputs["Subsurface Scale"].default_value = spec.subsurface_scale_m
     return material
 
 
@@ -345,21 +338,5 @@ def _split_passes(channels: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     }
 
 
-def _bounding_sphere(people: list[PersonMesh]) -> tuple[np.ndarray, float]:
-    points = np.concatenate([p.vertices for p in people])
-    low, high = points.min(axis=0), points.max(axis=0)
-    centre = (low + high) / 2
-    return centre, float(np.linalg.norm(points - centre, axis=1).max())
-
-
-def _intrinsics(camera, resolution: int) -> list[list[float]]:
-    """OpenCV K (top-left pixel centre at (0, 0)) of a square render with horizontal fit."""
-    f = camera.data.lens / camera.data.sensor_width * resolution
-    c = resolution / 2 - 0.5
-    return [[f, 0.0, c], [0.0, f, c], [0.0, 0.0, 1.0]]
-
-
-def _cam_to_world_cv(camera) -> list[list[float]]:
-    """Camera-to-world with OpenCV camera axes (x right, y down, z forward)."""
-    matrix = np.array(camera.matrix_world) @ np.diag([1.0, -1.0, -1.0, 1.0])
-    return matrix.tolist()
+# One small function per light kind of the manifest; each returns the colour socket.
+_WORLDS = {"hdri_file": Renderer._world_hdri_file, "sky": Renderer._world_sky, "overcast": Renderer._world_overcast}

@@ -19,6 +19,8 @@ from pathlib import Path
 import numpy as np
 import scipy.spatial
 
+from datagen.scene import Person
+
 CACHE_ROOT = Path(os.environ.get("PHOTO2RELIEF_CACHE", Path(__file__).resolve().parents[1] / ".cache"))
 # Body parts by the strongest skinning bone of a vertex, for cutting the tights shell.
 _TOP_BONES = ("spine04", "spine03", "spine02", "spine01", "clavicle", "shoulder01")
@@ -52,13 +54,11 @@ class PersonMesh:
         parts: part name -> ``(F, 3)`` int32 triangles into ``vertices``; parts are
             ``skin``, ``eyes``, ``top``, ``bottom``, ``shoes`` and optionally ``skirt``, ``hair``.
         pose_index: which of the person's candidate poses was used.
-        colliding_triangles: the self-intersection count of that pose.
     """
 
     vertices: np.ndarray
     parts: dict[str, np.ndarray]
     pose_index: int
-    colliding_triangles: int
 
 
 class BodyModel:
@@ -89,11 +89,11 @@ class BodyModel:
         self._groups = _obj_face_groups(Path(anny.__file__).parent / "data" / "mpfb2" / "3dobjs" / "base.obj",
                                         self.model.base_mesh_vertex_indices.numpy())
 
-    def person(self, spec: dict) -> PersonMesh:
-        """The posed, dressed, placed mesh of one person description (see datagen.sampling)."""
+    def person(self, spec: Person) -> PersonMesh:
+        """The posed, dressed, placed mesh of one person of a scene description."""
         torch = self._torch
-        phenotype = {k: torch.tensor([float(v)], dtype=torch.float64) for k, v in spec["phenotype"].items()}
-        for index, pose in enumerate(spec["pose_candidates"]):
+        phenotype = {k: torch.tensor([float(v)], dtype=torch.float64) for k, v in spec.phenotype.items()}
+        for index, pose in enumerate(spec.pose_candidates):
             with torch.no_grad():
                 out = self.model(pose_parameters=self._pose_matrices(pose), phenotype_kwargs=phenotype)
                 vertices = out["vertices"][0]
@@ -101,12 +101,12 @@ class BodyModel:
             if colliding <= MAX_COLLIDING_TRIANGLES:
                 break
         else:
-            raise PoseError(f"all {len(spec['pose_candidates'])} candidate poses intersect themselves")
+            raise PoseError(f"all {len(spec.pose_candidates)} candidate poses intersect themselves")
         vertices = vertices.numpy()
-        parts = self._dress(spec["appearance"])
+        parts = self._dress(spec)
         vertices = _offset_cloth(vertices, parts)
-        vertices = _place(vertices, spec["yaw_deg"], spec["position_m"])
-        return PersonMesh(vertices.astype(np.float32), parts, index, colliding)
+        vertices = _place(vertices, spec.yaw_deg, spec.position_m)
+        return PersonMesh(vertices.astype(np.float32), parts, index)
 
     def _pose_matrices(self, pose: dict[str, list[float]]) -> dict:
         torch = self._torch
@@ -119,17 +119,17 @@ class BodyModel:
             matrices[bone] = torch.tensor(m[None], dtype=torch.float64)
         return matrices
 
-    def _dress(self, appearance: dict) -> dict[str, np.ndarray]:
+    def _dress(self, spec: Person) -> dict[str, np.ndarray]:
         groups = self._groups
         tights = groups["helper-tights"]
         bone = self._bone_of_vertex
         face_bone = np.array([_family(b) for b in bone[tights[:, 0]]])
         top = set(_TOP_BONES)
-        if appearance["sleeves"] in ("short", "long"):
+        if spec.sleeves in ("short", "long"):
             top |= set(_SLEEVE_SHORT)
-        if appearance["sleeves"] == "long":
+        if spec.sleeves == "long":
             top |= set(_SLEEVE_LONG)
-        bottom = set(_BOTTOM_BONES) | (set(_LEG_LONG) if appearance["legs"] == "long" else set())
+        bottom = set(_BOTTOM_BONES) | (set(_LEG_LONG) if spec.legs == "long" else set())
         parts = {
             "skin": groups["body"],
             "eyes": np.concatenate([groups["helper-l-eye"], groups["helper-r-eye"]]),
@@ -137,10 +137,10 @@ class BodyModel:
             "bottom": tights[np.isin(face_bone, list(bottom))],
             "shoes": tights[np.isin(face_bone, list(_SHOE_BONES))],
         }
-        if appearance.get("skirt") is not None:
+        if spec.skirt:
             parts["skirt"] = groups["helper-skirt"]
             del parts["bottom"]  # bare legs under a skirt; trousers would show through it
-        if appearance.get("hair") is not None:
+        if spec.hair:
             parts["hair"] = groups["helper-hair"]
         return {name: faces.astype(np.int32) for name, faces in parts.items()}
 

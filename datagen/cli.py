@@ -10,7 +10,7 @@ from pathlib import Path
 import click
 
 from datagen.config import BuildConfig, RenderSettings
-from datagen.shards import verify_dataset
+from relief.shards import verify_dataset
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"], "show_default": True})

@@ -1,26 +1,19 @@
-"""The illumination manifest (``hdri_manifest.json``): loading, path resolution, checksums.
+"""The light files of the illumination manifest: path resolution and checksums.
 
-An entry is ``{"id", "kind", "params", "source", "license", "split"}`` plus, for
-``kind = "hdri_file"``, ``"path"`` and ``"sha256"``. Paths starting with ``blender:`` are
-inside the installed bpy's data files (found without importing bpy); other relative paths
-are relative to the manifest. ``kind = "sky"`` is Blender's procedural Sky Texture and
-``kind = "overcast"`` a CIE overcast dome; both need no file. Pure Python.
+The manifest itself (its entries and their shape) is read by :mod:`relief.manifest`. An
+``hdri_file`` entry's ``path`` starting with ``blender:`` is inside the installed bpy's
+data files (found without importing bpy); other relative paths are relative to the
+manifest. Pure Python.
 """
 
 from __future__ import annotations
 
-import hashlib
 import importlib.util
-import json
 from pathlib import Path
 
-MANIFEST_PATH = Path(__file__).resolve().parents[1] / "hdri_manifest.json"
-KINDS = ("hdri_file", "sky", "overcast")
-SPLITS = ("train", "validation")
-
-
-class ManifestError(ValueError):
-    """A bad manifest entry or a light file that is missing or fails its checksum."""
+from datagen.scene import Light
+from relief.atomic import sha256_of
+from relief.manifest import MANIFEST_PATH, ManifestError
 
 
 def blender_datafiles() -> Path:
@@ -32,31 +25,6 @@ def blender_datafiles() -> Path:
     if not candidates:
         raise ManifestError(f"no datafiles folder beside {spec.origin}")
     return candidates[-1]
-
-
-def load_manifest(path: str | Path = MANIFEST_PATH) -> list[dict]:
-    """The manifest's entries, checked for shape (not yet for file checksums)."""
-    path = Path(path)
-    try:
-        entries = json.loads(path.read_text())["illuminations"]
-    except (OSError, ValueError, KeyError) as error:
-        raise ManifestError(f"{path}: cannot read the illumination list ({error})") from None
-    seen = set()
-    for entry in entries:
-        where = f"{path}: entry {entry.get('id', '?')!r}"
-        for key in ("id", "kind", "params", "source", "license", "split"):
-            if key not in entry:
-                raise ManifestError(f"{where} lacks {key!r}")
-        if entry["id"] in seen:
-            raise ManifestError(f"{where}: the id appears twice")
-        seen.add(entry["id"])
-        if entry["kind"] not in KINDS:
-            raise ManifestError(f"{where}: kind must be one of {', '.join(KINDS)}")
-        if entry["split"] not in SPLITS:
-            raise ManifestError(f"{where}: split must be one of {', '.join(SPLITS)}")
-        if entry["kind"] == "hdri_file" and not {"path", "sha256"} <= set(entry):
-            raise ManifestError(f"{where}: an hdri_file entry needs 'path' and 'sha256'")
-    return entries
 
 
 def resolve_path(entry: dict, manifest_path: str | Path = MANIFEST_PATH) -> Path:
@@ -92,9 +60,8 @@ def verify_files(entries: list[dict], manifest_path: str | Path = MANIFEST_PATH)
     return resolved
 
 
-def sha256_of(path: str | Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
+def resolve_lights(entries: list[dict], files: dict[str, str], *, split: str | None = None) -> list[Light]:
+    """Manifest entries as :class:`datagen.scene.Light` (with their verified files), optionally one split."""
+    return [Light(id=e["id"], kind=e["kind"], params=e["params"], split=e["split"], sha256=e.get("sha256"),
+                  file=files.get(e["id"]))
+            for e in entries if split is None or e["split"] == split]

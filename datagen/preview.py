@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from datagen.shards import Sample, iter_dataset
+from relief.shards import Sample, iter_dataset
 from datagen.tonemap import srgb_uint8
 from relief.atomic import atomic_path
 

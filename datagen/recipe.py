@@ -1,61 +1,145 @@
-"""Scene recipes: the reviewable TOML files in ``blender_scenes/`` as a frozen dataclass.
+"""Scene recipes: the reviewable TOML files in ``blender_scenes/`` as frozen dataclasses.
 
-A recipe states the ranges that scene sampling draws from (people, ground, backdrop,
-cameras, lights); the build's other settings (resolution, samples, seed) come from the
-command line. Pure Python: no bpy, no torch.
+A recipe states everything scene sampling draws from or decides (people, materials, ground,
+backdrop, cameras, lights), one TOML table per section below; the build's other settings
+(resolution, samples, seed) come from the command line. Its :func:`recipe_sha256` is
+recorded with every build, so a folder is never resumed with another recipe. Pure Python.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+import json
 import tomllib
+import typing
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 RECIPE_DIR = Path(__file__).resolve().parents[1] / "blender_scenes"
 
 Range = tuple[float, float]
+Weights = dict[str, float]
+RGB = tuple[float, float, float]
 
 
 @dataclass(frozen=True)
-class Recipe:
-    """Sampling ranges for one kind of scene; see ``blender_scenes/default.toml``."""
-
-    name: str
-    person_count_weights: dict[str, float]
-    age_group_weights: dict[str, float]
-    age_group_values: dict[str, Range]
-    pose_weights: dict[str, float]
+class PersonsRecipe:
+    count_weights: Weights
+    age_groups: dict[str, dict]  # name -> {"weight", "anny_age": [low, high]}
+    pose_weights: Weights
+    yaw_deg: Range
     gap_m: Range
     depth_spread_m: Range
     skirt_probability: float
     hair_probability: float
-    sleeve_weights: dict[str, float]
-    leg_weights: dict[str, float]
-    ground_albedo: Range
-    ground_roughness: Range
-    backdrop_probability: float
-    backdrop_distance_m: Range
-    backdrop_albedo: Range
+    sleeve_weights: Weights
+    leg_weights: Weights
+
+    @property
+    def age_group_weights(self) -> Weights:
+        return {name: float(group["weight"]) for name, group in self.age_groups.items()}
+
+    def age_range(self, group: str) -> Range:
+        low, high = self.age_groups[group]["anny_age"]
+        return float(low), float(high)
+
+
+@dataclass(frozen=True)
+class MaterialsRecipe:
+    cloth_roughness: Range
+    skin_roughness: float
+    skin_subsurface: float
+    skin_subsurface_radius: RGB
+    skin_subsurface_scale_m: float
+    eye_colour: RGB
+    eye_roughness: float
+    shoe_darkening: float
+    shoe_roughness: float
+    hair_roughness: float
+
+
+@dataclass(frozen=True)
+class GroundRecipe:
+    size_m: float
+    albedo: Range
+    roughness: Range
+
+
+@dataclass(frozen=True)
+class BackdropRecipe:
+    probability: float
+    size_m: float
+    distance_m: Range
     azimuth_deg: Range
+    albedo: Range
+    roughness: float
+
+
+@dataclass(frozen=True)
+class CameraRecipe:
+    views: int
+    azimuth_deg: Range
+    azimuth_limit_with_backdrop_deg: float
     elevation_deg: Range
+    min_height_m: float
     focal_mm: Range
     sensor_mm: float
     framing_margin: Range
     look_at_jitter: float
-    views: int
-    photos_per_view: int
-    light_strength: Range
+    roll_sd_deg: float
+    clip_m: Range
+
+
+@dataclass(frozen=True)
+class LightsRecipe:
+    per_view: int
+    strength: Range
     exposure_key: Range
 
+
+@dataclass(frozen=True)
+class Recipe:
+    """One kind of scene; see ``blender_scenes/default.toml`` for the meaning of each key."""
+
+    name: str
+    persons: PersonsRecipe
+    materials: MaterialsRecipe
+    ground: GroundRecipe
+    backdrop: BackdropRecipe
+    camera: CameraRecipe
+    lights: LightsRecipe
+
     def as_dict(self) -> dict:
-        return asdict(self)
+        """Plain JSON types (tuples become lists), as recorded in build.json and shards."""
+        return json.loads(json.dumps(asdict(self)))
+
+
+def recipe_sha256(recipe: Recipe) -> str:
+    """A digest of the recipe's content (key order and file formatting do not enter)."""
+    return hashlib.sha256(json.dumps(recipe.as_dict(), sort_keys=True).encode()).hexdigest()
+
+
+def recipe_differences(old: dict, new: dict, prefix: str = "") -> list[str]:
+    """``section.key: old -> new`` for every value that differs between two ``as_dict`` records."""
+    lines = []
+    for key in sorted(set(old) | set(new)):
+        a, b = old.get(key), new.get(key)
+        if isinstance(a, dict) and isinstance(b, dict):
+            lines += recipe_differences(a, b, f"{prefix}{key}.")
+        elif a != b:
+            lines.append(f"{prefix}{key}: {json.dumps(a)} -> {json.dumps(b)}")
+    return lines
+
+
+_SECTIONS = {f.name: f.type for f in dataclasses.fields(Recipe) if f.name != "name"}
 
 
 def load_recipe(name_or_path: str | Path) -> Recipe:
     """Load ``blender_scenes/<name>.toml`` or a TOML file at a path.
 
     Raises:
-        ValueError: a missing file, a missing or unknown key, or a bad range, named in one line.
+        ValueError: a missing file, a missing or unknown key, or a bad value, named in one line.
     """
     path = Path(name_or_path)
     if path.suffix != ".toml":
@@ -67,48 +151,68 @@ def load_recipe(name_or_path: str | Path) -> Recipe:
         raw = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as error:
         raise ValueError(f"{path}: not valid TOML ({error})") from None
-    try:
-        persons, ground, backdrop, camera, lights = (raw[k] for k in ("persons", "ground", "backdrop", "camera", "lights"))
-        recipe = Recipe(
-            name=raw["name"],
-            person_count_weights={str(k): float(v) for k, v in persons["count_weights"].items()},
-            age_group_weights={k: float(v["weight"]) for k, v in persons["age_groups"].items()},
-            age_group_values={k: _range(v["anny_age"]) for k, v in persons["age_groups"].items()},
-            pose_weights=dict(persons["pose_weights"]),
-            gap_m=_range(persons["gap_m"]),
-            depth_spread_m=_range(persons["depth_spread_m"]),
-            skirt_probability=float(persons["skirt_probability"]),
-            hair_probability=float(persons["hair_probability"]),
-            sleeve_weights=dict(persons["sleeve_weights"]),
-            leg_weights=dict(persons["leg_weights"]),
-            ground_albedo=_range(ground["albedo"]),
-            ground_roughness=_range(ground["roughness"]),
-            backdrop_probability=float(backdrop["probability"]),
-            backdrop_distance_m=_range(backdrop["distance_m"]),
-            backdrop_albedo=_range(backdrop["albedo"]),
-            azimuth_deg=_range(camera["azimuth_deg"]),
-            elevation_deg=_range(camera["elevation_deg"]),
-            focal_mm=_range(camera["focal_mm"]),
-            sensor_mm=float(camera["sensor_mm"]),
-            framing_margin=_range(camera["framing_margin"]),
-            look_at_jitter=float(camera["look_at_jitter"]),
-            views=int(camera["views"]),
-            photos_per_view=int(lights["per_view"]),
-            light_strength=_range(lights["strength"]),
-            exposure_key=_range(lights["exposure_key"]),
-        )
-    except KeyError as error:
-        raise ValueError(f"{path}: missing key {error}; compare with blender_scenes/default.toml") from None
-    for label, weights in (("count_weights", recipe.person_count_weights), ("pose_weights", recipe.pose_weights)):
-        if not weights or min(weights.values()) < 0 or sum(weights.values()) <= 0:
-            raise ValueError(f"{path}: {label} must be non-negative weights with a positive sum")
-    if not set(recipe.person_count_weights) <= {"1", "2", "3"}:
-        raise ValueError(f"{path}: count_weights keys must be 1, 2 or 3 persons")
+    hints = typing.get_type_hints(Recipe)
+    unknown = sorted(set(raw) - set(hints))
+    if unknown:
+        raise ValueError(f"{path}: unknown key(s) {', '.join(unknown)}; compare with blender_scenes/default.toml")
+    if "name" not in raw:
+        raise ValueError(f"{path}: missing key 'name'; compare with blender_scenes/default.toml")
+    sections = {}
+    for section in _SECTIONS:
+        if section not in raw:
+            raise ValueError(f"{path}: missing key [{section}]; compare with blender_scenes/default.toml")
+        sections[section] = _section(hints[section], raw[section], f"{path}: [{section}]")
+    recipe = Recipe(name=str(raw["name"]), **sections)
+    _check(recipe, path)
     return recipe
 
 
-def _range(value) -> Range:
-    low, high = (float(v) for v in value)
-    if low > high:
-        raise ValueError(f"range {value} has its low end above its high end")
-    return (low, high)
+def _section(cls, table: dict, where: str):
+    hints = typing.get_type_hints(cls)
+    unknown = sorted(set(table) - set(hints))
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {', '.join(unknown)}; compare with blender_scenes/default.toml")
+    values = {}
+    for key, kind in hints.items():
+        if key not in table:
+            raise ValueError(f"{where}: missing key {key!r}; compare with blender_scenes/default.toml")
+        try:
+            values[key] = _convert(kind, table[key])
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"{where}: {key} = {table[key]!r}: {error}") from None
+    return cls(**values)
+
+
+def _convert(kind, value):
+    if kind is float:
+        return float(value)
+    if kind is int:
+        if isinstance(value, bool) or int(value) != value:
+            raise ValueError("must be a whole number")
+        return int(value)
+    if kind in (Range, RGB):
+        items = tuple(float(v) for v in value)
+        size = 2 if kind == Range else 3
+        if len(items) != size:
+            raise ValueError(f"must be a list of {size} numbers")
+        if kind == Range and items[0] > items[1]:
+            raise ValueError("the low end is above the high end")
+        return items
+    if kind == Weights:
+        return {str(k): float(v) for k, v in dict(value).items()}
+    return dict(value)
+
+
+def _check(recipe: Recipe, path: Path) -> None:
+    persons = recipe.persons
+    for label, weights in (("count_weights", persons.count_weights), ("pose_weights", persons.pose_weights),
+                           ("age_groups", persons.age_group_weights), ("sleeve_weights", persons.sleeve_weights),
+                           ("leg_weights", persons.leg_weights)):
+        if not weights or min(weights.values()) < 0 or sum(weights.values()) <= 0:
+            raise ValueError(f"{path}: {label} must be non-negative weights with a positive sum")
+    if not set(persons.count_weights) <= {"1", "2", "3"}:
+        raise ValueError(f"{path}: count_weights keys must be 1, 2 or 3 persons")
+    for group in persons.age_groups:
+        persons.age_range(group)
+    if recipe.camera.views < 1 or recipe.lights.per_view < 1:
+        raise ValueError(f"{path}: camera.views and lights.per_view must be at least 1")

@@ -1,4 +1,4 @@
-"""Atomic file writes: write to a temporary name in the target folder, then rename.
+"""Atomic file writes (write to a temporary name in the target folder, then rename) and file checksums.
 
 A reader (or a resumed job) therefore sees either the old file, no file, or the complete
 new one, never a half-written one, even if the writer is killed.
@@ -7,6 +7,7 @@ new one, never a half-written one, even if the writer is killed.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 from pathlib import Path
 
@@ -35,3 +36,12 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically."""
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
+
+
+def sha256_of(path: str | os.PathLike) -> str:
+    """The SHA-256 hex digest of a file's bytes, read in 1 MiB blocks."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()

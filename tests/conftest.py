@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from hypothesis import settings
 
-from datagen.shards import Sample
+from relief.shards import Sample
 
 # Property tests check values, not speed: on a loaded 2-core machine one example can take
 # longer than hypothesis' default 200 ms deadline, which would fail the test for nothing.

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 
-from datagen.shards import Sample, write_shard
+from relief.shards import Sample, write_shard
 
 TRAIN_LIGHTS = ("hdri-city", "sky-clear-sun20")
 VALIDATION_LIGHT = "hdri-courtyard"

@@ -31,24 +31,38 @@ def _sphere_person(centre, radius):
     from datagen.bodies import PersonMesh
 
     sphere = trimesh.creation.icosphere(subdivisions=5, radius=radius)
-    return PersonMesh((sphere.vertices + centre).astype(np.float32), {"skin": sphere.faces.astype(np.int32)}, 0, 0)
+    return PersonMesh((sphere.vertices + centre).astype(np.float32), {"skin": sphere.faces.astype(np.int32)}, 0)
+
+
+def _sphere_scene(lights):
+    """Two 'persons' (spheres) on the ground under an overcast sky, one view; cameras not yet placed."""
+    from datagen.scene import Ground, Material, Person, PhotoLight, Scene, Shot, View
+
+    skin = Material((0.5, 0.4, 0.3), 0.5)
+    person = Person(age_group="adult", phenotype={}, pose_family="standing", pose_candidates=(), yaw_deg=0.0,
+                    position_m=(0.0, 0.0), footprint_m=0.3, sleeves="none", legs="shorts", skirt=False, hair=False,
+                    materials={"skin": skin})
+    shot = Shot(azimuth_deg=20.0, elevation_deg=15.0, focal_mm=50.0, sensor_mm=36.0, margin=1.1,
+                look_at_jitter=(0.0, 0.0, 0.0), roll_deg=3.0, min_height_m=0.15, clip_m=(0.05, 500.0))
+    photo = PhotoLight(light=lights["overcast-0"], rotation_deg=0.0, strength=1.0, exposure_key=0.18)
+    return Scene(seed=0, scene=0, attempt=0, recipe="test", render_seed=5, persons=(person, person),
+                 ground=Ground(80.0, Material((0.3, 0.3, 0.3), 0.8)), backdrop=None, views=(View(shot, (photo,)),))
 
 
 def test_known_geometry_gives_the_expected_depth_and_mask_ids(renderer):
-    from datagen.lights import load_manifest
+    from datagen.cameras import frame_views
+    from datagen.lights import resolve_lights
+    from relief.manifest import load_manifest
 
-    lights = {e["id"]: e for e in load_manifest()}
+    lights = {light.id: light for light in resolve_lights(load_manifest(), {})}
     spheres = [(np.array([-0.6, 0.0, 0.5]), 0.5), (np.array([0.7, 0.8, 0.4]), 0.4)]
-    look = {"skin": [0.5, 0.4, 0.3], "top": [0, 0, 0], "bottom": [0, 0, 0], "skirt": None, "hair": None, "cloth_roughness": 0.5}
-    view = {"azimuth_deg": 20.0, "elevation_deg": 15.0, "focal_mm": 50.0, "sensor_mm": 36.0, "margin": 1.1,
-            "look_at_jitter": [0.0, 0.0, 0.0], "roll_deg": 3.0,
-            "photos": [{"illumination": "overcast-0", "rotation_deg": 0.0, "strength": 1.0, "exposure_key": 0.18}]}
-    desc = {"render_seed": 5, "persons": [{"appearance": look}, {"appearance": look}],
-            "ground": {"albedo": [0.3, 0.3, 0.3], "roughness": 0.8}, "backdrop": None, "views": [view]}
-    (out,) = renderer.render_scene(desc, [_sphere_person(c, r) for c, r in spheres], lights, {})
+    people = [_sphere_person(c, r) for c, r in spheres]
+    scene = frame_views(_sphere_scene(lights), np.concatenate([p.vertices for p in people]), 64)
+    (out,) = renderer.render(scene, people)
+    camera = scene.views[0].camera
     depth, mask = out["depth"], out["mask"]
     assert set(np.unique(mask)) == {0, 1, 2}
-    K, cam_to_world = np.array(out["K"]), np.array(out["cam_to_world"])
+    K, cam_to_world = np.array(camera.K), np.array(camera.cam_to_world)
     v, u = np.mgrid[0:64, 0:64]
     rays = np.stack([u, v, np.ones_like(u)], -1) @ np.linalg.inv(K).T  # z = 1 in the camera frame
     points = (rays * depth[..., None]).reshape(-1, 3)
@@ -87,7 +101,7 @@ def _shard_bytes(root):
 def _content(root):
     """Every sample's arrays as bytes and its metadata, less the fields that name the build
     (how many scenes, which worker), which differ by design between the builds compared."""
-    from datagen.shards import iter_dataset
+    from relief.shards import iter_dataset
 
     content = {}
     for sample in iter_dataset(root):
@@ -100,7 +114,7 @@ def _content(root):
 
 
 def test_build_writes_all_passes_and_mask_ids_match_persons(reference):
-    from datagen.shards import iter_dataset, verify_dataset
+    from relief.shards import iter_dataset, verify_dataset
 
     samples = list(iter_dataset(reference))
     assert len(samples) == 6
@@ -154,11 +168,26 @@ def test_shard_split_builds_disjoint_parts_of_one_dataset(reference, tmp_path):
     assert set(_shard_bytes(tmp_path)) == set(_shard_bytes(reference))
     assert _content(tmp_path) == _content(reference)
     other = _build(tmp_path, "--scenes", "3", "--seed", "12", check=False)
-    assert other.returncode != 0 and "another configuration" in other.stderr
+    assert other.returncode != 0 and "other options seed" in other.stderr
+
+
+def test_resuming_with_an_edited_recipe_is_refused_naming_the_change(tmp_path):
+    default = (Path(__file__).resolve().parents[1] / "blender_scenes" / "default.toml").read_text()
+    recipe = tmp_path / "mine.toml"
+    recipe.write_text(default)
+    out = tmp_path / "out"
+    _build(out, "--scenes", "1", "--views", "1", "--recipe", str(recipe))
+    record = json.loads((out / "build.json").read_text())
+    assert record["recipe"]["persons"]["skirt_probability"] == 0.2 and len(record["recipe_sha256"]) == 64
+    recipe.write_text(default.replace("skirt_probability = 0.2", "skirt_probability = 0.5"))
+    refused = _build(out, "--scenes", "2", "--views", "1", "--recipe", str(recipe), check=False)
+    assert refused.returncode == 1 and len(refused.stderr.strip().splitlines()) == 1
+    assert "persons.skirt_probability: 0.2 -> 0.5" in refused.stderr
+    assert not (out / "scene-000001.tar").exists()
 
 
 def test_corrupted_shard_is_reported_by_verify(reference, tmp_path):
-    from datagen.shards import read_index
+    from relief.shards import read_index
 
     for name, data in _shard_bytes(reference).items():
         (tmp_path / name).write_bytes(data)

@@ -1,14 +1,16 @@
 """Scene sampling, recipes and the light manifest: deterministic, pure Python, checked."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from datagen.config import BuildConfig
-from datagen.lights import ManifestError, load_manifest, verify_files
+from datagen.lights import resolve_lights, verify_files
+from relief.manifest import ManifestError, load_manifest
 from datagen.poses import JOINT_LIMITS, POSE_FAMILIES, sample_pose
-from datagen.recipe import load_recipe
+from datagen.recipe import load_recipe, recipe_sha256
 from datagen.sampling import sample_scene
 
 
@@ -19,14 +21,14 @@ def recipe():
 
 @pytest.fixture(scope="module")
 def lights():
-    return [e for e in load_manifest() if e["split"] == "train"]
+    return resolve_lights(load_manifest(), {}, split="train")
 
 
 def test_scene_depends_on_seed_and_index_only(recipe, lights):
     a = sample_scene(7, 3, recipe, lights)
     b = sample_scene(7, 3, recipe, lights)
-    assert a == b
-    assert json.loads(json.dumps(a)) == a  # plain JSON types
+    assert a == b and a.to_json() == b.to_json()
+    assert json.loads(json.dumps(a.to_json())) == a.to_json()  # plain JSON types
     assert sample_scene(7, 4, recipe, lights) != a
     assert sample_scene(8, 3, recipe, lights) != a
     assert sample_scene(7, 3, recipe, lights, attempt=1) != a
@@ -37,20 +39,27 @@ def test_scene_depends_on_seed_and_index_only(recipe, lights):
 
 def test_recipe_distributions(recipe, lights):
     scenes = [sample_scene(0, k, recipe, lights) for k in range(300)]
-    counts = np.bincount([len(s["persons"]) for s in scenes], minlength=4)[1:] / 300
+    counts = np.bincount([len(s.persons) for s in scenes], minlength=4)[1:] / 300
     np.testing.assert_allclose(counts, [0.40, 0.35, 0.25], atol=0.08)
-    persons = [p for s in scenes for p in s["persons"]]
-    groups = {g: sum(p["age_group"] == g for p in persons) / len(persons) for g in ("adult", "teen", "child")}
+    persons = [p for s in scenes for p in s.persons]
+    groups = {g: sum(p.age_group == g for p in persons) / len(persons) for g in ("adult", "teen", "child")}
     assert groups["adult"] > 0.7 and groups["teen"] > 0.05 and groups["child"] > 0.03
-    assert {p["pose_family"] for p in persons} == set(POSE_FAMILIES)
-    skins = np.array([p["appearance"]["skin"] for p in persons])
+    assert {p.pose_family for p in persons} == set(POSE_FAMILIES)
+    skins = np.array([p.materials["skin"].colour for p in persons])
     assert skins.mean(axis=1).max() > 5 * skins.mean(axis=1).min()  # light to dark
+    # Every part a person wears has its material decided here, not in the renderer.
+    for p in persons:
+        worn = {"skirt"} if p.skirt else set()
+        worn |= {"hair"} if p.hair else set()
+        assert set(p.materials) == {"skin", "eyes", "top", "bottom", "shoes"} | worn
+        assert -35.0 <= p.yaw_deg <= 35.0
     for scene in scenes[:20]:
-        assert len(scene["views"]) == 20
-        for view in scene["views"]:
-            assert len(view["photos"]) == 3
-            assert len({p["illumination"] for p in view["photos"]}) == 3
-            assert {p["illumination"] for p in view["photos"]} <= {e["id"] for e in lights}
+        assert len(scene.views) == 20 and all(view.camera is None for view in scene.views)
+        for view in scene.views:
+            assert len(view.photos) == 3
+            assert len({p.light.id for p in view.photos}) == 3
+            assert {p.light.id for p in view.photos} <= {light.id for light in lights}
+            assert all(p.light.split == "train" for p in view.photos)
 
 
 def test_poses_stay_within_joint_limits():
@@ -100,3 +109,36 @@ def test_bad_recipes_are_refused(tmp_path):
     broken.write_text('name = "x"\n[persons]\n')
     with pytest.raises(ValueError, match="missing key"):
         load_recipe(broken)
+    default = load_recipe("default")
+    text = default_path = broken.parent / "edited.toml"
+    source = (Path(__file__).resolve().parents[1] / "blender_scenes" / "default.toml").read_text()
+    default_path.write_text(source.replace("yaw_deg = [-35.0, 35.0]", "yaw_deg = [35.0, -35.0]"))
+    with pytest.raises(ValueError, match="yaw_deg.*low end is above"):
+        load_recipe(text)
+    default_path.write_text(source.replace("[ground]", "[ground]\nshine = 1.0"))
+    with pytest.raises(ValueError, match="unknown key.*shine"):
+        load_recipe(text)
+    assert recipe_sha256(load_recipe("default")) == recipe_sha256(default)
+
+
+def test_cameras_look_at_the_persons_with_the_recipes_framing(recipe, lights):
+    from datagen.cameras import bounding_sphere, frame_views
+
+    scene = sample_scene(3, 1, recipe, lights)
+    points = np.random.default_rng(0).normal(size=(500, 3)) * [0.3, 0.2, 0.5] + [0.0, 0.0, 0.9]
+    framed = frame_views(scene, points, 128)
+    centre, radius = bounding_sphere(points)
+    for view in framed.views:
+        camera, shot = view.camera, view.shot
+        K, pose = np.array(camera.K), np.array(camera.cam_to_world)
+        assert np.allclose(pose[:3, :3].T @ pose[:3, :3], np.eye(3), atol=1e-12)
+        assert np.isclose(np.linalg.det(pose[:3, :3]), 1.0)
+        assert pose[2, 3] >= shot.min_height_m - 1e-12
+        # The jittered look-at point projects to the image centre; the sphere fits the frame.
+        target = centre + np.array(shot.look_at_jitter) * radius
+        local = pose[:3, :3].T @ (target - pose[:3, 3])
+        u, v, w = K @ local
+        assert w > 0 and np.allclose([u / w, v / w], [63.5, 63.5], atol=1e-6)
+        distance = np.linalg.norm(target - pose[:3, 3])
+        assert np.isclose(K[0, 0], shot.focal_mm / shot.sensor_mm * 128)
+        assert radius / distance <= np.sin(np.arctan(shot.sensor_mm / 2 / shot.focal_mm)) + 1e-9

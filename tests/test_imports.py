@@ -7,7 +7,7 @@ import pytest
 
 
 @pytest.mark.parametrize("module", [
-    "relief.core", "relief.mesh", "relief.cli.from_depth", "datagen", "datagen.shards", "datagen.cli",
+    "relief.core", "relief.mesh", "relief.cli.from_depth", "datagen", "relief.shards", "datagen.cli",
     "datagen.sampling", "datagen.recipe", "datagen.lights", "datagen.poses", "datagen.build", "datagen.preview",
 ])
 def test_light_modules_do_not_load_torch_or_bpy(module):

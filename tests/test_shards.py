@@ -13,7 +13,7 @@ import pytest
 from click.testing import CliRunner
 
 from datagen.cli import main as datagen_cli
-from datagen.shards import (
+from relief.shards import (
     ShardError,
     ShardWriter,
     index_path_for,
@@ -116,7 +116,7 @@ def test_a_killed_writer_leaves_no_complete_looking_shard(tmp_path):
         import sys, time
         sys.path.insert(0, {str(os.path.dirname(__file__))!r})
         from conftest import make_sample
-        from datagen.shards import ShardWriter
+        from relief.shards import ShardWriter
         with ShardWriter({str(tmp_path / 'shard-000000.tar')!r}) as writer:
             for i in range(10**6):
                 writer.add(make_sample(f"s{{i:07d}}", i))

@@ -81,7 +81,7 @@ def test_resume_with_another_architecture_is_refused(shards, tmp_path):
 
 
 def test_corrupt_members_are_skipped_with_a_warning_and_counted(shards, tmp_path):
-    from datagen.shards import read_index
+    from relief.shards import read_index
 
     data = tmp_path / "data"
     data.mkdir()

@@ -1,4 +1,4 @@
-"""Checkpoints and exported model files: safetensors plus JSON, written atomically.
+"""Training checkpoints: one safetensors file each, written atomically (model files: relief.model).
 
 A checkpoint is one safetensors file holding the model's and the optimizer's tensors, with
 the run's state (config, stage, epoch, step, early-stopping counters) as JSON in the
@@ -43,11 +43,3 @@ def load_checkpoint(path: Path, model: torch.nn.Module, optimizer: torch.optim.O
                 state.setdefault(int(index), {})[name] = value
         optimizer.load_state_dict({"state": state, "param_groups": json.loads(meta["param_groups"])})
     return json.loads(meta["state"])
-
-
-def save_model_file(path: Path, model: torch.nn.Module, info: dict) -> None:
-    """Export weights as ``<path>.safetensors`` and ``info`` as ``<path>.json`` (weights first)."""
-    with atomic_path(path.with_suffix(".safetensors")) as tmp:
-        save_file({k: v.detach().contiguous() for k, v in model.state_dict().items()}, str(tmp))
-    with atomic_path(path.with_suffix(".json")) as tmp:
-        tmp.write_text(json.dumps(info, indent=1, sort_keys=True))

@@ -23,18 +23,21 @@ import numpy as np
 import torch
 from torch.utils.data import IterableDataset, get_worker_info
 
-from datagen.lights import load_manifest
-from datagen.shards import decode_sample, iter_raw_samples, list_shards, read_index
 from relief.core.targets import height_target
+from relief.networks import network_input
+from relief.shards import decode_sample, iter_raw_samples, list_shards, photo_splits, read_index
 
 
 @dataclass(frozen=True)
 class Split:
-    """Which shards and photos belong to the training or the validation split."""
+    """Which shards and photos belong to the training or the validation split.
+
+    Every ``val_every``-th shard (scene) is held out whole; of the other shards, photos
+    under a validation light (the split ``datagen build`` recorded per photo) validate.
+    """
 
     train_shards: list[Path]
     val_shards: list[Path]
-    validation_lights: frozenset[str]
 
     @staticmethod
     def of(root: str | Path, val_every: int) -> "Split":
@@ -42,15 +45,16 @@ class Split:
         if not shards:
             raise ValueError(f"{root}: no shards found; build a dataset with `datagen build`")
         held = [s for i, s in enumerate(shards) if val_every and i % val_every == val_every - 1]
-        lights = frozenset(e["id"] for e in load_manifest() if e["split"] == "validation")
-        return Split([s for s in shards if s not in held], held, lights)
+        return Split([s for s in shards if s not in held], held)
 
-    def train_photos(self, meta: dict) -> list[int]:
-        return [i for i, light in enumerate(meta["illuminations"]) if light["id"] not in self.validation_lights]
+    @staticmethod
+    def train_photos(meta: dict) -> list[int]:
+        return [i for i, split in enumerate(photo_splits(meta)) if split != "validation"]
 
-    def val_photos(self, meta: dict, held_out: bool) -> list[int]:
-        return list(range(len(meta["illuminations"]))) if held_out else [
-            i for i, light in enumerate(meta["illuminations"]) if light["id"] in self.validation_lights]
+    @staticmethod
+    def val_photos(meta: dict, held_out: bool) -> list[int]:
+        splits = photo_splits(meta)
+        return list(range(len(splits))) if held_out else [i for i, split in enumerate(splits) if split == "validation"]
 
 
 def count_samples(shards: list[Path]) -> int:
@@ -83,12 +87,12 @@ def make_item(members: dict[str, bytes], key: str, photo: int, *, crop: int, rng
         if rng.random() < 0.5:
             image, mask, height = image[:, ::-1], mask[:, ::-1], height[:, ::-1]
         image = _jitter(image, rng)
-    image = np.ascontiguousarray(image.transpose(2, 0, 1))
-    mask = np.ascontiguousarray(mask)[None]
+    photo = torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1)))
+    mask = torch.from_numpy(np.ascontiguousarray(mask)[None])
     return {
-        "input": torch.from_numpy(np.concatenate([image * mask, mask])),
+        "input": network_input(photo[None], mask[None])[0],
         "height": torch.from_numpy(np.ascontiguousarray(height)[None]),
-        "mask": torch.from_numpy(mask),
+        "mask": mask,
     }
 
 
@@ -101,6 +105,21 @@ def _jitter(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     mean = image.mean()
     image = mean + (image - mean) * rng.uniform(0.8, 1.2)  # contrast
     return np.clip(image, 0.0, 1.0).astype(np.float32)
+
+
+class CorruptCounter:
+    """Counts skipped corrupt samples (each warned about once) until the next :meth:`take`."""
+
+    def __init__(self):
+        self.count = 0
+
+    def warn(self, message: str) -> None:
+        self.count += 1
+        print(f"warning: {message}", file=sys.stderr)
+
+    def take(self) -> int:
+        count, self.count = self.count, 0
+        return count
 
 
 class TrainStream(IterableDataset):
@@ -138,21 +157,15 @@ class TrainStream(IterableDataset):
         # The loader takes batch b from worker b % workers, so this worker's share of the
         # skipped batches is the count of b < skip_batches with b % workers == worker.
         skipped = max(0, -(-(self.skip_batches - worker) // workers)) * self.batch_size
-        corrupt = [0]
-
-        def warn(message):
-            corrupt[0] += 1
-            print(f"warning: {message}", file=sys.stderr)
-
-        stream = self._shuffled(mine, np.random.default_rng([self.seed, self.epoch, g, 1]), warn)
+        corrupt = CorruptCounter()
+        stream = self._shuffled(mine, np.random.default_rng([self.seed, self.epoch, g, 1]), corrupt.warn)
         for number in range(self.items_per_worker):
             key, members, photos = next(stream)
             if number < skipped:
                 continue
             rng = np.random.default_rng([self.seed, self.epoch, g, 2, number])
             item = make_item(members, key, photos[int(rng.integers(len(photos)))], crop=self.crop, rng=rng)
-            item["corrupt"] = torch.tensor(corrupt[0])
-            corrupt[0] = 0
+            item["corrupt"] = torch.tensor(corrupt.take())
             yield item
 
     def _shuffled(self, shards: list[Path], rng: np.random.Generator, warn):

@@ -14,7 +14,7 @@ import argparse
 import numpy as np
 from PIL import Image, ImageDraw
 
-from datagen.shards import iter_dataset
+from relief.shards import iter_dataset
 from relief.core import divergence, gradient, integrate_poisson_masked, phi1, phi2, shade, solve_neumann_poisson
 from relief.core.targets import height_target
 

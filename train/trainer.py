@@ -21,7 +21,7 @@ import math
 import os
 import sys
 import time
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -32,8 +32,9 @@ from relief import __version__
 from relief import torch_ops as T
 from relief.atomic import write_bytes_atomic
 from relief.core import shade
-from relief.networks import VARIANTS, build_network
-from train.checkpoint import load_checkpoint, save_checkpoint, save_model_file
+from relief.model import save_model
+from relief.networks import build_network
+from train.checkpoint import load_checkpoint, save_checkpoint
 from train.config import Stage, TrainConfig
 from train.data import Split, TrainStream, validation_items
 from train.losses import LOSSES, structure_target
@@ -43,6 +44,61 @@ VALIDATION_LIMIT = 512  # validation items per evaluation
 
 class ConfigMismatch(ValueError):
     """A resumed run whose configuration differs from the one it was started with."""
+
+
+@dataclass
+class StageState:
+    """Where a stage stands; saved in every checkpoint and restored on resume."""
+
+    epoch: int = 0
+    step_in_epoch: int = 0
+    step: int = 0
+    best: float = math.inf
+    bad_epochs: int = 0
+    corrupt: int = 0
+
+
+class StepBudget:
+    """At most ``steps`` optimizer steps in this call (None: no limit)."""
+
+    def __init__(self, steps: int | None):
+        self.left = steps
+
+    @property
+    def spent(self) -> bool:
+        return self.left is not None and self.left <= 0
+
+    def take(self) -> None:
+        if self.left is not None:
+            self.left -= 1
+
+
+@dataclass
+class Run:
+    """What every stage of one call shares."""
+
+    config: TrainConfig
+    run_dir: Path
+    split: Split
+    data_id: dict
+    rank: int
+    world: int
+    device: str
+    progress: bool
+    writer: object | None
+
+
+@dataclass
+class StageRun:
+    """One stage being trained: its networks, optimizer, checkpoint folder and state."""
+
+    index: int
+    stage: Stage
+    model: torch.nn.Module
+    network: torch.nn.Module  # the model, wrapped in DDP when there are several processes
+    optimizer: torch.optim.Optimizer
+    folder: Path
+    state: StageState
 
 
 def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False, device: str = "cpu",
@@ -59,117 +115,150 @@ def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False, dev
     if world > 1:
         torch.distributed.barrier()
     split = Split.of(config.data, config.val_every)
-    data_id = _data_identity(config.data, split)
-    writer = _tensorboard(run_dir, rank)
-    results, budget = {}, [max_steps]
+    run = Run(config, run_dir, split, _data_identity(config.data, split), rank, world, device, progress,
+              _tensorboard(run_dir, rank))
+    budget = StepBudget(max_steps)
+    results = {}
     for index, stage in enumerate(config.stages):
         exported = run_dir / "models" / f"{stage.name}.json"
         if exported.exists():
             results[stage.name] = json.loads(exported.read_text())["validation"]["loss"]
             continue
-        result = _run_stage(config, index, stage, split, run_dir, rank, world, device, writer, progress, budget, data_id)
-        if result is None:  # the step budget ran out
+        current = _resume(run, index, stage)
+        finished = _train_stage(run, current, budget)
+        if not finished:  # the step budget ran out
             break
-        results[stage.name] = result
-    if writer is not None:
-        writer.close()
+        _export(run, current)
+        results[stage.name] = current.state.best
+    if run.writer is not None:
+        run.writer.close()
     return results
 
 
-def _run_stage(config, index, stage: Stage, split, run_dir, rank, world, device, writer, progress, budget, data_id):
-    torch.manual_seed(config.seed * 1000 + index)
-    model = build_network(stage.network).to(device)
+def _resume(run: Run, index: int, stage: Stage) -> StageRun:
+    """The stage's model and optimizer: fresh (or from ``init_from``), or from its last checkpoint."""
+    torch.manual_seed(run.config.seed * 1000 + index)
+    model = build_network(stage.network).to(run.device)
     if stage.init_from:
-        load_checkpoint(run_dir / "checkpoints" / stage.init_from / "best.safetensors", model, None)
-    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
-    folder = run_dir / "checkpoints" / stage.name
-    state = {"epoch": 0, "step_in_epoch": 0, "step": 0, "best": math.inf, "bad_epochs": 0, "corrupt": 0}
+        load_checkpoint(run.run_dir / "checkpoints" / stage.init_from / "best.safetensors", model, None)
+    optimizer = torch.optim.Adam(model.parameters(), lr=run.config.lr)
+    folder = run.run_dir / "checkpoints" / stage.name
+    state = StageState()
     if (folder / "last.safetensors").exists():
         saved = load_checkpoint(folder / "last.safetensors", model, optimizer)
-        _check_same(saved["config"], config.as_dict(), folder)
-        state.update(saved["progress"])
-    network = model
-    if world > 1:
-        network = torch.nn.parallel.DistributedDataParallel(model)
+        _check_same(saved["config"], run.config.as_dict(), folder)
+        state = StageState(**saved["progress"])
+    network = torch.nn.parallel.DistributedDataParallel(model) if run.world > 1 else model
+    return StageRun(index, stage, model, network, optimizer, folder, state)
+
+
+def _train_stage(run: Run, current: StageRun, budget: StepBudget) -> bool:
+    """Epochs until the stage's count or early stopping; False when the step budget ran out first."""
+    config, state = run.config, current.state
+    stream = TrainStream(run.split, crop=config.crop, batch_size=config.batch_size, seed=config.seed + current.index,
+                         workers=config.workers, rank=run.rank, world=run.world, shuffle_buffer=config.shuffle_buffer)
+    while state.epoch < current.stage.epochs and state.bad_epochs < config.patience:
+        if not _train_epoch(run, current, stream, budget):
+            _checkpoint(run, current)
+            return False
+        _end_epoch(run, current)
+    return True
+
+
+def _train_epoch(run: Run, current: StageRun, stream: TrainStream, budget: StepBudget) -> bool:
+    """The rest of the current epoch (from ``step_in_epoch``); False when the budget ran out."""
+    from tqdm import tqdm
+
+    config, state, stage = run.config, current.state, current.stage
+    stream.set_epoch(state.epoch, skip_batches=state.step_in_epoch)
+    loader = DataLoader(stream, batch_size=config.batch_size, num_workers=config.workers)
+    bar = tqdm(total=stream.batches_per_epoch, initial=state.step_in_epoch, disable=not run.progress or run.rank != 0,
+               desc=f"{stage.name} epoch {state.epoch + 1}/{stage.epochs}", file=sys.stderr, unit="step")
+    current.model.train()
     loss_fn = LOSSES[stage.loss]
-    stream = TrainStream(split, crop=config.crop, batch_size=config.batch_size, seed=config.seed + index,
-                         workers=config.workers, rank=rank, world=world, shuffle_buffer=config.shuffle_buffer)
-
-    def checkpoint():
-        if rank == 0:
-            save_checkpoint(folder / "last.safetensors", model, optimizer,
-                            {"config": config.as_dict(), "stage": stage.name, "progress": state})
-
-    while state["epoch"] < stage.epochs and state["bad_epochs"] < config.patience:
-        stream.set_epoch(state["epoch"], skip_batches=state["step_in_epoch"])
-        loader = DataLoader(stream, batch_size=config.batch_size, num_workers=config.workers)
-        from tqdm import tqdm
-
-        bar = tqdm(total=stream.batches_per_epoch, initial=state["step_in_epoch"], disable=not progress or rank != 0,
-                   desc=f"{stage.name} epoch {state['epoch'] + 1}/{stage.epochs}", file=sys.stderr, unit="step")
-        model.train()
-        tick = time.perf_counter()
+    tick = time.perf_counter()
+    try:
         for batch in loader:
-            if budget[0] is not None and budget[0] <= 0:
-                bar.close()
-                checkpoint()
-                return None
-            inputs, height, mask = (batch[k].to(device) for k in ("input", "height", "mask"))
-            loss = loss_fn(network(inputs), height, mask, config.loss)
-            optimizer.zero_grad(set_to_none=True)
+            if budget.spent:
+                return False
+            inputs, height, mask = (batch[k].to(run.device) for k in ("input", "height", "mask"))
+            loss = loss_fn(current.network(inputs), height, mask, config.loss)
+            current.optimizer.zero_grad(set_to_none=True)
             loss.backward()
-            optimizer.step()
-            state["step"] += 1
-            state["step_in_epoch"] += 1
-            state["corrupt"] += int(batch["corrupt"].sum())
-            if budget[0] is not None:
-                budget[0] -= 1
+            current.optimizer.step()
+            state.step += 1
+            state.step_in_epoch += 1
+            state.corrupt += int(batch["corrupt"].sum())
+            budget.take()
             bar.update(1)
             bar.set_postfix(loss=f"{loss.item():.4f}")
-            if writer is not None and state["step"] % config.log_every == 0:
-                seconds = time.perf_counter() - tick
-                with open(run_dir / "train-log.jsonl", "a") as log:
-                    log.write(json.dumps({"stage": stage.name, "step": state["step"], "epoch": state["epoch"],
-                                          "loss": loss.item(), "corrupt": state["corrupt"]}) + "\n")
-                writer.add_scalar(f"{stage.name}/loss_{stage.loss}", loss.item(), state["step"])
-                writer.add_scalar(f"{stage.name}/lr", optimizer.param_groups[0]["lr"], state["step"])
-                writer.add_scalar(f"{stage.name}/samples_per_second", config.batch_size * world * config.log_every / seconds, state["step"])
-                writer.add_scalar(f"{stage.name}/corrupt_samples_skipped", state["corrupt"], state["step"])
-                if state["step"] % (config.log_every * 10) == 0:
-                    _log_images(writer, stage, inputs, network, height, mask, config, state["step"])
+            if state.step % config.log_every == 0:
+                _log_step(run, current, loss.item(), time.perf_counter() - tick, (inputs, height, mask))
                 tick = time.perf_counter()
-            if state["step"] % config.checkpoint_every == 0:
-                checkpoint()
+            if state.step % config.checkpoint_every == 0:
+                _checkpoint(run, current)
+    finally:
         bar.close()
-        val = validate(model, stage, split, config, device)
-        state["epoch"] += 1
-        state["step_in_epoch"] = 0
-        if writer is not None:
-            writer.add_scalar(f"{stage.name}/validation_loss", val, state["step"])
-        if val < state["best"]:
-            state["best"], state["bad_epochs"] = val, 0
-            if rank == 0:
-                save_checkpoint(folder / "best.safetensors", model, optimizer, {"validation": val, "epoch": state["epoch"]})
-        else:
-            state["bad_epochs"] += 1
-        checkpoint()
-    if rank == 0:
-        best = run_dir / "checkpoints" / stage.name / "best.safetensors"
-        load_checkpoint(best, model, None)
+    return True
+
+
+def _end_epoch(run: Run, current: StageRun) -> None:
+    """Validate, keep the best weights, count epochs without gain, checkpoint."""
+    state = current.state
+    val = validate(current.model, current.stage, run.split, run.config, run.device)
+    state.epoch += 1
+    state.step_in_epoch = 0
+    if run.writer is not None:
+        run.writer.add_scalar(f"{current.stage.name}/validation_loss", val, state.step)
+    if val < state.best:
+        state.best, state.bad_epochs = val, 0
+        if run.rank == 0:
+            save_checkpoint(current.folder / "best.safetensors", current.model, current.optimizer,
+                            {"validation": val, "epoch": state.epoch})
+    else:
+        state.bad_epochs += 1
+    _checkpoint(run, current)
+
+
+def _checkpoint(run: Run, current: StageRun) -> None:
+    if run.rank == 0:
+        save_checkpoint(current.folder / "last.safetensors", current.model, current.optimizer,
+                        {"config": run.config.as_dict(), "stage": current.stage.name, "progress": asdict(current.state)})
+
+
+def _log_step(run: Run, current: StageRun, loss: float, seconds: float, batch) -> None:
+    """One line in ``train-log.jsonl`` and the TensorBoard scalars; images every tenth time."""
+    if run.writer is None:
+        return
+    config, state, name = run.config, current.state, current.stage.name
+    with open(run.run_dir / "train-log.jsonl", "a") as log:
+        log.write(json.dumps({"stage": name, "step": state.step, "epoch": state.epoch, "loss": loss,
+                              "corrupt": state.corrupt}) + "\n")
+    writer = run.writer
+    writer.add_scalar(f"{name}/loss_{current.stage.loss}", loss, state.step)
+    writer.add_scalar(f"{name}/lr", current.optimizer.param_groups[0]["lr"], state.step)
+    writer.add_scalar(f"{name}/samples_per_second", config.batch_size * run.world * config.log_every / seconds, state.step)
+    writer.add_scalar(f"{name}/corrupt_samples_skipped", state.corrupt, state.step)
+    if state.step % (config.log_every * 10) == 0:
+        _log_images(writer, current.stage, *batch, current.network, config, state.step)
+
+
+def _export(run: Run, current: StageRun) -> None:
+    """Write the stage's best weights as a model file (rank 0), then wait for every process."""
+    stage, state, config = current.stage, current.state, run.config
+    if run.rank == 0:
+        load_checkpoint(current.folder / "best.safetensors", current.model, None)
         info = {
-            "format": "photo2relief-model", "version": 1, "stage": stage.name, "style": stage.style,
-            "network": {"variant": stage.network, **{k: list(v) if isinstance(v, tuple) else v
-                                                      for k, v in VARIANTS[stage.network].items()}},
+            "stage": stage.name, "style": stage.style,
             "loss": stage.loss, "loss_params": asdict(config.loss), "input": "masked photo RGB in [0, 1] + mask",
             "output": "height in pixel units" if stage.loss != "detail" else "detail Laplacian in pixel units",
-            "trained_resolution": config.crop, "training_data": data_id,
-            "validation": {"loss": state["best"], "epochs": state["epoch"], "corrupt_samples_skipped": state["corrupt"]},
+            "trained_resolution": config.crop, "training_data": run.data_id,
+            "validation": {"loss": state.best, "epochs": state.epoch, "corrupt_samples_skipped": state.corrupt},
             "train_config": config.as_dict(), "photo2relief": __version__, "torch": torch.__version__,
         }
-        save_model_file(run_dir / "models" / stage.name, model, info)
-    if world > 1:
+        save_model(run.run_dir / "models" / stage.name, current.model, stage.network, info)
+    if run.world > 1:
         torch.distributed.barrier()
-    return state["best"]
 
 
 @torch.no_grad()
@@ -187,7 +276,7 @@ def validate(model, stage: Stage, split: Split, config: TrainConfig, device: str
     return total / count
 
 
-def _log_images(writer, stage, inputs, network, height, mask, config, step) -> None:
+def _log_images(writer, stage, inputs, height, mask, network, config, step) -> None:
     """The first item: photo, the prediction shaded, and the target reconstructed from Phi1."""
     with torch.no_grad():
         pred = network(inputs[:1])[0, 0].float().cpu().numpy()

@@ -28,7 +28,7 @@ SHEET_CASES = 4
 @click.option("--limit", type=int, default=200, help="At most this many photos.")
 def main(data, out_dir, style, model, limit):
     """Score the relief model on held-out synthetic samples (e.g. `datagen build --split validation`)."""
-    from datagen.shards import iter_dataset
+    from relief.shards import iter_dataset
 
     try:
         predictor = Predictor(PredictConfig(style=style, model=str(model) if model else None))

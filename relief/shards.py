@@ -1,4 +1,4 @@
-"""The shard format: the contract between ``datagen`` (writer) and ``train`` (reader).
+"""The shard format: the contract between ``datagen`` (writer) and ``train``/``relief-eval`` (readers).
 
 A shard is a POSIX tar file whose members follow the WebDataset naming convention
 (``<key>.<field>``, all members of one sample consecutive), so WebDataset, torchdata or a
@@ -16,6 +16,7 @@ import io
 import json
 import os
 import tarfile
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Iterator
@@ -26,7 +27,10 @@ from PIL import Image
 from relief.exr import encode_exr, read_exr
 
 FORMAT_NAME = "photo2relief-shard"
-FORMAT_VERSION = 1
+# Version 2 records each photo's light split (``illuminations[i]["split"]``) and the
+# build's recipe; version 1 shards still read (their splits come from the manifest).
+FORMAT_VERSION = 2
+READABLE_VERSIONS = (1, 2)
 INDEX_SUFFIX = ".index.json"
 PARTIAL_MARK = ".partial-"
 
@@ -199,9 +203,38 @@ def read_index(shard: str | os.PathLike) -> dict:
         raise ShardError(f"{shard}: index {path.name} is missing; rewrite the shard") from None
     except (OSError, ValueError) as error:
         raise ShardError(f"{shard}: index {path.name} is unreadable ({error}); rewrite the shard") from None
-    if index.get("format") != FORMAT_NAME or index.get("version") != FORMAT_VERSION:
-        raise ShardError(f"{shard}: index is not a {FORMAT_NAME} v{FORMAT_VERSION} index")
+    if not isinstance(index, dict) or index.get("format") != FORMAT_NAME:
+        raise ShardError(f"{shard}: index {path.name} is not a {FORMAT_NAME} index; rewrite the shard")
+    if index.get("version") not in READABLE_VERSIONS:
+        raise ShardError(f"{shard}: index version {index.get('version')!r} is not one this photo2relief reads "
+                         f"({', '.join(map(str, READABLE_VERSIONS))}); update photo2relief or rebuild the shard")
+    missing = [key for key in ("tar_size", "samples", "members") if key not in index]
+    if missing:
+        raise ShardError(f"{shard}: index {path.name} lacks {', '.join(missing)}; rewrite the shard")
     return index
+
+
+def photo_splits(meta: dict) -> list[str]:
+    """``train`` or ``validation`` for each photo of a sample, from its metadata.
+
+    Shards of format version 1 do not record the split; it is then looked up by light id
+    in the checked-out ``hdri_manifest.json`` (lights it does not know count as ``train``),
+    with one warning per process, since that manifest may differ from the one rendered.
+    """
+    lights = meta["illuminations"]
+    if all("split" in light for light in lights):
+        return [light["split"] for light in lights]
+    global _MANIFEST_SPLITS
+    if _MANIFEST_SPLITS is None:
+        from relief.manifest import light_splits
+
+        _MANIFEST_SPLITS = light_splits()
+        warnings.warn("these shards predate recorded light splits (shard format v1); taking each light's "
+                      "train/validation split from hdri_manifest.json", stacklevel=2)
+    return [light.get("split") or _MANIFEST_SPLITS.get(light["id"], "train") for light in lights]
+
+
+_MANIFEST_SPLITS: dict[str, str] | None = None
 
 
 def list_shards(root: str | os.PathLike) -> list[Path]:
