@@ -31,7 +31,8 @@ from PIL import Image  # noqa: E402
 
 from relief.export import ExportOptions  # noqa: E402
 from relief.masks import PersonSegmenter  # noqa: E402
-from relief.predict import PredictConfig, Predictor  # noqa: E402
+from relief.cli.predict import PhotoRunner  # noqa: E402
+from relief.predict import PredictConfig  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -49,18 +50,18 @@ def reset_peak() -> None:
         handle.write("5")
 
 
-def photo_timings(predictor: Predictor, side: int, tmp: Path) -> dict:
+def photo_timings(runner: PhotoRunner, side: int, tmp: Path) -> dict:
     image = Image.open(ROOT / "examples" / "photos" / "grace_hopper.jpg").convert("RGB")
     scale = side / max(image.size)
     path = tmp / f"photo{side}.png"
     image.resize((round(image.width * scale), round(image.height * scale)), Image.Resampling.LANCZOS).save(path)
     out = tmp / "out"  # apart from the photo, so that no saved mask becomes a sidecar
-    predictor.predict(path, out)  # warm-up
+    runner.run(path, out)  # warm-up
     runs = []
     for _ in range(3):
         reset_peak()
         started = time.perf_counter()
-        result = predictor.predict(path, out)
+        result = runner.run(path, out)
         runs.append((time.perf_counter() - started, result, peak_rss_mb()))
     wall, result, peak = sorted(runs, key=lambda r: r[0])[1]
     return {"side": side, "wall": wall, "seconds": result.seconds, "peak_mb": peak, "triangles": result.export.triangles,
@@ -96,12 +97,13 @@ def main() -> None:
     parser.add_argument("--photos", type=int, default=30)
     args = parser.parse_args()
     # relief-predict's defaults: a 2 M triangle budget met by a coarser grid.
-    predictor = Predictor(PredictConfig(export=ExportOptions(formats=("preview", "stl"), max_triangles=2_000_000,
-                                                             mesh_method="grid")))
-    print(f"machine: {os.cpu_count()} cores; model {predictor.model_id['snet']}; structure size {predictor.structure_size}")
+    runner = PhotoRunner(PredictConfig(export=ExportOptions(formats=("preview", "stl"), max_triangles=2_000_000,
+                                                            mesh_method="grid")))
+    print(f"machine: {os.cpu_count()} cores; model {runner.networks.model_id['snet']}; "
+          f"structure size {runner.networks.default_structure_size}")
     with tempfile.TemporaryDirectory() as tmp:
         for side, goal in ((1024, 2.5), (2048, 8.0)):
-            r = photo_timings(predictor, side, Path(tmp))
+            r = photo_timings(runner, side, Path(tmp))
             split = ", ".join(f"{k} {v:.2f} s" for k, v in r["seconds"].items())
             print(f"{side} px photo -> relief + STL ({r['triangles']} triangles) + preview: {r['wall']:.2f} s "
                   f"(goal <= {goal} s, ratio {r['wall'] / goal:.2f}); {split}; peak memory {r['peak_mb']:.0f} MiB; "

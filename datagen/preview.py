@@ -5,11 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from PIL import Image, ImageDraw
-
-from relief.shards import Sample, iter_dataset
 from datagen.tonemap import srgb_uint8
-from relief.atomic import atomic_path
+from relief import sheets
+from relief.shards import Sample, iter_dataset
 
 # Mask ids 1, 2, 3, ... get these colours; background stays black.
 MASK_COLOURS = np.array([[0, 0, 0], [230, 80, 60], [70, 160, 230], [250, 200, 60], [120, 220, 120]], np.uint8)
@@ -34,27 +32,13 @@ def contact_sheet(root: str | Path, out: str | Path, *, max_rows: int = 12, ever
     for index, sample in enumerate(iter_dataset(root)):
         if index % every:
             continue
-        rows.append(sample_row(sample))
-        ids = ", ".join(p["id"] for p in sample.meta["illuminations"])
-        labels.append(f"{sample.key}: {ids}")
+        rows.append([sample_row(sample)])
+        labels.append(f"{sample.key}: {', '.join(p['id'] for p in sample.meta['illuminations'])}")
         if len(rows) == max_rows:
             break
     if not rows:
         raise ValueError(f"{root}: no samples to show")
-    width = max(r.shape[1] for r in rows)
-    padded = [np.pad(r, ((0, 0), (0, width - r.shape[1]), (0, 0))) for r in rows]
-    label_height = 14
-    sheet = Image.new("RGB", (width, sum(r.shape[0] + label_height for r in padded)), (32, 32, 32))
-    draw = ImageDraw.Draw(sheet)
-    y = 0
-    for row, label in zip(padded, labels):
-        draw.text((4, y + 1), label, fill=(230, 230, 230))
-        sheet.paste(Image.fromarray(row), (0, y + label_height))
-        y += row.shape[0] + label_height
-    out = Path(out)
-    with atomic_path(out) as tmp:
-        sheet.save(tmp, format="PNG")
-    return out
+    return sheets.contact_sheet(rows, labels, out)
 
 
 def _height_image(depth: np.ndarray, mask: np.ndarray) -> np.ndarray:

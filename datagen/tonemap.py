@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from relief.core.colour import luminance as rec709_luminance
+
 WHITE = 3.0  # scaled luminance that maps to white
 
 
@@ -20,7 +22,7 @@ def tonemap_photo(linear: np.ndarray, *, key: float = 0.18) -> np.ndarray:
         key: the grey level the log-average luminance is exposed to (0.18 is middle grey).
     """
     rgb = np.clip(np.nan_to_num(linear.astype(np.float64), nan=0.0, posinf=0.0), 0.0, None)
-    luminance = rgb @ np.array([0.2126, 0.7152, 0.0722])
+    luminance = rec709_luminance(rgb)
     log_average = float(np.exp(np.mean(np.log(1e-4 + luminance))))
     scaled = luminance * (key / log_average)
     mapped = scaled * (1.0 + scaled / WHITE**2) / (1.0 + scaled)

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import distance_transform_edt
 
-from relief.core import gradient, integrate_poisson_masked, phi1
+from relief.core import edge_domain, gradient, integrate_poisson_masked, luminance, phi1
 
 METRICS = ("angular_error_deg", "gradient_l1", "within_10deg", "background_gradient")
 
@@ -30,7 +30,7 @@ def reference_relief(height: np.ndarray, mask: np.ndarray, alpha: float) -> np.n
 
 def luminance_height(rgb: np.ndarray) -> np.ndarray:
     """Rec. 709 luminance of an sRGB photo in [0, 1], over the whole picture."""
-    return rgb @ np.array([0.2126, 0.7152, 0.0722])
+    return luminance(rgb)
 
 
 def dome_height(mask: np.ndarray) -> np.ndarray:
@@ -54,10 +54,8 @@ def metrics(prediction: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> 
     rn = np.stack([-rx, -ry, np.ones_like(rx)], axis=-1)
     cos = np.sum(pn * rn, axis=-1) / (np.linalg.norm(pn, axis=-1) * np.linalg.norm(rn, axis=-1))
     angle = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
-    outside = ~mask
-    outside_edges = outside.copy()
-    outside_edges[:, :-1] &= outside[:, 1:]
-    outside_edges[:-1, :] &= outside[1:, :]
+    ex, ey = edge_domain(mask)
+    outside_edges = ~mask & ~ex & ~ey  # background pixels whose two forward edges stay in the background
     magnitude = np.hypot(px, py)
     return {
         "angular_error_deg": float(angle[mask].mean()),

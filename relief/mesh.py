@@ -12,6 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
+from relief.core.resample import resize_image
+
 MESH_FORMATS = ("stl", "obj", "ply", "3mf")
 
 
@@ -126,8 +128,6 @@ def _grid_triangles(rows: int, cols: int) -> int:
 
 def _coarser_grid(z_top: np.ndarray, max_triangles: int, size: SolidSize) -> tuple[np.ndarray, float]:
     """The surface resampled (by area) to the finest grid within the budget, and its step in mm."""
-    from PIL import Image
-
     rows, cols = z_top.shape
     factor = np.sqrt(_grid_triangles(rows, cols) / max_triangles)
     while True:
@@ -136,8 +136,8 @@ def _coarser_grid(z_top: np.ndarray, max_triangles: int, size: SolidSize) -> tup
         if _grid_triangles(new_rows, new_cols) <= max_triangles or new_cols == 2:
             break
         factor *= 1.01
-    image = Image.fromarray(z_top.astype(np.float32), mode="F").resize((new_cols, new_rows), Image.Resampling.BOX)
-    return np.asarray(image, dtype=np.float64), size.width_mm / (new_cols - 1)
+    resized = resize_image(z_top, (new_cols, new_rows), method="box")
+    return resized.astype(np.float64), size.width_mm / (new_cols - 1)
 
 
 def _grid_triangulation(rows: int, cols: int):

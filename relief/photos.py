@@ -27,12 +27,10 @@ class Photo:
     Attributes:
         rgb: ``(H, W, 3)`` float32 sRGB in [0, 1], upright (EXIF orientation applied).
         alpha: ``(H, W)`` float32 in [0, 1], or None when the file has no (or an opaque) alpha.
-        bit_depth: 8 or 16.
     """
 
     rgb: np.ndarray
     alpha: np.ndarray | None
-    bit_depth: int
 
 
 def read_photo(path: str | Path) -> Photo:
@@ -65,25 +63,20 @@ def _to_photo(path: Path, image: Image.Image) -> Photo:
         raise InputError(f"{path}: {image.width}x{image.height} pixels is too small; use a photo at least {MIN_SIDE} pixels on each side")
     mode = image.mode
     alpha = None
-    bit_depth = 8
     if mode in ("I;16", "I;16B", "I;16L", "I"):
         grey = np.asarray(image, dtype=np.float32)
         grey = grey / (65535.0 if grey.max() > 255 or mode.startswith("I;16") else 255.0)
         rgb = np.repeat(grey[..., None], 3, axis=-1)
-        bit_depth = 16
     elif mode == "F":
         grey = np.asarray(image, dtype=np.float32)
         rgb = np.repeat(np.clip(grey / max(float(grey.max()), 1e-6), 0, 1)[..., None], 3, axis=-1)
-        bit_depth = 16
     else:
         if mode in ("RGBA", "LA", "PA") or (mode == "P" and "transparency" in image.info):
             rgba = np.asarray(image.convert("RGBA"), dtype=np.float32) / 255.0
             alpha = rgba[..., 3]
             rgb = rgba[..., :3]
-        elif mode == "CMYK":
-            rgb = np.asarray(image.convert("RGB"), dtype=np.float32) / 255.0
-        else:
+        else:  # RGB, grey, palette, CMYK: Pillow converts
             rgb = np.asarray(image.convert("RGB"), dtype=np.float32) / 255.0
     if alpha is not None and alpha.min() >= 1.0:
         alpha = None
-    return Photo(np.ascontiguousarray(rgb, dtype=np.float32), alpha, bit_depth)
+    return Photo(np.ascontiguousarray(rgb, dtype=np.float32), alpha)

@@ -24,6 +24,7 @@ from typing import Iterable, Iterator
 import numpy as np
 from PIL import Image
 
+from relief.core.targets import height_target
 from relief.exr import encode_exr, read_exr
 
 FORMAT_NAME = "photo2relief-shard"
@@ -68,6 +69,12 @@ class Sample:
     height: np.ndarray | None = None
     albedo: np.ndarray | None = None
     normals: np.ndarray | None = None
+
+    def height_target(self) -> np.ndarray:
+        """The ``(H, W)`` float32 training target of this view (:func:`relief.core.targets.height_target`)."""
+        if self.depth is None:
+            raise ValueError(f"sample {self.key} has no depth; the height target needs planar depth")
+        return height_target(self.depth, self.mask, float(self.meta["K"][0][0]))
 
 
 # field -> (allowed dtypes, channels: 0 for (H, W), 3 for (H, W, 3))

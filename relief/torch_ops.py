@@ -61,6 +61,19 @@ def divergence(gx: torch.Tensor, gy: torch.Tensor) -> torch.Tensor:
     return div_x + div_y
 
 
+def edge_domain(mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Bool ``(..., H, W)`` x and y edges with an end on the mask (values above 0.5); see
+    :func:`relief.core.gradients.edge_domain`. The last column of ``ex``, last row of ``ey`` are False."""
+    if mask.dim() < 2:
+        raise ValueError(f"edge_domain needs a tensor of shape (..., H, W), got shape {tuple(mask.shape)}")
+    m = mask > 0.5
+    ex = torch.zeros_like(m)
+    ey = torch.zeros_like(m)
+    ex[..., :, :-1] = m[..., :, :-1] | m[..., :, 1:]
+    ey[..., :-1, :] = m[..., :-1, :] | m[..., 1:, :]
+    return ex, ey
+
+
 def integrate_poisson(gx: torch.Tensor, gy: torch.Tensor) -> torch.Tensor:
     """Least-squares (Neumann) integration of ``(..., H, W)`` gradients with torch.fft.
 

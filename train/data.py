@@ -23,7 +23,6 @@ import numpy as np
 import torch
 from torch.utils.data import IterableDataset, get_worker_info
 
-from relief.core.targets import height_target
 from relief.networks import network_input
 from relief.shards import decode_sample, iter_raw_samples, list_shards, photo_splits, read_index
 
@@ -71,9 +70,7 @@ def make_item(members: dict[str, bytes], key: str, photo: int, *, crop: int, rng
     """
     sample = decode_sample(key, members)
     mask = (sample.mask > 0).astype(np.float32)
-    if sample.depth is None:
-        raise ValueError(f"sample {key} has no depth; the trainer needs planar depth")
-    height = height_target(sample.depth, sample.mask, float(sample.meta["K"][0][0]))
+    height = sample.height_target()
     image = sample.photos[photo].astype(np.float32) / 255.0
     rows, cols = mask.shape
     size = min(crop, rows, cols)

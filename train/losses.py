@@ -1,7 +1,7 @@
 """The paper's gradient-domain losses (torch), on the masked domain.
 
 The domain Omega is every forward-difference edge with at least one end on a person (so the
-silhouette steps are part of it, compressed by Phi1) -- :func:`edge_domain`. N is its size.
+silhouette steps are part of it, compressed by Phi1) -- :func:`relief.torch_ops.edge_domain`. N is its size.
 Tensors are ``(B, 1, H, W)``; heights are in pixel units (see :mod:`relief.core.targets`).
 
 - ``L2s = 1/N sum ||grad h_s - g||^2``, ``L1s = 1/N sum ||grad h_s - g||_1`` with
@@ -36,16 +36,6 @@ class LossParams:
     eta: float = 1.0
 
 
-def edge_domain(mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """``(B, 1, H, W)`` bool masks of the x and y edges touching the mask (last column/row off)."""
-    m = mask > 0.5
-    ex = torch.zeros_like(m)
-    ey = torch.zeros_like(m)
-    ex[..., :, :-1] = m[..., :, :-1] | m[..., :, 1:]
-    ey[..., :-1, :] = m[..., :-1, :] | m[..., 1:, :]
-    return ex, ey
-
-
 def structure_target(height: torch.Tensor, params: LossParams) -> tuple[torch.Tensor, torch.Tensor]:
     """``g = Phi1(grad h, alpha)`` as ``(gx, gy)``."""
     return T.phi1(*T.gradient(height), params.alpha)
@@ -59,7 +49,7 @@ def detail_target(height: torch.Tensor, params: LossParams) -> torch.Tensor:
 def loss_l2(pred: torch.Tensor, height: torch.Tensor, mask: torch.Tensor, params: LossParams) -> torch.Tensor:
     gx, gy = structure_target(height, params)
     px, py = T.gradient(pred)
-    ex, ey = edge_domain(mask)
+    ex, ey = T.edge_domain(mask)
     error = ((px - gx) ** 2) * ex + ((py - gy) ** 2) * ey
     return error.sum() / _count(ex | ey)
 
@@ -67,7 +57,7 @@ def loss_l2(pred: torch.Tensor, height: torch.Tensor, mask: torch.Tensor, params
 def loss_l1(pred: torch.Tensor, height: torch.Tensor, mask: torch.Tensor, params: LossParams) -> torch.Tensor:
     gx, gy = structure_target(height, params)
     px, py = T.gradient(pred)
-    ex, ey = edge_domain(mask)
+    ex, ey = T.edge_domain(mask)
     error = (px - gx).abs() * ex + (py - gy).abs() * ey
     return error.sum() / _count(ex | ey)
 
@@ -75,7 +65,7 @@ def loss_l1(pred: torch.Tensor, height: torch.Tensor, mask: torch.Tensor, params
 def loss_normal(pred: torch.Tensor, height: torch.Tensor, mask: torch.Tensor, params: LossParams) -> torch.Tensor:
     gx, gy = structure_target(height, params)
     px, py = T.gradient(pred)
-    ex, ey = edge_domain(mask)
+    ex, ey = T.edge_domain(mask)
     domain = ex | ey
     # Where an edge is outside Omega in one direction its gradient is not constrained: use 0.
     gx, gy, px, py = gx * ex, gy * ey, px * ex, py * ey

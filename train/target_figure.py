@@ -12,11 +12,11 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-from PIL import Image, ImageDraw
+from PIL import Image
 
+from relief.sheets import contact_sheet
 from relief.shards import iter_dataset
 from relief.core import divergence, gradient, integrate_poisson_masked, phi1, phi2, shade, solve_neumann_poisson
-from relief.core.targets import height_target
 
 ALPHAS = (1.0, 2.0, 4.0, 8.0)
 BANDS = ((1.0, 4.0), (2.0, 12.0), (4.0, 24.0))
@@ -24,7 +24,7 @@ BANDS = ((1.0, 4.0), (2.0, 12.0), (4.0, 24.0))
 
 def panels(sample) -> tuple[list[np.ndarray], list[str]]:
     mask = sample.mask > 0
-    height = height_target(sample.depth, sample.mask, float(sample.meta["K"][0][0])).astype(np.float64)
+    height = sample.height_target().astype(np.float64)
     images = [sample.photos[0].astype(np.float32) / 255, _shaded(height, mask)]
     labels = ["photo", "height target"]
     for alpha in ALPHAS:
@@ -63,21 +63,16 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=3)
     parser.add_argument("--every", type=int, default=7)
     args = parser.parse_args()
-    rows = []
+    rows, keys, labels = [], [], []
     for index, sample in enumerate(iter_dataset(args.data)):
         if index % args.every:
             continue
         images, labels = panels(sample)
-        rows.append(np.concatenate([_zoom(image, sample.mask > 0) for image in images], axis=1))
+        rows.append([_zoom(image, sample.mask > 0) for image in images])
+        keys.append(sample.key)
         if len(rows) == args.samples:
             break
-    sheet = Image.fromarray((np.concatenate(rows, axis=0) * 255).clip(0, 255).astype(np.uint8))
-    draw = ImageDraw.Draw(sheet)
-    width = rows[0].shape[1] // len(labels)
-    for k, label in enumerate(labels):
-        draw.text((k * width + 3, 2), label, fill=(255, 255, 0))
-    sheet.save(args.out)
-    print(args.out)
+    print(contact_sheet(rows, keys, args.out, columns=labels))
 
 
 if __name__ == "__main__":

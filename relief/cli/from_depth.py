@@ -22,8 +22,8 @@ from relief.atomic import write_bytes_atomic
 from relief.core import depth_to_height, relief_from_height
 from relief.export import ALL_FORMATS, DEFAULT_FORMATS, ExportOptions, export_relief
 from relief.io import InputError, read_height_map, read_mask
+from relief.masks import MASK_SUFFIX, sidecar_mask_path
 
-MASK_SUFFIX = ".mask.png"
 # Without a known pixel size, the map's value range is assumed to span this share of the
 # image's long side: a bust or figure about as deep as a quarter of the picture is wide.
 ASSUMED_RANGE_SHARE = 0.25
@@ -59,8 +59,8 @@ def relief_for_file(path: Path, config: FromDepthConfig, *, mask_path: Path | No
     values, info = read_height_map(path)
     finite = np.isfinite(values)
     notes: dict = {"input": str(path)}
-    if mask_path is None and path.with_name(path.stem + MASK_SUFFIX).exists():
-        mask_path = path.with_name(path.stem + MASK_SUFFIX)
+    if mask_path is None:
+        mask_path = sidecar_mask_path(path, None)
     mask = None
     if mask_path is not None:
         mask = read_mask(mask_path, values.shape) & finite

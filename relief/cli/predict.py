@@ -8,22 +8,24 @@ from __future__ import annotations
 
 import json
 import sys
-from dataclasses import asdict
+import time
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import click
 import numpy as np
-from PIL import Image, ImageDraw
+from PIL import Image
 from tqdm import tqdm
 
 from relief import __version__
-from relief.atomic import atomic_path, write_bytes_atomic
-from relief.export import ALL_FORMATS, DEFAULT_FORMATS, ExportOptions
-from relief.io import InputError
-from relief.masks import MASK_SUFFIX
+from relief.atomic import write_bytes_atomic
+from relief.export import ALL_FORMATS, DEFAULT_FORMATS, ExportOptions, ExportReport, export_relief
+from relief.io import InputError, write_grey_png
+from relief.masks import MASK_SUFFIX, PersonSegmenter, choose_mask
 from relief.model import STYLES, ModelError
 from relief.photos import PHOTO_SUFFIXES, read_photo
-from relief.predict import PredictConfig, Predictor
+from relief.predict import PredictConfig, load_networks, predict_relief
+from relief.sheets import contact_sheet
 
 SHEET_THUMB = 200
 
@@ -40,20 +42,70 @@ def collect_photos(inputs: list[Path]) -> list[Path]:
     return photos
 
 
-def contact_sheet(rows: list[tuple[Path, Path, Path]], out: Path) -> None:
+@dataclass
+class PhotoResult:
+    """What became of one photo (its JSON report)."""
+
+    photo: str
+    mask_source: str = ""
+    size: tuple[int, int] = (0, 0)
+    structure_size: tuple[int, int] = (0, 0)
+    used_detail: bool = False
+    seconds: dict = field(default_factory=dict)
+    export: ExportReport | None = None
+    mask_file: str = ""
+
+
+class PhotoRunner:
+    """relief-predict's work on one photo file: read, mask, :func:`predict_relief`, write.
+
+    Loads the networks once (and the automatic segmenter on first need).
+    """
+
+    def __init__(self, config: PredictConfig):
+        self.config = config
+        self.networks = load_networks(style=config.style, model=config.model, detail_model=config.detail_model,
+                                      device=config.device)
+        self._segmenter = None
+
+    def segmenter(self) -> PersonSegmenter:
+        if self._segmenter is None:
+            self._segmenter = PersonSegmenter()
+        return self._segmenter
+
+    def run(self, photo_path: Path, out_dir: Path) -> PhotoResult:
+        """Relief of one photo, written to ``out_dir``; InputError for a bad photo or mask."""
+        result = PhotoResult(photo=str(photo_path))
+        started = time.perf_counter()
+        photo = read_photo(photo_path)
+        result.seconds["read"] = time.perf_counter() - started
+        rows, cols = photo.rgb.shape[:2]
+        result.size = (cols, rows)
+
+        started = time.perf_counter()
+        mask, result.mask_source = choose_mask(photo_path, photo.rgb, photo.alpha,
+                                               mask_dir=Path(self.config.mask_dir) if self.config.mask_dir else None,
+                                               segmenter_factory=self.segmenter)
+        result.mask_file = str(out_dir / f"{photo_path.stem}{MASK_SUFFIX}")
+        write_grey_png(result.mask_file, mask.astype(np.float32))
+        result.seconds["mask"] = time.perf_counter() - started
+
+        prediction = predict_relief(photo.rgb, mask, networks=self.networks, structure_size=self.config.structure_size,
+                                    detail_weight=self.config.detail_weight)
+        result.structure_size, result.used_detail = prediction.structure_size, prediction.used_detail
+        result.seconds.update(prediction.seconds)
+
+        started = time.perf_counter()
+        result.export = export_relief(prediction.height, out_dir, photo_path.stem, self.config.export)
+        result.seconds["export"] = time.perf_counter() - started
+        return result
+
+
+def sheet_of_results(rows: list[tuple[Path, Path, Path]], out: Path) -> None:
     """One row per photo: the photo, its mask and the shaded relief."""
-    sheet = Image.new("RGB", (3 * SHEET_THUMB, len(rows) * (SHEET_THUMB + 14)), (30, 30, 30))
-    draw = ImageDraw.Draw(sheet)
-    for index, (photo, mask, preview) in enumerate(rows):
-        y = index * (SHEET_THUMB + 14)
-        draw.text((3, y + 1), photo.name, fill=(235, 235, 235))
-        images = [Image.fromarray((read_photo(photo).rgb * 255).astype(np.uint8))]
-        images += [Image.open(p).convert("RGB") for p in (mask, preview)]
-        for column, image in enumerate(images):
-            image.thumbnail((SHEET_THUMB, SHEET_THUMB))
-            sheet.paste(image, (column * SHEET_THUMB + (SHEET_THUMB - image.width) // 2, y + 14))
-    with atomic_path(out) as tmp:
-        sheet.save(tmp, format="PNG")
+    tiles = [[read_photo(photo).rgb, np.asarray(Image.open(mask).convert("RGB")), np.asarray(Image.open(preview).convert("RGB"))]
+             for photo, mask, preview in rows]
+    contact_sheet(tiles, [photo.name for photo, _, _ in rows], out, cell=(SHEET_THUMB, SHEET_THUMB))
 
 
 @click.command(context_settings={"help_option_names": ["-h", "--help"], "show_default": True})
@@ -100,25 +152,25 @@ def main(inputs, out_dir, style, model, detail_model, mask_dir, structure_size, 
     if not photos:
         raise click.UsageError(f"no photos ({', '.join(PHOTO_SUFFIXES)}) in {', '.join(map(str, inputs))}")
     try:
-        predictor = Predictor(config)
+        runner = PhotoRunner(config)
     except (ModelError, RuntimeError) as error:
         raise click.ClickException(str(error)) from None
     out_dir.mkdir(parents=True, exist_ok=True)
     write_bytes_atomic(out_dir / "relief-predict.json", json.dumps(
-        {"version": __version__, "config": asdict(config), "model": predictor.model_id}, indent=2).encode())
+        {"version": __version__, "config": asdict(config), "model": runner.networks.model_id}, indent=2).encode())
     failed, done = 0, []
     for photo in tqdm(photos, unit="photo", disable=len(photos) < 2, file=sys.stderr):
         try:
-            result = predictor.predict(photo, out_dir)
+            result = runner.run(photo, out_dir)
         except (InputError, ValueError) as error:
             failed += 1
             text = str(error)
             tqdm.write(f"error: {text if text.startswith(str(photo)) else f'{photo}: {text}'}", file=sys.stderr)
             continue
-        report = {**asdict(result), "model": predictor.model_id, "version": __version__}
+        report = {**asdict(result), "model": runner.networks.model_id, "version": __version__}
         write_bytes_atomic(out_dir / f"{photo.stem}.json", json.dumps(report, indent=2, default=str).encode())
         done.append((photo, Path(result.mask_file), Path(result.export.files["preview"])))
     if done:
-        contact_sheet(done, out_dir / "contact-sheet.png")
+        sheet_of_results(done, out_dir / "contact-sheet.png")
     click.echo(f"{len(done)} of {len(photos)} photo(s) done, {failed} failed; outputs in {out_dir}", err=True)
     sys.exit(1 if failed else 0)

@@ -1,23 +1,29 @@
 """The numeric core: plain functions on numpy arrays. Imports neither torch nor bpy."""
 
-from relief.core.gradients import divergence, gradient, phi1, phi2, sigmoid_variant
+from relief.core.colour import luminance
+from relief.core.gradients import divergence, edge_domain, gradient, phi1, phi2, sigmoid_variant
 from relief.core.poisson import integrate_poisson, integrate_poisson_masked, solve_neumann_poisson
-from relief.core.relief import depth_to_height, relief_from_height, scale_relief
+from relief.core.relief import depth_to_height, flatten_background, relief_from_height, scale_relief
 from relief.core.fusion import fuse_scales, upsample_height
+from relief.core.resample import resize_image
 from relief.core.shading import shade
 from relief.core.targets import height_target
 
 __all__ = [
     "depth_to_height",
     "divergence",
+    "edge_domain",
+    "flatten_background",
     "fuse_scales",
     "gradient",
     "height_target",
     "integrate_poisson",
     "integrate_poisson_masked",
+    "luminance",
     "phi1",
     "phi2",
     "relief_from_height",
+    "resize_image",
     "scale_relief",
     "shade",
     "sigmoid_variant",

@@ -18,11 +18,10 @@ predict absolute heights, which its loss does not define.
 from __future__ import annotations
 
 import numpy as np
-from PIL import Image
-
 from scipy.ndimage import gaussian_filter
 
 from relief.core.poisson import solve_neumann_poisson
+from relief.core.resample import resize_image
 
 
 def upsample_height(height: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -32,8 +31,7 @@ def upsample_height(height: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """
     rows, cols = shape
     factor = cols / height.shape[1]
-    resized = Image.fromarray(np.asarray(height, np.float32), mode="F").resize((cols, rows), Image.Resampling.BICUBIC)
-    return np.asarray(resized, dtype=np.float64) * factor
+    return resize_image(height, (cols, rows), method="bicubic").astype(np.float64) * factor
 
 
 def fuse_scales(structure: np.ndarray, detail: np.ndarray, *, mask: np.ndarray | None = None,

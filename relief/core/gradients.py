@@ -106,12 +106,30 @@ def divergence(gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
     gy = np.asarray(gy)
     if gx.shape != gy.shape or gx.ndim < 2:
         raise ValueError(f"divergence needs two arrays of one shape (..., H, W), got {gx.shape} and {gy.shape}")
-    d = np.zeros(np.broadcast_shapes(gx.shape), dtype=np.result_type(gx, gy))
+    d = np.zeros(gx.shape, dtype=np.result_type(gx, gy))
     d[..., :, :-1] += gx[..., :, :-1]
     d[..., :, 1:] -= gx[..., :, :-1]
     d[..., :-1, :] += gy[..., :-1, :]
     d[..., 1:, :] -= gy[..., :-1, :]
     return d
+
+
+def edge_domain(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The forward-difference edges with at least one end on the mask.
+
+    Args:
+        mask: ``(..., H, W)`` bool, or numbers where values above 0.5 are inside.
+    Returns:
+        ``(ex, ey)`` bool of the same shape: ``ex[..., i, j]`` for the edge from ``(i, j)`` to
+        ``(i, j + 1)``, ``ey`` for ``(i, j)`` to ``(i + 1, j)``; False on the last column of
+        ``ex`` and the last row of ``ey``, where :func:`gradient` has no edge.
+    """
+    m = np.asarray(mask) > 0.5
+    ex = np.zeros(m.shape, dtype=bool)
+    ey = np.zeros(m.shape, dtype=bool)
+    ex[..., :, :-1] = m[..., :, :-1] | m[..., :, 1:]
+    ey[..., :-1, :] = m[..., :-1, :] | m[..., 1:, :]
+    return ex, ey
 
 
 def _gain(gx, gy, magnitude_map, gain_at_zero: float) -> np.ndarray:

@@ -13,7 +13,7 @@ import numpy as np
 import scipy.fft
 import scipy.sparse.linalg
 
-from relief.core.gradients import divergence, gradient
+from relief.core.gradients import divergence, edge_domain, gradient
 
 
 def integrate_poisson(gx: np.ndarray, gy: np.ndarray, *, workers: int | None = None) -> np.ndarray:
@@ -72,10 +72,7 @@ def integrate_poisson_masked(
         h = integrate_poisson(np.asarray(gx, np.float64), np.asarray(gy, np.float64))
         return h - h.min()
 
-    edge_x = np.zeros(mask.shape, dtype=bool)
-    edge_y = np.zeros(mask.shape, dtype=bool)
-    edge_x[:, :-1] = mask[:, :-1] | mask[:, 1:]
-    edge_y[:-1, :] = mask[:-1, :] | mask[1:, :]
+    edge_x, edge_y = edge_domain(mask)
     gx = np.where(edge_x, gx, 0.0)
     gy = np.where(edge_y, gy, 0.0)
     n = int(mask.sum())

@@ -81,3 +81,27 @@ def scale_relief(relief: np.ndarray, depth: float) -> np.ndarray:
     if span <= 0:
         return np.zeros_like(relief)
     return relief * (depth / span)
+
+
+def flatten_background(height: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Set the background to 0 and the subject's outline to about 0, the relief standing on it.
+
+    A predicted height has a free offset; the median over the subject's outermost pixels
+    (those with a 4-neighbour outside the mask) becomes the zero level, and the subject is
+    clipped at it.
+
+    Args:
+        height: ``(H, W)`` heights in any unit.
+        mask: ``(H, W)`` bool, True on the subject.
+    Returns:
+        ``(H, W)`` float64, 0 outside the mask and >= 0 inside; all zero for an empty mask.
+    """
+    from scipy.ndimage import binary_erosion
+
+    height = np.asarray(height, dtype=np.float64)
+    mask = np.asarray(mask, dtype=bool)
+    if not mask.any():
+        return np.zeros_like(height)
+    outline = mask & ~binary_erosion(mask)
+    level = np.median(height[outline]) if outline.any() else height[mask].min()
+    return np.where(mask, np.clip(height - level, 0.0, None), 0.0)
