@@ -14,20 +14,26 @@ import torch
 
 
 def sigmoid_variant(x: torch.Tensor, alpha: float) -> torch.Tensor:
-    """``S(x, a) = (1 - exp(-a x)) / (1 + exp(-a x)) = tanh(a x / 2)``."""
+    """``S(x, a) = (1 - exp(-a x)) / (1 + exp(-a x)) = tanh(a x / 2)``, elementwise; any shape."""
     _check_alpha(alpha, "alpha")
     return torch.tanh(0.5 * alpha * x)
 
 
 def phi1(gx: torch.Tensor, gy: torch.Tensor, alpha: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """Magnitude ``S(|g|, alpha)``, direction kept; see :func:`relief.core.gradients.phi1`."""
+    """Magnitude ``S(|g|, alpha)``, direction kept; ``(..., H, W)`` twice in and out.
+
+    See :func:`relief.core.gradients.phi1`; ``gx`` and ``gy`` must have one shape.
+    """
     _check_alpha(alpha, "alpha")
     gain = _gain(gx, gy, lambda m: torch.tanh(0.5 * alpha * m), 0.5 * alpha)
     return gain * gx, gain * gy
 
 
 def phi2(gx: torch.Tensor, gy: torch.Tensor, alpha1: float, alpha2: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """Magnitude ``S(|g|, alpha2) - S(|g|, alpha1)``; see :func:`relief.core.gradients.phi2`."""
+    """Magnitude ``S(|g|, alpha2) - S(|g|, alpha1)``; ``(..., H, W)`` twice in and out.
+
+    See :func:`relief.core.gradients.phi2`; needs ``alpha1 < alpha2`` and one shape.
+    """
     _check_alpha(alpha1, "alpha1")
     _check_alpha(alpha2, "alpha2")
     if not alpha1 < alpha2:
@@ -75,7 +81,7 @@ def edge_domain(mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 def integrate_poisson(gx: torch.Tensor, gy: torch.Tensor) -> torch.Tensor:
-    """Least-squares (Neumann) integration of ``(..., H, W)`` gradients with torch.fft.
+    """Least-squares (Neumann) integration of ``(..., H, W)`` gradients -> ``(..., H, W)`` height.
 
     torch has no DCT, so the divergence is mirrored into a ``(2H, 2W)`` even extension,
     whose periodic Poisson problem has the same eigenvalues as the DCT-II one; the solution

@@ -10,8 +10,12 @@ TRAIN_LIGHTS = ("hdri-city", "sky-clear-sun20")
 VALIDATION_LIGHT = "hdri-courtyard"
 
 
-def dome_sample(key: str, rng: np.random.Generator, size: int = 48, photos: int = 2, scene: int = 0) -> Sample:
-    """One view: 1-2 ellipsoidal 'persons' 0.2-0.4 m deep, 3 m from the camera, lit from a random side."""
+def dome_sample(key: str, rng: np.random.Generator, size: int = 48, photos: int = 2, scene: int = 0,
+                record_split: bool = True) -> Sample:
+    """One view: 1-2 ellipsoidal 'persons' 0.2-0.4 m deep, 3 m from the camera, lit from a random side.
+
+    ``record_split`` False writes the light entries as shard format v1 did, without their split.
+    """
     v, u = np.mgrid[0:size, 0:size].astype(np.float64)
     depth = np.full((size, size), 3.5)
     mask = np.zeros((size, size), np.uint8)
@@ -39,7 +43,11 @@ def dome_sample(key: str, rng: np.random.Generator, size: int = 48, photos: int 
         light /= np.linalg.norm(light)
         lambert = np.clip(normals @ light, 0, 1) * 0.8 + 0.2
         images.append(np.clip(albedo * lambert[..., None] * 255, 0, 255).astype(np.uint8))
-        lights.append({"id": VALIDATION_LIGHT if index == photos - 1 and rng.random() < 0.3 else TRAIN_LIGHTS[index % 2]})
+        held = index == photos - 1 and rng.random() < 0.3
+        light = {"id": VALIDATION_LIGHT if held else TRAIN_LIGHTS[index % 2]}
+        if record_split:
+            light["split"] = "validation" if held else "train"
+        lights.append(light)
     f = size * 1.2
     return Sample(key=key, photos=images, mask=mask,
                   meta={"K": [[f, 0, size / 2 - 0.5], [0, f, size / 2 - 0.5], [0, 0, 1]], "cam_to_world": np.eye(4).tolist(),
@@ -47,10 +55,12 @@ def dome_sample(key: str, rng: np.random.Generator, size: int = 48, photos: int 
                   depth=depth.astype(np.float32), albedo=albedo.astype(np.float16), normals=normals.astype(np.float16))
 
 
-def make_training_shards(root: Path, scenes: int = 6, views: int = 8, size: int = 48, seed: int = 0) -> Path:
+def make_training_shards(root: Path, scenes: int = 6, views: int = 8, size: int = 48, seed: int = 0,
+                         record_split: bool = True) -> Path:
     root.mkdir(parents=True, exist_ok=True)
     for scene in range(scenes):
         rng = np.random.default_rng([seed, scene])
-        samples = [dome_sample(f"s{scene:06d}_v{view:02d}", rng, size=size, scene=scene) for view in range(views)]
+        samples = [dome_sample(f"s{scene:06d}_v{view:02d}", rng, size=size, scene=scene, record_split=record_split)
+                   for view in range(views)]
         write_shard(root / f"scene-{scene:06d}.tar", samples)
     return root

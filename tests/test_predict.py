@@ -162,3 +162,72 @@ def test_the_shipped_default_model_loads_and_predicts(style):
     assert out.shape == (1, 1, 65, 90) and torch.isfinite(out).all()
     detail, detail_info = load_model(style_path(style).with_name("dnet.safetensors"))
     assert detail_info["loss"] == "detail" and detail(torch.rand(1, 4, 40, 33)).shape == (1, 1, 40, 33)
+
+
+SHIPPED = Path(__file__).resolve().parent / "data" / "shipped-model"
+
+
+def test_the_shipped_models_relief_is_unchanged(tmp_path):
+    # The stored EXR was written by relief-predict before the library was refactored
+    # (commit 66b5967): SNet at 384x288, DNet at 400x300, fused. Any change to reading,
+    # resizing, the networks, the fusion or the export shows here.
+    result = CliRunner().invoke(predict, [str(SHIPPED / "three-persons.png"), "--out", str(tmp_path), "--formats", "exr"],
+                                catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    report = json.loads((tmp_path / "three-persons.json").read_text())
+    assert report["used_detail"] and report["structure_size"] == [384, 288]
+    ours = read_exr(tmp_path / "three-persons.relief.exr")[0]["Y"]
+    expected = read_exr(SHIPPED / "three-persons.expected.exr")[0]["Y"]
+    assert np.abs(ours - expected).max() <= 1e-6 * (expected.max() - expected.min())
+
+
+def test_predict_relief_is_arrays_in_arrays_out():
+    from relief.predict import load_networks, predict_relief
+
+    networks = load_networks()
+    rgb = np.asarray(Image.open(SHIPPED / "three-persons.png").convert("RGB"), np.float32) / 255
+    mask = np.asarray(Image.open(SHIPPED / "three-persons.mask.png")) > 127
+    out = predict_relief(rgb, mask, networks=networks)
+    assert out.height.shape == mask.shape and out.height.dtype == np.float64
+    assert (out.height[~mask] == 0).all() and out.height[mask].max() > 0 and out.used_detail
+    small = predict_relief(rgb, mask, networks=networks, structure_size=200)
+    assert small.structure_size == (200, 150)
+    plain = predict_relief(rgb, mask, networks=networks, detail_weight=0.0)
+    assert np.abs(plain.height - out.height).max() > 0  # the detail adds something
+    with pytest.raises(ValueError, match="same size"):
+        predict_relief(rgb[:10], mask, networks=networks)
+
+
+def test_a_corrupted_model_file_is_refused_by_its_checksum(tmp_path):
+    import shutil
+
+    from relief.model import ModelError, load_model, style_path
+
+    for suffix in (".safetensors", ".json"):
+        shutil.copy(style_path("l2").with_suffix(suffix), tmp_path / f"snet{suffix}")
+    weights = tmp_path / "snet.safetensors"
+    data = bytearray(weights.read_bytes())
+    data[-100] ^= 0x01  # one bit inside the last tensor
+    weights.write_bytes(bytes(data))
+    with pytest.raises(ModelError, match="checksum"):
+        load_model(weights)
+
+
+def test_shards_without_recorded_splits_still_train_and_evaluate(model, tmp_path, monkeypatch):
+    from relief import shards
+    from relief.shards import iter_dataset
+    from train.data import Split
+
+    monkeypatch.setattr(shards, "_MANIFEST_SPLITS", None)  # warn in this test whatever ran before
+
+    old = make_training_shards(tmp_path / "v1", scenes=2, views=3, size=48, seed=5, record_split=False)
+    new = make_training_shards(tmp_path / "v2", scenes=2, views=3, size=48, seed=5)
+    pairs = [(a.meta, b.meta) for a, b in zip(iter_dataset(old), iter_dataset(new))]
+    with pytest.warns(UserWarning, match="hdri_manifest.json"):
+        old_photos = [Split.train_photos(a) for a, _ in pairs]
+    assert old_photos == [Split.train_photos(b) for _, b in pairs]  # the manifest agrees with what was recorded
+    result = CliRunner().invoke(evaluate, [str(old), "--model", str(model), "--out", str(tmp_path / "eval")],
+                                catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    report = json.loads((tmp_path / "eval" / "eval.json").read_text())
+    assert set(report["by_light_split"]) <= {"train", "validation"} and report["photos"] == 12

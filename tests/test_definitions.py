@@ -1,0 +1,156 @@
+"""Property tests that pin the definitions everything else builds on: the training target,
+shading, the photos' tone mapping, the relief's background, resizing and the edge domain."""
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from datagen.tonemap import srgb_uint8, tonemap_photo
+from relief.core import edge_domain, flatten_background, height_target, luminance, resize_image, shade
+
+
+def _scene(seed=0, size=(40, 30)):
+    """Planar depth of a bumpy 'person' 3 m away in front of nothing, and its mask."""
+    rng = np.random.default_rng(seed)
+    rows, cols = size
+    v, u = np.mgrid[0:rows, 0:cols]
+    mask = ((u - cols / 2) / (cols * 0.3)) ** 2 + ((v - rows / 2) / (rows * 0.4)) ** 2 < 1
+    depth = np.full(size, np.inf, np.float32)
+    depth[mask] = (3.0 - 0.2 * np.cos(u / 5.0) * np.sin(v / 7.0) + 0.01 * rng.random(size))[mask]
+    return depth, mask.astype(np.uint8)
+
+
+# -- height_target: the definition of the training target --------------------------------
+def test_height_target_is_zero_on_the_background_and_non_negative():
+    depth, mask = _scene()
+    h = height_target(depth, mask, focal_px=60.0)
+    assert h.dtype == np.float32 and h.shape == depth.shape
+    assert (h[mask == 0] == 0).all() and (h >= 0).all()
+    assert h[mask > 0].min() == 0.0  # the farthest person pixel is the background level
+
+
+def test_height_target_is_monotone_in_depth():
+    depth, mask = _scene(1)
+    h = height_target(depth, mask, focal_px=60.0)
+    inside = mask > 0
+    order = np.argsort(depth[inside])
+    assert (np.diff(h[inside][order]) <= 1e-5).all()  # nearer is higher
+
+
+def test_height_target_scales_with_resampling_and_focal_length():
+    depth, mask = _scene(2)
+    h = height_target(depth, mask, focal_px=60.0)
+    # Resampling by r multiplies the focal length in pixels by r, hence the height.
+    np.testing.assert_allclose(height_target(depth, mask, 60.0, scale=2.5), 2.5 * h, rtol=1e-6)
+    np.testing.assert_allclose(height_target(depth, mask, 120.0), 2.0 * h, rtol=1e-6)
+    # A scene twice as large seen from twice as far makes the same photo, and the same target.
+    np.testing.assert_allclose(height_target(depth * 2, mask, 60.0), h, rtol=1e-5)
+
+
+def test_height_target_ignores_pixels_without_depth_and_empty_masks():
+    depth, mask = _scene(3)
+    assert not height_target(depth, np.zeros_like(mask), 60.0).any()
+    holes = depth.copy()
+    holes[tuple(np.argwhere(mask > 0)[:5].T)] = np.inf
+    out = height_target(holes, mask, 60.0)
+    assert np.isfinite(out).all() and (out[tuple(np.argwhere(mask > 0)[:5].T)] == 0).all()
+
+
+# -- shade ---------------------------------------------------------------------------------
+def test_shade_flat_is_uniform_and_bounded():
+    flat = shade(np.zeros((8, 9)), elevation_deg=30.0)
+    assert flat.dtype == np.float32 and np.allclose(flat, flat[0, 0])
+    assert np.isclose(flat[0, 0], 0.15 + 0.85 * np.sin(np.radians(30.0)), atol=1e-6)
+    rough = shade(np.random.default_rng(0).normal(size=(20, 20)) * 10)
+    assert rough.min() >= 0.15 - 1e-6 and rough.max() <= 1.0
+
+
+def test_shade_is_brightest_facing_the_light():
+    v, u = np.mgrid[0:32, 0:32]
+    ramp_right = u.astype(float)  # rises to the right: faces left (-x)
+    lit_from_left = shade(ramp_right, azimuth_deg=180.0, elevation_deg=30.0)
+    lit_from_right = shade(ramp_right, azimuth_deg=0.0, elevation_deg=30.0)
+    assert lit_from_left.mean() > lit_from_right.mean()
+    with pytest.raises(ValueError, match="2-D"):
+        shade(np.zeros(5))
+
+
+# -- tone mapping of rendered photos ----------------------------------------------------------
+def test_tonemap_photo_exposes_the_log_average_to_the_key():
+    rng = np.random.default_rng(0)
+    linear = rng.uniform(0.05, 4.0, (16, 16, 3))
+    dark, bright = tonemap_photo(linear, key=0.09), tonemap_photo(linear, key=0.36)
+    assert dark.dtype == np.uint8 and dark.shape == linear.shape
+    assert bright.mean() > dark.mean()
+    # Exposure-invariant: scaling the scene's light changes nothing once exposed.
+    np.testing.assert_array_equal(tonemap_photo(linear * 7.0, key=0.18), tonemap_photo(linear, key=0.18))
+    assert tonemap_photo(np.zeros((4, 4, 3))).max() == 0
+    assert tonemap_photo(np.full((4, 4, 3), np.nan)).max() == 0  # NaN from a bad pass is black, not a crash
+
+
+def test_srgb_uint8_endpoints_and_monotone():
+    ramp = np.linspace(0, 1, 256)
+    encoded = srgb_uint8(ramp)
+    assert encoded[0] == 0 and encoded[-1] == 255 and (np.diff(encoded.astype(int)) >= 0).all()
+    assert srgb_uint8(np.array([0.18]))[0] == 118  # middle grey in sRGB
+
+
+def test_luminance_weights_sum_to_one():
+    assert np.isclose(luminance(np.ones(3)), 1.0)
+    assert luminance(np.array([0.0, 1.0, 0.0])) > luminance(np.array([1.0, 0.0, 0.0])) > luminance(np.array([0.0, 0.0, 1.0]))
+    with pytest.raises(ValueError):
+        luminance(np.ones((4, 2)))
+
+
+# -- flatten_background -------------------------------------------------------------------------
+@given(st.floats(-50, 50), st.integers(0, 1000))
+def test_flatten_background_removes_the_offset_and_keeps_the_background_zero(offset, seed):
+    rng = np.random.default_rng(seed)
+    mask = np.zeros((24, 20), bool)
+    mask[4:20, 5:15] = True
+    height = np.where(mask, rng.uniform(0, 5, mask.shape), rng.normal(size=mask.shape) * 100)
+    flat = flatten_background(height + offset, mask)
+    assert (flat[~mask] == 0).all() and (flat >= 0).all()
+    np.testing.assert_allclose(flat, flatten_background(height, mask), atol=1e-9)  # offset-free
+
+
+def test_flatten_background_levels_the_outline_and_handles_empty_masks():
+    mask = np.zeros((12, 12), bool)
+    mask[3:9, 3:9] = True
+    dome = np.where(mask, 10.0, 0.0)
+    dome[5:7, 5:7] = 12.0
+    flat = flatten_background(dome, mask)
+    assert flat[3, 3] == 0.0 and flat[5, 5] == 2.0
+    assert not flatten_background(dome, np.zeros_like(mask)).any()
+
+
+# -- resize_image and edge_domain ---------------------------------------------------------------
+def test_resize_image_keeps_constants_shapes_and_same_size():
+    image = np.full((10, 14, 3), 0.25)
+    for method in ("box", "bilinear", "bicubic", "lanczos"):
+        out = resize_image(image, (7, 5), method=method)
+        assert out.shape == (5, 7, 3) and out.dtype == np.float32
+        np.testing.assert_allclose(out, 0.25, atol=1e-6)
+    ramp = np.arange(12, dtype=np.float64).reshape(3, 4)
+    np.testing.assert_array_equal(resize_image(ramp, (4, 3)), ramp.astype(np.float32))
+    with pytest.raises(ValueError, match="method"):
+        resize_image(ramp, (2, 2), method="nearest-ish")
+    with pytest.raises(ValueError, match="at least 1x1"):
+        resize_image(ramp, (0, 2))
+
+
+def test_edge_domain_hand_computed_and_agrees_with_torch():
+    torch = pytest.importorskip("torch")
+    from relief import torch_ops
+
+    mask = np.zeros((3, 4), bool)
+    mask[1, 1] = True
+    ex, ey = edge_domain(mask)
+    np.testing.assert_array_equal(ex, [[0, 0, 0, 0], [1, 1, 0, 0], [0, 0, 0, 0]])
+    np.testing.assert_array_equal(ey, [[0, 1, 0, 0], [0, 1, 0, 0], [0, 0, 0, 0]])
+    random = np.random.default_rng(0).random((2, 1, 9, 7)) > 0.6
+    tx, ty = torch_ops.edge_domain(torch.from_numpy(random.astype(np.float32)))
+    nx, ny = edge_domain(random)
+    np.testing.assert_array_equal(tx.numpy(), nx)
+    np.testing.assert_array_equal(ty.numpy(), ny)
