@@ -4,8 +4,10 @@
 PYTHON ?= python3.11
 VENV := .venv
 STAMP := $(VENV)/.photo2relief-installed
+# The registry light files (CC0 HDRIs from npm) in .cache/hdri, redone when the manifest changes.
+LIGHTS := .cache/hdri/.fetched
 
-.PHONY: example example-depth test bench clean-venv
+.PHONY: example example-depth test bench lights clean-venv
 
 $(STAMP): pyproject.toml
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -16,6 +18,10 @@ $(STAMP): pyproject.toml
 	$(VENV)/bin/python -m pip install --quiet --no-deps mediapipe==0.10.21
 	touch $(STAMP)
 
+$(LIGHTS): $(STAMP) hdri_manifest.json
+	$(VENV)/bin/datagen fetch-lights
+	touch $(LIGHTS)
+
 # The main job: the bundled example photos to reliefs with the shipped default model.
 example: $(STAMP)
 	$(VENV)/bin/relief-predict examples/photos --out out/example --formats exr,png,preview,stl,3mf
@@ -24,14 +30,16 @@ example: $(STAMP)
 example-depth: $(STAMP)
 	$(VENV)/bin/relief-from-depth examples/bust.exr --out out/example-depth --formats exr,png,preview,stl,3mf
 
-test: $(STAMP)
+test: $(STAMP) $(LIGHTS)
 	$(VENV)/bin/python -m pytest
 
-bench: $(STAMP)
+bench: $(STAMP) $(LIGHTS)
 	$(VENV)/bin/python benchmarks/poisson.py
 	$(VENV)/bin/python benchmarks/train.py
 	$(VENV)/bin/python benchmarks/predict.py
 	$(VENV)/bin/python benchmarks/datagen.py
+
+lights: $(LIGHTS)
 
 clean-venv:
 	rm -rf $(VENV)

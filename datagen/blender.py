@@ -248,6 +248,36 @@ class Renderer:
         background.inputs["Strength"].default_value *= params["zenith_radiance"]
         return tint.outputs["Color"]
 
+    def _world_softbox(self, nodes, links, light: Light, photo: PhotoLight, background):
+        """A dim surround with one round source: brightness ``ambient + intensity * t``, where t
+        rises smoothly from 0 at the source's angular radius to 1 at 0.7 of it."""
+        params = light.params
+        azimuth = math.radians(params["azimuth_deg"] + photo.rotation_deg)
+        elevation = math.radians(params["elevation_deg"])
+        direction = (math.cos(elevation) * math.sin(azimuth), -math.cos(elevation) * math.cos(azimuth), math.sin(elevation))
+        coords = nodes.new("ShaderNodeTexCoord")
+        dot = nodes.new("ShaderNodeVectorMath")
+        dot.operation = "DOT_PRODUCT"
+        dot.inputs[1].default_value = direction
+        edge = nodes.new("ShaderNodeMapRange")
+        edge.interpolation_type = "SMOOTHSTEP"
+        radius = math.radians(params["radius_deg"])
+        edge.inputs["From Min"].default_value = math.cos(radius)
+        edge.inputs["From Max"].default_value = math.cos(0.7 * radius)
+        level = nodes.new("ShaderNodeMath")
+        level.operation = "MULTIPLY_ADD"
+        level.inputs[1].default_value = params["intensity"]
+        level.inputs[2].default_value = params["ambient"]
+        tint = nodes.new("ShaderNodeMixRGB")
+        tint.blend_type = "MULTIPLY"
+        tint.inputs["Fac"].default_value = 1.0
+        tint.inputs["Color2"].default_value = (*params["tint"], 1.0)
+        links.new(coords.outputs["Generated"], dot.inputs[0])
+        links.new(dot.outputs["Value"], edge.inputs["Value"])
+        links.new(edge.outputs["Result"], level.inputs[0])
+        links.new(level.outputs["Value"], tint.inputs["Color1"])
+        return tint.outputs["Color"]
+
     def _clear(self, made: list) -> None:
         """Remove everything the scene made, then purge orphans (meshes, materials, images)."""
         self.scene.world = None
@@ -339,4 +369,5 @@ def _split_passes(channels: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 
 # One small function per light kind of the manifest; each returns the colour socket.
-_WORLDS = {"hdri_file": Renderer._world_hdri_file, "sky": Renderer._world_sky, "overcast": Renderer._world_overcast}
+_WORLDS = {"hdri_file": Renderer._world_hdri_file, "sky": Renderer._world_sky, "overcast": Renderer._world_overcast,
+           "softbox": Renderer._world_softbox}

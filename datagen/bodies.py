@@ -12,16 +12,15 @@ repository root, or ``$PHOTO2RELIEF_CACHE/anny``, and reused.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import scipy.spatial
 
+from datagen.config import CACHE_ROOT
 from datagen.scene import Person
 
-CACHE_ROOT = Path(os.environ.get("PHOTO2RELIEF_CACHE", Path(__file__).resolve().parents[1] / ".cache"))
 # Body parts by the strongest skinning bone of a vertex, for cutting the tights shell.
 _TOP_BONES = ("spine04", "spine03", "spine02", "spine01", "clavicle", "shoulder01")
 _SLEEVE_SHORT = ("upperarm01", "upperarm02")

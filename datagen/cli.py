@@ -50,6 +50,21 @@ def build(scenes, out, resolution, views, photos_per_view, samples, seed, recipe
     sys.exit(0)
 
 
+@main.command("fetch-lights")
+def fetch_lights():
+    """Fetch the manifest's registry light files into the cache (once; checks every checksum)."""
+    from datagen.lights import fetch_light_files, verify_files
+    from relief.manifest import load_manifest
+
+    try:
+        entries = load_manifest()
+        fetched = fetch_light_files(entries, echo=lambda line: click.echo(line, err=True))
+        files = verify_files(entries)
+    except ValueError as error:
+        raise click.ClickException(str(error)) from None
+    click.echo(f"{len(files)} light files verified ({len(fetched)} fetched now)", err=True)
+
+
 @main.command()
 @click.argument("root", type=click.Path(exists=True, file_okay=False, path_type=Path))
 def verify(root: Path):

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+# Downloaded or built once and reused: anny's model cache and the fetched light files.
+CACHE_ROOT = Path(os.environ.get("PHOTO2RELIEF_CACHE", Path(__file__).resolve().parents[1] / ".cache"))
 
 
 @dataclass(frozen=True)

@@ -1,8 +1,10 @@
 """The illumination manifest (``hdri_manifest.json``): its one reader and its shape checks.
 
 An entry is ``{"id", "kind", "params", "source", "license", "split"}`` plus, for
-``kind = "hdri_file"``, ``"path"`` and ``"sha256"``. ``kind = "sky"`` is Blender's
-procedural Sky Texture and ``kind = "overcast"`` a CIE overcast dome; both need no file.
+``kind = "hdri_file"``, ``"path"`` and ``"sha256"`` (and ``"fetch"`` when the file comes
+from a registry package into the cache). ``kind = "sky"`` is Blender's procedural Sky
+Texture, ``kind = "overcast"`` a CIE overcast dome and ``kind = "softbox"`` a round bright
+source on a dim surround; they need no file.
 ``split`` says whether photos under the light are for training or validation.
 
 This is the base layer's copy of the format: ``datagen`` resolves and verifies the files
@@ -16,7 +18,7 @@ import json
 from pathlib import Path
 
 MANIFEST_PATH = Path(__file__).resolve().parents[1] / "hdri_manifest.json"
-KINDS = ("hdri_file", "sky", "overcast")
+KINDS = ("hdri_file", "sky", "overcast", "softbox")
 SPLITS = ("train", "validation")
 
 

@@ -76,15 +76,17 @@ def test_poses_stay_within_joint_limits():
                     assert lo - 1e-9 <= angle <= hi + 1e-9, (family, bone, axis, angle)
 
 
-def test_manifest_has_the_papers_twenty_lights_and_checks_files(tmp_path):
+def test_manifest_has_forty_lights_with_a_split_and_checks_files(tmp_path):
     entries = load_manifest()
-    assert len(entries) >= 20
+    assert len(entries) >= 40
     kinds = {e["kind"] for e in entries}
-    assert kinds == {"hdri_file", "sky", "overcast"}
+    assert kinds == {"hdri_file", "sky", "overcast", "softbox"}
     assert {e["split"] for e in entries} == {"train", "validation"}
-    assert sum(e["kind"] == "hdri_file" for e in entries) == 8
-    files = verify_files(entries)
-    assert len(files) == 8
+    assert 0.2 < sum(e["split"] == "validation" for e in entries) / len(entries) < 0.35
+    hdris = [e for e in entries if e["kind"] == "hdri_file"]
+    assert len(hdris) == 24 and all(e["license"] == "CC0-1.0" for e in hdris)
+    files = verify_files(entries)  # every file present with its checksum (make fetched the registry ones)
+    assert len(files) == 24
     # A user's own HDRI: a good checksum passes, a wrong one is refused naming the file.
     hdri = tmp_path / "mine.exr"
     hdri.write_bytes(b"pretend HDR data")
@@ -142,3 +144,21 @@ def test_cameras_look_at_the_persons_with_the_recipes_framing(recipe, lights):
         distance = np.linalg.norm(target - pose[:3, 3])
         assert np.isclose(K[0, 0], shot.focal_mm / shot.sensor_mm * 128)
         assert radius / distance <= np.sin(np.arctan(shot.sensor_mm / 2 / shot.focal_mm)) + 1e-9
+
+
+def test_registry_lights_are_fetched_once_and_checked(tmp_path, monkeypatch):
+    import datagen.lights as lights_module
+
+    entry = next(e for e in load_manifest() if e.get("path", "").startswith("cache:"))
+    monkeypatch.setattr(lights_module, "CACHE_ROOT", tmp_path)
+    assert lights_module.fetch_light_files([entry], echo=lambda line: None) == [entry["id"]]
+    path = lights_module.resolve_path(entry)
+    assert path.is_relative_to(tmp_path) and verify_files([entry]) == {entry["id"]: str(path)}
+    assert lights_module.fetch_light_files([entry], echo=lambda line: None) == []  # already there: nothing fetched
+    path.write_bytes(path.read_bytes()[:-10])  # a damaged cache file is refused, then fetched again
+    with pytest.raises(ManifestError, match="has sha256"):
+        verify_files([entry])
+    assert lights_module.fetch_light_files([entry], echo=lambda line: None) == [entry["id"]]
+    wrong = {**entry, "sha256": "0" * 64}
+    with pytest.raises(ManifestError, match="decodes to sha256"):
+        lights_module.fetch_light_files([wrong], echo=lambda line: None)
