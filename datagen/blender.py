@@ -123,11 +123,15 @@ class Renderer:
             wall.rotation_euler = (math.pi / 2, 0.0, angle)
             wall.location = (-backdrop.distance_m * math.sin(angle), backdrop.distance_m * math.cos(angle), 0.0)
             wall.data.materials.append(_material("backdrop", backdrop.material, made))
+            if backdrop.corner_side:
+                _mesh_object("corner", *_corner_wall(backdrop), _material("corner", backdrop.material, made), 0, made)
+        for index, prop in enumerate(scene.props):
+            _mesh_object(f"prop{index}", *_prop_mesh(prop), _material(f"prop{index}", prop.material, made), 0, made)
         for index, (spec, person) in enumerate(zip(scene.persons, people), start=1):
-            for part, faces in person.parts.items():
+            for part, (vertices, faces) in person.parts.items():
                 if len(faces):
                     material = _material(f"p{index}-{part}", spec.materials[part], made)
-                    _mesh_object(f"p{index}-{part}", person.vertices, faces, material, index, made)
+                    _mesh_object(f"p{index}-{part}", vertices, faces, material, index, made)
 
     def _render_view(self, scene: Scene, view_index: int, view: View, made: list) -> dict:
         if view.camera is None or view.camera.resolution != self.settings.resolution:
@@ -346,14 +350,134 @@ def _mesh_object(name: str, vertices: np.ndarray, faces: np.ndarray, material, p
 def _material(name: str, spec: Material, made: list):
     material = bpy.data.materials.new(name)
     made.append(material)
-    bsdf = material.node_tree.nodes.get("Principled BSDF")
+    tree = material.node_tree
+    bsdf = tree.nodes.get("Principled BSDF")
     bsdf.inputs["Base Color"].default_value = (*spec.colour, 1.0)
     bsdf.inputs["Roughness"].default_value = spec.roughness
     if spec.subsurface > 0:
         bsdf.inputs["Subsurface Weight"].default_value = spec.subsurface
         bsdf.inputs["Subsurface Radius"].default_value = spec.subsurface_radius
         bsdf.inputs["Subsurface Scale"].default_value = spec.subsurface_scale_m
+    if spec.pattern != "solid":
+        _pattern(tree, bsdf, spec)
     return material
+
+
+def _pattern(tree, bsdf, spec: Material) -> None:
+    """A procedural fabric on object (= world) coordinates: the pattern mixes the two colours."""
+    nodes, links = tree.nodes, tree.links
+    coords = nodes.new("ShaderNodeTexCoord")
+    mapping = nodes.new("ShaderNodeMapping")
+    mapping.inputs["Rotation"].default_value = (0.0, math.radians(spec.pattern_angle_deg * 0.2), math.radians(spec.pattern_angle_deg))
+    mapping.inputs["Scale"].default_value = (1.0 / spec.pattern_scale_m,) * 3
+    links.new(coords.outputs["Object"], mapping.inputs["Vector"])
+    vector = mapping.outputs["Vector"]
+    mix = nodes.new("ShaderNodeMixRGB")
+    mix.inputs["Color1"].default_value = (*spec.colour, 1.0)
+    mix.inputs["Color2"].default_value = (*spec.pattern_colour, 1.0)
+    if spec.pattern in ("tiles", "brick"):
+        bricks = nodes.new("ShaderNodeTexBrick")
+        bricks.offset = 0.5 if spec.pattern == "brick" else 0.0
+        bricks.inputs["Scale"].default_value = 1.0
+        bricks.inputs["Mortar Size"].default_value = 0.02
+        bricks.inputs["Brick Width"].default_value = 1.0
+        bricks.inputs["Row Height"].default_value = 0.4 if spec.pattern == "brick" else 1.0
+        bricks.inputs["Color1"].default_value = (*spec.colour, 1.0)
+        bricks.inputs["Color2"].default_value = (*spec.pattern_colour, 1.0)
+        bricks.inputs["Mortar"].default_value = (*(0.6 * c + 0.2 for c in spec.colour), 1.0)
+        links.new(vector, bricks.inputs["Vector"])
+        links.new(bricks.outputs["Color"], bsdf.inputs["Base Color"])
+        return
+    if spec.pattern in ("asphalt", "grass", "wood"):
+        noise = nodes.new("ShaderNodeTexNoise")
+        noise.inputs["Scale"].default_value = {"asphalt": 30.0, "grass": 12.0, "wood": 2.0}[spec.pattern]
+        noise.inputs["Detail"].default_value = 6.0
+        links.new(vector, noise.inputs["Vector"])
+        factor = noise.outputs["Fac"]
+        if spec.pattern == "wood":
+            wave = nodes.new("ShaderNodeTexWave")
+            wave.inputs["Scale"].default_value = 4.0
+            wave.inputs["Distortion"].default_value = 6.0
+            links.new(vector, wave.inputs["Vector"])
+            factor = wave.outputs["Fac"]
+        links.new(factor, mix.inputs["Fac"])
+        links.new(mix.outputs["Color"], bsdf.inputs["Base Color"])
+        return
+    if spec.pattern == "stripes":
+        wave = nodes.new("ShaderNodeTexWave")
+        wave.inputs["Scale"].default_value = 1.0
+        wave.inputs["Distortion"].default_value = 0.0
+        links.new(vector, wave.inputs["Vector"])
+        factor = _threshold(nodes, links, wave.outputs["Fac"], 0.6)
+    elif spec.pattern == "checks":
+        checker = nodes.new("ShaderNodeTexChecker")
+        checker.inputs["Scale"].default_value = 1.0
+        links.new(vector, checker.inputs["Vector"])
+        factor = checker.outputs["Fac"]
+    elif spec.pattern == "print":
+        cells = nodes.new("ShaderNodeTexVoronoi")
+        cells.inputs["Scale"].default_value = 1.5
+        links.new(vector, cells.inputs["Vector"])
+        factor = _threshold(nodes, links, cells.outputs["Distance"], 0.3, invert=True)
+    else:  # denim and knit: fine noise and weave, with a bump for the weave's relief
+        noise = nodes.new("ShaderNodeTexNoise")
+        noise.inputs["Scale"].default_value = 8.0 if spec.pattern == "denim" else 3.0
+        noise.inputs["Detail"].default_value = 4.0
+        links.new(vector, noise.inputs["Vector"])
+        wave = nodes.new("ShaderNodeTexWave")
+        wave.inputs["Scale"].default_value = 6.0 if spec.pattern == "denim" else 2.0
+        links.new(vector, wave.inputs["Vector"])
+        blend = nodes.new("ShaderNodeMath")
+        blend.operation = "MULTIPLY"
+        links.new(noise.outputs["Fac"], blend.inputs[0])
+        links.new(wave.outputs["Fac"], blend.inputs[1])
+        factor = blend.outputs["Value"]
+        bump = nodes.new("ShaderNodeBump")
+        bump.inputs["Strength"].default_value = 0.15
+        links.new(wave.outputs["Fac"], bump.inputs["Height"])
+        links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
+    links.new(factor, mix.inputs["Fac"])
+    links.new(mix.outputs["Color"], bsdf.inputs["Base Color"])
+
+
+def _threshold(nodes, links, value, level: float, *, invert: bool = False):
+    step = nodes.new("ShaderNodeMath")
+    step.operation = "LESS_THAN" if invert else "GREATER_THAN"
+    step.inputs[1].default_value = level
+    links.new(value, step.inputs[0])
+    return step.outputs["Value"]
+
+
+def _corner_wall(backdrop) -> tuple[np.ndarray, np.ndarray]:
+    """A wall at a right angle to the backdrop, from the group's line back past the backdrop."""
+    angle = math.radians(backdrop.azimuth_deg)
+    back = np.array([-math.sin(angle), math.cos(angle), 0.0])  # towards the backdrop
+    side = np.array([math.cos(angle), math.sin(angle), 0.0]) * backdrop.corner_side
+    base = side * backdrop.corner_distance_m
+    near, far, height = base, base + back * (backdrop.distance_m + 2.0), np.array([0.0, 0.0, backdrop.size_m / 3])
+    vertices = np.array([near, far, far + height, near + height], np.float32)
+    return vertices, np.array([[0, 1, 2], [0, 2, 3], [0, 2, 1], [0, 3, 2]], np.int32)
+
+
+def _prop_mesh(prop) -> tuple[np.ndarray, np.ndarray]:
+    """A box or a 16-sided column standing on the ground, turned and placed."""
+    if prop.shape == "box":
+        x, y = prop.width_m / 2, prop.depth_m / 2
+        corners = np.array([[-x, -y], [x, -y], [x, y], [-x, y]])
+    else:
+        phi = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+        corners = np.stack([np.cos(phi), np.sin(phi)], -1) * prop.width_m / 2
+    n = len(corners)
+    yaw = math.radians(prop.yaw_deg)
+    turn = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
+    ring = corners @ turn.T + np.array(prop.position_m)
+    vertices = np.concatenate([np.c_[ring, np.zeros(n)], np.c_[ring, np.full(n, prop.height_m)]]).astype(np.float32)
+    faces = []
+    for k in range(n):
+        a, b = k, (k + 1) % n
+        faces += [(a, b, n + b), (a, n + b, n + a)]
+    faces += [(n, n + k, n + k + 1) for k in range(1, n - 1)]  # the top
+    return vertices, np.array(faces, np.int32)
 
 
 def _split_passes(channels: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

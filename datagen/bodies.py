@@ -2,9 +2,9 @@
 
 Uses anny's ``anny-full`` topology (CC0 MakeHuman-derived data; never the SMPL ones), whose
 vertices match ``anny/data/mpfb2/3dobjs/base.obj``: that file's face groups give the skin,
-the eyes and the proxy shells ``helper-tights`` (cut into top, bottom and shoes by each
-vertex's strongest skinning bone), ``helper-skirt`` and ``helper-hair``, which follow the
-pose. Self-intersecting poses are rejected with anny's triangle-triangle test.
+the eyes, the joint positions and the proxy shells ``helper-tights``, ``helper-skirt`` and
+``helper-hair``, which follow the pose; :mod:`datagen.dressing` makes the garments and hair
+from them. Self-intersecting poses are rejected with anny's triangle-triangle test.
 
 The one-time anny cache (about 2 minutes, 0.9 GB) is built into ``.cache/anny`` at the
 repository root, or ``$PHOTO2RELIEF_CACHE/anny``, and reused.
@@ -19,19 +19,9 @@ import numpy as np
 import scipy.spatial
 
 from datagen.config import CACHE_ROOT
+from datagen.dressing import Topology, dress
 from datagen.scene import Person
 
-# Body parts by the strongest skinning bone of a vertex, for cutting the tights shell.
-_TOP_BONES = ("spine04", "spine03", "spine02", "spine01", "clavicle", "shoulder01")
-_SLEEVE_SHORT = ("upperarm01", "upperarm02")
-_SLEEVE_LONG = ("lowerarm01", "lowerarm02")
-_BOTTOM_BONES = ("root", "spine05", "pelvis", "upperleg01", "upperleg02")
-_LEG_LONG = ("lowerleg01", "lowerleg02")
-_SHOE_BONES = ("foot", "toe")
-# Clothing and hair are pushed out along their normals so the skin does not show through;
-# the skirt, which hangs over the top's hem, further out than the top.
-CLOTH_OFFSET_M = 0.004
-SKIRT_OFFSET_M = 0.012
 # A pose is rejected when more triangles than this collide (the rest pose has a few).
 MAX_COLLIDING_TRIANGLES = 40
 
@@ -46,18 +36,22 @@ class PlacementError(RuntimeError):
 
 @dataclass
 class PersonMesh:
-    """One posed person in world coordinates (metres, Z up, standing on z = 0).
+    """One posed, dressed person in world coordinates (metres, Z up, standing on z = 0).
 
     Attributes:
-        vertices: ``(V, 3)`` float32.
-        parts: part name -> ``(F, 3)`` int32 triangles into ``vertices``; parts are
-            ``skin``, ``eyes``, ``top``, ``bottom``, ``shoes`` and optionally ``skirt``, ``hair``.
+        parts: material name -> ``((N, 3) float32 vertices, (F, 3) int32 triangles)``.
         pose_index: which of the person's candidate poses was used.
+        head_top_m: the height of the top of the head (hair excluded), for framing.
     """
 
-    vertices: np.ndarray
-    parts: dict[str, np.ndarray]
+    parts: dict[str, tuple[np.ndarray, np.ndarray]]
     pose_index: int
+    head_top_m: float
+
+    @property
+    def vertices(self) -> np.ndarray:
+        """Every part's vertices, ``(N, 3)``."""
+        return np.concatenate([vertices for vertices, _ in self.parts.values()])
 
 
 class BodyModel:
@@ -84,9 +78,9 @@ class BodyModel:
         weights = self.model.vertex_bone_weights.numpy()
         indices = self.model.vertex_bone_indices.numpy()
         strongest = indices[np.arange(len(indices)), weights.argmax(axis=1)]
-        self._bone_of_vertex = np.array([self.bone_labels[i] for i in strongest])
-        self._groups = _obj_face_groups(Path(anny.__file__).parent / "data" / "mpfb2" / "3dobjs" / "base.obj",
-                                        self.model.base_mesh_vertex_indices.numpy())
+        groups = _obj_face_groups(Path(anny.__file__).parent / "data" / "mpfb2" / "3dobjs" / "base.obj",
+                                  self.model.base_mesh_vertex_indices.numpy())
+        self.topology = Topology(groups, np.array([_family(self.bone_labels[i]) for i in strongest]))
 
     def person(self, spec: Person) -> PersonMesh:
         """The posed, dressed, placed mesh of one person of a scene description."""
@@ -101,11 +95,19 @@ class BodyModel:
                 break
         else:
             raise PoseError(f"all {len(spec.pose_candidates)} candidate poses intersect themselves")
-        vertices = vertices.numpy()
-        parts = self._dress(spec)
-        vertices = _offset_cloth(vertices, parts)
-        vertices = _place(vertices, spec.yaw_deg, spec.position_m)
-        return PersonMesh(vertices.astype(np.float32), parts, index)
+        rest, posed = out["rest_vertices"][0].numpy(), vertices.numpy()
+        head = self.bone_labels.index("head")
+        head_transform = out["bone_poses"][0, head].numpy() @ np.linalg.inv(out["rest_bone_poses"][0, head].numpy())
+        hands = {side: out["bone_poses"][0, self.bone_labels.index(f"wrist.{side}")].numpy()
+                 @ np.linalg.inv(out["rest_bone_poses"][0, self.bone_labels.index(f"wrist.{side}")].numpy())
+                 for side in "LR"}
+        parts = dress(spec, pose, rest, posed, self.topology, head_transform, hands)
+        skull = posed[np.unique(self.topology.groups["body"])]
+        skull = skull[self.topology.bone_family[np.unique(self.topology.groups["body"])] == "head"]
+        rotation, shift = _placement(np.concatenate([v for v, _ in parts.values()]), spec.yaw_deg, spec.position_m)
+        placed = {name: ((v @ rotation.T + shift).astype(np.float32), f) for name, (v, f) in parts.items()}
+        head_top = float((skull @ rotation.T + shift)[:, 2].max())
+        return PersonMesh(placed, index, head_top)
 
     def _pose_matrices(self, pose: dict[str, list[float]]) -> dict:
         torch = self._torch
@@ -117,31 +119,6 @@ class BodyModel:
             m[:3, :3] = _euler_xyz(rx, ry, rz)
             matrices[bone] = torch.tensor(m[None], dtype=torch.float64)
         return matrices
-
-    def _dress(self, spec: Person) -> dict[str, np.ndarray]:
-        groups = self._groups
-        tights = groups["helper-tights"]
-        bone = self._bone_of_vertex
-        face_bone = np.array([_family(b) for b in bone[tights[:, 0]]])
-        top = set(_TOP_BONES)
-        if spec.sleeves in ("short", "long"):
-            top |= set(_SLEEVE_SHORT)
-        if spec.sleeves == "long":
-            top |= set(_SLEEVE_LONG)
-        bottom = set(_BOTTOM_BONES) | (set(_LEG_LONG) if spec.legs == "long" else set())
-        parts = {
-            "skin": groups["body"],
-            "eyes": np.concatenate([groups["helper-l-eye"], groups["helper-r-eye"]]),
-            "top": tights[np.isin(face_bone, list(top))],
-            "bottom": tights[np.isin(face_bone, list(bottom))],
-            "shoes": tights[np.isin(face_bone, list(_SHOE_BONES))],
-        }
-        if spec.skirt:
-            parts["skirt"] = groups["helper-skirt"]
-            del parts["bottom"]  # bare legs under a skirt; trousers would show through it
-        if spec.hair:
-            parts["hair"] = groups["helper-hair"]
-        return {name: faces.astype(np.int32) for name, faces in parts.items()}
 
 
 def check_clearance(people: list[PersonMesh], *, min_gap_m: float = 0.01) -> None:
@@ -169,33 +146,12 @@ def _euler_xyz(rx: float, ry: float, rz: float) -> np.ndarray:
     return rot_z @ rot_y @ rot_x
 
 
-def _place(vertices: np.ndarray, yaw_deg: float, position: list[float]) -> np.ndarray:
-    """Turn about z, stand on z = 0, and move the body's centre to ``position`` (x, y)."""
-    rotated = vertices @ _euler_xyz(0.0, 0.0, yaw_deg).T
+def _placement(vertices: np.ndarray, yaw_deg: float, position) -> tuple[np.ndarray, np.ndarray]:
+    """Rotation and shift that turn a body about z, stand it on z = 0 and move its centre to ``position`` (x, y)."""
+    rotation = _euler_xyz(0.0, 0.0, yaw_deg)
+    rotated = vertices @ rotation.T
     centre = (rotated.min(axis=0) + rotated.max(axis=0)) / 2
-    return rotated - np.array([centre[0] - position[0], centre[1] - position[1], rotated[:, 2].min()])
-
-
-def _offset_cloth(vertices: np.ndarray, parts: dict[str, np.ndarray]) -> np.ndarray:
-    out = vertices.copy()
-    for name in ("top", "bottom", "shoes", "skirt", "hair"):
-        faces = parts.get(name)
-        if faces is None or not len(faces):
-            continue
-        used = np.unique(faces)
-        offset = SKIRT_OFFSET_M if name == "skirt" else CLOTH_OFFSET_M
-        out[used] += offset * _vertex_normals(vertices, faces)[used]
-    return out
-
-
-def _vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    a, b, c = (vertices[faces[:, k]] for k in range(3))
-    face_normals = np.cross(b - a, c - a)  # area-weighted
-    normals = np.zeros_like(vertices)
-    for k in range(3):
-        np.add.at(normals, faces[:, k], face_normals)
-    length = np.linalg.norm(normals, axis=1, keepdims=True)
-    return normals / np.where(length > 0, length, 1.0)
+    return rotation, -np.array([centre[0] - position[0], centre[1] - position[1], rotated[:, 2].min()])
 
 
 def _obj_face_groups(path: Path, base_vertex_of_model: np.ndarray) -> dict[str, np.ndarray]:

@@ -117,10 +117,12 @@ def _claim_folder(out: Path, config: BuildConfig, recipe: Recipe, manifest_path:
     """Record the build in ``build.json``; refuse a folder that holds a different build.
 
     The record holds the configuration, the full recipe and its hash, and the manifest's
-    hash. Workers of one dataset differ only in their shard index, which is not compared.
+    hash. Workers of one dataset differ only in their shard index, and a build may be
+    extended to more scenes (scene k depends on (seed, k) only), so neither is compared.
     """
     settings = config.as_dict()
     settings.pop("shard_index")
+    settings.pop("scenes")
     record = {"config": settings, "recipe": recipe.as_dict(), "recipe_sha256": recipe_sha256(recipe),
               "manifest_sha256": sha256_of(manifest_path), "photo2relief": __version__}
     path = out / BUILD_FILE

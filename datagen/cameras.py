@@ -67,11 +67,30 @@ def place_camera(shot: Shot, centre: np.ndarray, radius: float, resolution: int)
                   cam_to_world=_tuples(look_at(position, target, shot.roll_deg)), clip_m=shot.clip_m)
 
 
-def frame_views(scene: Scene, points: np.ndarray, resolution: int) -> Scene:
-    """The scene with every view's camera placed around the persons' ``(N, 3)`` vertices."""
-    centre, radius = bounding_sphere(points)
-    views = [type(view)(view.shot, view.photos, place_camera(view.shot, centre, radius, resolution))
-             for view in scene.views]
+def framed_points(shot: Shot, persons: list) -> np.ndarray:
+    """The vertices a shot frames: of each subject, those between ``cut`` of its head's height
+    and a little above the head (z = 0 is the ground; raised hands above it do not count)."""
+    parts = []
+    for index in shot.subjects:
+        points, top = persons[index].vertices, persons[index].head_top_m
+        keep = (points[:, 2] >= shot.cut * top) & (points[:, 2] <= top + 0.08)
+        parts.append(points[keep] if keep.any() else points)
+    return np.concatenate(parts)
+
+
+def frame_views(scene: Scene, persons: list[np.ndarray], resolution: int) -> Scene:
+    """The scene with every view's camera placed around what its shot frames.
+
+    Args:
+        scene: a sampled scene (cameras not yet placed).
+        persons: in the scene's order, objects with ``vertices`` (``(N, 3)`` posed, metres)
+            and ``head_top_m`` (the top of the head), such as :class:`datagen.bodies.PersonMesh`.
+        resolution: image side, pixels.
+    """
+    views = []
+    for view in scene.views:
+        centre, radius = bounding_sphere(framed_points(view.shot, persons))
+        views.append(type(view)(view.shot, view.photos, place_camera(view.shot, centre, radius, resolution)))
     return scene.with_views(tuple(views))
 
 

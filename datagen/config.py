@@ -28,7 +28,7 @@ class RenderSettings:
     """
 
     resolution: int = 256
-    samples: int = 16
+    samples: int = 8
     adaptive_threshold: float = 0.05
     adaptive_min_samples: int = 8
     denoise: bool = True

@@ -53,8 +53,7 @@ class SceneFactory:
                                attempt=attempt)
         people = [self.bodies.person(spec) for spec in sampled.persons]
         check_clearance(people)
-        points = np.concatenate([p.vertices for p in people])
-        return frame_views(sampled, points, config.render.resolution), people
+        return frame_views(sampled, people, config.render.resolution), people
 
     def samples(self, scene: int, attempt: int = 0, *, views: int | None = None,
                 photos_per_view: int | None = None) -> Iterator[Sample]:

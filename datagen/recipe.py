@@ -31,10 +31,6 @@ class PersonsRecipe:
     yaw_deg: Range
     gap_m: Range
     depth_spread_m: Range
-    skirt_probability: float
-    hair_probability: float
-    sleeve_weights: Weights
-    leg_weights: Weights
 
     @property
     def age_group_weights(self) -> Weights:
@@ -45,9 +41,39 @@ class PersonsRecipe:
         return float(low), float(high)
 
 
+TOP_KEYS = {"weight", "sleeves", "ease_m", "drape_m", "collar_m", "long"}
+BOTTOM_KEYS = {"weight", "legs", "ease_m", "flare_m", "drape_m"}
+HAIR_KEYS = {"weight", "length", "volume_m", "curl_m", "extra"}
+
+
+@dataclass(frozen=True)
+class GarmentsRecipe:
+    base_offset_m: float
+    bend_m: Range
+    fold_wavelength_m: Range
+    wrinkle_m: Range
+    hem_ridge_m: Range
+    drape_count: Range
+    tops: dict[str, dict]
+    bottoms: dict[str, dict]
+    skirt_length: Range
+
+
+@dataclass(frozen=True)
+class HairRecipe:
+    styles: dict[str, dict]
+    beard_probability: float
+    beard_m: Range
+    headwear_weights: Weights
+    held_weights: Weights
+
+
 @dataclass(frozen=True)
 class MaterialsRecipe:
     cloth_roughness: Range
+    patterns: Weights
+    pattern_scale_m: Range
+    lip_tint: RGB
     skin_roughness: float
     skin_subsurface: float
     skin_subsurface_radius: RGB
@@ -64,6 +90,8 @@ class GroundRecipe:
     size_m: float
     albedo: Range
     roughness: Range
+    patterns: Weights
+    pattern_scale_m: Range
 
 
 @dataclass(frozen=True)
@@ -74,21 +102,51 @@ class BackdropRecipe:
     azimuth_deg: Range
     albedo: Range
     roughness: float
+    patterns: Weights
+    pattern_scale_m: Range
+    corner_probability: float
+
+
+@dataclass(frozen=True)
+class PropsRecipe:
+    count: Range
+    clearance_m: float
+    distance_m: Range
+    angle_deg: Range
+    shape_weights: Weights
+    width_m: Range
+    height_m: Range
+    albedo: Range
 
 
 @dataclass(frozen=True)
 class CameraRecipe:
     views: int
+    sensor_mm: float
+    front_probability: float
+    front_azimuth_deg: Range
     azimuth_deg: Range
     azimuth_limit_with_backdrop_deg: float
-    elevation_deg: Range
     min_height_m: float
-    focal_mm: Range
-    sensor_mm: float
-    framing_margin: Range
     look_at_jitter: float
     roll_sd_deg: float
     clip_m: Range
+    lenses: dict[str, dict]  # name -> {"weight", "focal_mm": [low, high]}
+
+    @property
+    def lens_weights(self) -> Weights:
+        return {name: float(lens["weight"]) for name, lens in self.lenses.items()}
+
+
+@dataclass(frozen=True)
+class Framing:
+    """One framing of the ``[framings]`` table; see the recipe's comments."""
+
+    weight: float
+    cut: float
+    margin: Range
+    elevation_deg: Range
+    persons: str
 
 
 @dataclass(frozen=True)
@@ -104,10 +162,14 @@ class Recipe:
 
     name: str
     persons: PersonsRecipe
+    garments: GarmentsRecipe
+    hair: HairRecipe
     materials: MaterialsRecipe
     ground: GroundRecipe
     backdrop: BackdropRecipe
+    props: PropsRecipe
     camera: CameraRecipe
+    framings: dict[str, Framing]
     lights: LightsRecipe
 
     def as_dict(self) -> dict:
@@ -132,7 +194,7 @@ def recipe_differences(old: dict, new: dict, prefix: str = "") -> list[str]:
     return lines
 
 
-_SECTIONS = {f.name: f.type for f in dataclasses.fields(Recipe) if f.name != "name"}
+_SECTIONS = {f.name: f.type for f in dataclasses.fields(Recipe) if f.name not in ("name", "framings")}
 
 
 def load_recipe(name_or_path: str | Path) -> Recipe:
@@ -162,6 +224,10 @@ def load_recipe(name_or_path: str | Path) -> Recipe:
         if section not in raw:
             raise ValueError(f"{path}: missing key [{section}]; compare with blender_scenes/default.toml")
         sections[section] = _section(hints[section], raw[section], f"{path}: [{section}]")
+    if "framings" not in raw or not raw["framings"]:
+        raise ValueError(f"{path}: missing key [framings]; compare with blender_scenes/default.toml")
+    sections["framings"] = {name: _section(Framing, table, f"{path}: [framings] {name}")
+                            for name, table in raw["framings"].items()}
     recipe = Recipe(name=str(raw["name"]), **sections)
     _check(recipe, path)
     return recipe
@@ -200,19 +266,58 @@ def _convert(kind, value):
         return items
     if kind == Weights:
         return {str(k): float(v) for k, v in dict(value).items()}
+    if kind is str:
+        return str(value)
     return dict(value)
+
+
+def _weights(table: dict[str, dict]) -> Weights:
+    return {name: float(entry["weight"]) for name, entry in table.items()}
 
 
 def _check(recipe: Recipe, path: Path) -> None:
     persons = recipe.persons
-    for label, weights in (("count_weights", persons.count_weights), ("pose_weights", persons.pose_weights),
-                           ("age_groups", persons.age_group_weights), ("sleeve_weights", persons.sleeve_weights),
-                           ("leg_weights", persons.leg_weights)):
+    garments, hair = recipe.garments, recipe.hair
+    for label, table, keys in (("garments.tops", garments.tops, TOP_KEYS), ("garments.bottoms", garments.bottoms, BOTTOM_KEYS),
+                               ("hair.styles", hair.styles, HAIR_KEYS)):
+        for name, entry in table.items():
+            if set(entry) != keys:
+                raise ValueError(f"{path}: {label}.{name} needs exactly the keys {', '.join(sorted(keys))}")
+            for key, value in entry.items():
+                if isinstance(value, list):
+                    _convert(Range, value)
+    if not {t["sleeves"] for t in garments.tops.values()} <= {"none", "short", "elbow", "long"}:
+        raise ValueError(f"{path}: garments.tops sleeves must be none, short, elbow or long")
+    if not {b["legs"] for b in garments.bottoms.values()} <= {"long", "capri", "shorts", "skirt"}:
+        raise ValueError(f"{path}: garments.bottoms legs must be long, capri, shorts or skirt")
+    if not {h["extra"] for h in hair.styles.values()} <= {"none", "ponytail", "bun"}:
+        raise ValueError(f"{path}: hair.styles extra must be none, ponytail or bun")
+    if not set(hair.held_weights) <= {"none", "bag", "phone", "cup"}:
+        raise ValueError(f"{path}: hair.held_weights keys must be none, bag, phone, cup")
+    if not set(hair.headwear_weights) <= {"none", "cap", "beanie", "hat"}:
+        raise ValueError(f"{path}: hair.headwear_weights keys must be none, cap, beanie, hat")
+    if not set(recipe.materials.patterns) <= {"solid", "stripes", "checks", "print", "denim", "knit"}:
+        raise ValueError(f"{path}: materials.patterns keys must be solid, stripes, checks, print, denim, knit")
+    weight_tables = (("count_weights", persons.count_weights), ("pose_weights", persons.pose_weights),
+                     ("age_groups", persons.age_group_weights), ("garments.tops", _weights(garments.tops)),
+                     ("garments.bottoms", _weights(garments.bottoms)), ("hair.styles", _weights(hair.styles)),
+                     ("hair.headwear_weights", hair.headwear_weights), ("hair.held_weights", hair.held_weights),
+                     ("materials.patterns", recipe.materials.patterns))
+    for label, weights in weight_tables:
         if not weights or min(weights.values()) < 0 or sum(weights.values()) <= 0:
             raise ValueError(f"{path}: {label} must be non-negative weights with a positive sum")
     if not set(persons.count_weights) <= {"1", "2", "3"}:
         raise ValueError(f"{path}: count_weights keys must be 1, 2 or 3 persons")
     for group in persons.age_groups:
         persons.age_range(group)
+    for label, weights in (("framings", {k: f.weight for k, f in recipe.framings.items()}),
+                           ("lenses", recipe.camera.lens_weights)):
+        if not weights or min(weights.values()) < 0 or sum(weights.values()) <= 0:
+            raise ValueError(f"{path}: {label} must have non-negative weights with a positive sum")
+    for name, framing in recipe.framings.items():
+        if framing.persons not in ("all", "one") or not 0.0 <= framing.cut < 1.0:
+            raise ValueError(f"{path}: [framings] {name}: persons must be \"all\" or \"one\" and cut in [0, 1)")
+    for name, lens in recipe.camera.lenses.items():
+        _convert(Range, lens["focal_mm"])
     if recipe.camera.views < 1 or recipe.lights.per_view < 1:
         raise ValueError(f"{path}: camera.views and lights.per_view must be at least 1")

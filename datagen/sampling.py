@@ -12,7 +12,7 @@ import numpy as np
 
 from datagen.poses import sample_pose
 from datagen.recipe import Recipe
-from datagen.scene import Backdrop, Ground, Light, Material, Person, PhotoLight, Scene, Shot, View
+from datagen.scene import Backdrop, Garment, Ground, Hair, Light, Material, Person, PhotoLight, Prop, Scene, Shot, View
 
 # Candidate poses per person: the body module takes the first that does not intersect itself.
 POSE_CANDIDATES = 6
@@ -58,24 +58,61 @@ def sample_scene(seed: int, scene: int, recipe: Recipe, lights: list[Light], *, 
     persons = _place(rng, recipe, drawn)
     has_backdrop = bool(rng.random() < recipe.backdrop.probability)
     render_seed = int(rng.integers(0, 2**31 - 1))
-    ground = Ground(recipe.ground.size_m, Material(_grey(rng, recipe.ground.albedo), _u(rng, recipe.ground.roughness)))
+    ground = Ground(recipe.ground.size_m, _surface(rng, recipe.ground.albedo, _u(rng, recipe.ground.roughness),
+                                                   recipe.ground.patterns, recipe.ground.pattern_scale_m))
     backdrop = None
     if has_backdrop:
-        distance, azimuth = _u(rng, recipe.backdrop.distance_m), _u(rng, recipe.backdrop.azimuth_deg)
-        backdrop = Backdrop(recipe.backdrop.size_m, distance, azimuth,
-                            Material(_grey(rng, recipe.backdrop.albedo), recipe.backdrop.roughness))
+        wall = recipe.backdrop
+        distance, azimuth = _u(rng, wall.distance_m), _u(rng, wall.azimuth_deg)
+        corner = int(rng.choice([-1, 1])) if rng.random() < wall.corner_probability else 0
+        backdrop = Backdrop(wall.size_m, distance, azimuth, _surface(rng, wall.albedo, wall.roughness, wall.patterns,
+                                                                     wall.pattern_scale_m),
+                            corner_side=corner, corner_distance_m=_u(rng, wall.distance_m) if corner else 0.0)
+    props = _sample_props(rng, recipe, persons)
     camera = recipe.camera
     # With a wall behind the group, cameras stay in front of it.
     limit = camera.azimuth_limit_with_backdrop_deg
     azimuths = (max(camera.azimuth_deg[0], -limit), min(camera.azimuth_deg[1], limit)) if has_backdrop else camera.azimuth_deg
-    sampled_views = tuple(_sample_view(rng, recipe, lights, photos_per_view, azimuths) for _ in range(views))
+    sampled_views = tuple(_sample_view(rng, recipe, lights, photos_per_view, azimuths, len(persons)) for _ in range(views))
     return Scene(seed=int(seed), scene=int(scene), attempt=int(attempt), recipe=recipe.name, render_seed=render_seed,
-                 persons=tuple(persons), ground=ground, backdrop=backdrop, views=sampled_views)
+                 persons=tuple(persons), ground=ground, backdrop=backdrop, views=sampled_views, props=props)
+
+
+def _surface(rng: np.random.Generator, albedo, roughness: float, patterns: dict, scale) -> Material:
+    """A ground or wall material: a grey-tinted colour, a pattern with a darker or lighter second colour."""
+    colour = _grey(rng, albedo)
+    pattern = _choice(rng, patterns)
+    tint = {"grass": (0.35, 0.6, 0.2), "wood": (0.75, 0.5, 0.3), "brick": (0.7, 0.35, 0.25)}.get(pattern)
+    if tint is not None:
+        colour = _rgb(np.clip(np.array(tint) * np.mean(colour) * 2.0 * rng.uniform(0.8, 1.2, 3), 0, 1))
+    second = _rgb(np.clip(np.array(colour) * rng.uniform(0.5, 1.4), 0, 1))
+    return Material(colour, roughness, pattern=pattern, pattern_colour=second, pattern_scale_m=_u(rng, scale),
+                    pattern_angle_deg=_u(rng, (0.0, 90.0)))
+
+
+def _sample_props(rng: np.random.Generator, recipe: Recipe, persons: list[Person]) -> tuple[Prop, ...]:
+    """Boxes and columns around and behind the group, clear of every person's footprint."""
+    props_recipe = recipe.props
+    count = int(rng.integers(int(props_recipe.count[0]), int(props_recipe.count[1]) + 1))
+    props = []
+    for _ in range(count):
+        shape = _choice(rng, props_recipe.shape_weights)
+        width, height = _u(rng, props_recipe.width_m), _u(rng, props_recipe.height_m)
+        depth = width if shape == "column" else _u(rng, props_recipe.width_m)
+        angle = np.radians(_u(rng, props_recipe.angle_deg))
+        distance = _u(rng, props_recipe.distance_m)
+        position = (round(float(distance * np.sin(angle)), 5), round(float(distance * np.cos(angle)), 5))
+        reach = np.hypot(width, depth) / 2 + props_recipe.clearance_m
+        if all(np.hypot(position[0] - p.position_m[0], position[1] - p.position_m[1]) > reach + p.footprint_m
+               for p in persons):
+            props.append(Prop(shape, position, width, depth, height, _u(rng, (0.0, 360.0)),
+                              Material(_grey(rng, props_recipe.albedo), _u(rng, (0.3, 0.9)))))
+    return tuple(props)
 
 
 def _sample_person(rng: np.random.Generator, recipe: Recipe) -> dict:
     """A person's draws as keyword arguments of :class:`Person` (placement comes later)."""
-    persons, materials = recipe.persons, recipe.materials
+    persons = recipe.persons
     group = _choice(rng, persons.age_group_weights)
     age = _u(rng, persons.age_range(group))
     adult = group == "adult"
@@ -88,30 +125,88 @@ def _sample_person(rng: np.random.Generator, recipe: Recipe) -> dict:
         "proportions": float(rng.uniform(0.0, 0.6)),
     }
     family = _choice(rng, persons.pose_weights)
-    skin = SKIN_TONES[rng.integers(len(SKIN_TONES))] * rng.uniform(0.92, 1.08, 3)
     pose_candidates = tuple(sample_pose(rng, family) for _ in range(POSE_CANDIDATES))
-    yaw = _u(rng, persons.yaw_deg)
-    top, bottom = _garment_colour(rng), _garment_colour(rng)
-    sleeves, legs = _choice(rng, persons.sleeve_weights), _choice(rng, persons.leg_weights)
-    skirt = _garment_colour(rng) if rng.random() < persons.skirt_probability else None
-    hair = (_rgb(HAIR_COLOURS[rng.choice(len(HAIR_COLOURS), p=HAIR_WEIGHTS)] * rng.uniform(0.85, 1.15, 3))
-            if rng.random() < persons.hair_probability else None)
-    cloth = _u(rng, materials.cloth_roughness)
-    parts = {
-        "skin": Material(_rgb(np.clip(skin, 0.02, 0.9)), materials.skin_roughness, materials.skin_subsurface,
-                         materials.skin_subsurface_radius, materials.skin_subsurface_scale_m),
-        "eyes": Material(materials.eye_colour, materials.eye_roughness),
-        "top": Material(top, cloth),
-        "bottom": Material(bottom, cloth),
-        "shoes": Material(_rgb(np.array(bottom) * materials.shoe_darkening), materials.shoe_roughness),
-    }
-    if skirt is not None:
-        parts["skirt"] = Material(skirt, cloth)
-    if hair is not None:
-        parts["hair"] = Material(hair, materials.hair_roughness)
+    top = _sample_garment(rng, recipe, "top")
+    bottom = _sample_garment(rng, recipe, "bottom", over=top)
+    hair = _sample_hair(rng, recipe, man=adult and phenotype["gender"] > 0.5)
     return {"age_group": group, "phenotype": {k: round(v, 5) for k, v in phenotype.items()}, "pose_family": family,
-            "pose_candidates": pose_candidates, "yaw_deg": yaw, "sleeves": sleeves, "legs": legs,
-            "skirt": skirt is not None, "hair": hair is not None, "materials": parts}
+            "pose_candidates": pose_candidates, "yaw_deg": _u(rng, persons.yaw_deg), "top": top, "bottom": bottom,
+            "hair": hair, "materials": _sample_materials(rng, recipe, top, bottom, hair)}
+
+
+def _sample_garment(rng: np.random.Generator, recipe: Recipe, layer: str, *, over: Garment | None = None) -> Garment:
+    """A top, or a bottom to go under ``over`` (bare legs under a dress)."""
+    garments = recipe.garments
+    table = garments.tops if layer == "top" else garments.bottoms
+    kind = _choice(rng, {name: entry["weight"] for name, entry in table.items()})
+    entry = table[kind]
+    if layer == "top":
+        sleeves, legs, flare, long = entry["sleeves"], "", 0.0, _u(rng, entry["long"])
+        collar = _u(rng, entry["collar_m"])
+    else:
+        sleeves, legs, flare, collar = "", entry["legs"], _u(rng, entry["flare_m"]), 0.0
+        long = _u(rng, garments.skirt_length) if legs == "skirt" else 0.0
+        if over is not None and over.kind == "dress":
+            kind, legs = "bare", "bare"
+    return Garment(layer=layer, kind=kind, sleeves=sleeves, legs=legs, ease_m=_u(rng, entry["ease_m"]), flare_m=flare,
+                   drape_m=_u(rng, entry["drape_m"]), drape_count=_u(rng, garments.drape_count), collar_m=collar,
+                   long=long, bend_m=_u(rng, garments.bend_m), wavelength_m=_u(rng, garments.fold_wavelength_m),
+                   wrinkle_m=_u(rng, garments.wrinkle_m), hem_m=_u(rng, garments.hem_ridge_m),
+                   seed=int(rng.integers(0, 2**31 - 1)))
+
+
+def _sample_hair(rng: np.random.Generator, recipe: Recipe, *, man: bool) -> Hair:
+    hair = recipe.hair
+    style = _choice(rng, {name: entry["weight"] for name, entry in hair.styles.items()})
+    entry = hair.styles[style]
+    beard = _u(rng, hair.beard_m) if man and rng.random() < hair.beard_probability else 0.0
+    return Hair(style=style, length=_u(rng, entry["length"]), volume_m=_u(rng, entry["volume_m"]),
+                curl_m=_u(rng, entry["curl_m"]), extra=entry["extra"], beard_m=beard,
+                headwear=_choice(rng, hair.headwear_weights), seed=int(rng.integers(0, 2**31 - 1)),
+                held=_choice(rng, hair.held_weights), held_side=str(rng.choice(["L", "R"])))
+
+
+def _sample_materials(rng: np.random.Generator, recipe: Recipe, top: Garment, bottom: Garment, hair: Hair) -> dict:
+    """Every part's material: skin tone, fabrics with patterns, hair colour for hair, brows and beard."""
+    materials = recipe.materials
+    skin_colour = np.clip(SKIN_TONES[rng.integers(len(SKIN_TONES))] * rng.uniform(0.92, 1.08, 3), 0.02, 0.9)
+    skin = Material(_rgb(skin_colour), materials.skin_roughness, materials.skin_subsurface,
+                    materials.skin_subsurface_radius, materials.skin_subsurface_scale_m)
+    hair_colour = _rgb(np.clip(HAIR_COLOURS[rng.choice(len(HAIR_COLOURS), p=HAIR_WEIGHTS)] * rng.uniform(0.85, 1.15, 3), 0, 1))
+    hair_material = Material(hair_colour, materials.hair_roughness)
+    parts = {
+        "skin": skin,
+        "lips": Material(_rgb(skin_colour * np.array(materials.lip_tint)), materials.skin_roughness * 0.7,
+                         materials.skin_subsurface, materials.skin_subsurface_radius, materials.skin_subsurface_scale_m),
+        "eyes": Material(materials.eye_colour, materials.eye_roughness),
+        "brows": hair_material,
+        "hair": hair_material,
+        "beard": hair_material,
+        "top": _fabric(rng, recipe),
+        "bottom": _fabric(rng, recipe, denim_bias=bottom.legs in ("long", "capri", "shorts")),
+        "headwear": _fabric(rng, recipe),
+        "held": _fabric(rng, recipe),
+    }
+    shoe = np.array(parts["bottom"].colour) * materials.shoe_darkening
+    parts["shoes"] = Material(_rgb(shoe), materials.shoe_roughness)
+    return parts
+
+
+def _fabric(rng: np.random.Generator, recipe: Recipe, *, denim_bias: bool = False) -> Material:
+    """A fabric: a garment colour, a pattern with a second colour, its scale and turn."""
+    materials = recipe.materials
+    weights = dict(materials.patterns)
+    if not denim_bias:
+        weights.pop("denim", None)
+    pattern = _choice(rng, weights)
+    colour, second = _garment_colour(rng), _garment_colour(rng)
+    if pattern == "denim":  # indigo warp, white weft
+        colour = _rgb(np.array([0.04, 0.07, 0.16]) * rng.uniform(0.6, 1.8) * rng.uniform(0.9, 1.1, 3))
+        second = _rgb(np.clip(np.array(colour) * 2.5 + 0.05, 0, 1))
+    elif pattern == "knit":
+        second = _rgb(np.array(colour) * 0.7)
+    return Material(colour, _u(rng, materials.cloth_roughness), pattern=pattern, pattern_colour=second,
+                    pattern_scale_m=_u(rng, materials.pattern_scale_m), pattern_angle_deg=_u(rng, (0.0, 180.0)))
 
 
 def _place(rng: np.random.Generator, recipe: Recipe, drawn: list[dict]) -> list[Person]:
@@ -134,20 +229,31 @@ def _place(rng: np.random.Generator, recipe: Recipe, drawn: list[dict]) -> list[
             for person, (x, offset, radius) in zip(drawn, placed)]
 
 
-def _sample_view(rng: np.random.Generator, recipe: Recipe, lights: list[Light], photos: int, azimuths) -> View:
+def _sample_view(rng: np.random.Generator, recipe: Recipe, lights: list[Light], photos: int, azimuths,
+                 persons: int) -> View:
     camera, light_recipe = recipe.camera, recipe.lights
-    picks = rng.choice(len(lights), size=min(photos, len(lights)), replace=False)
+    name = _choice(rng, {k: f.weight for k, f in recipe.framings.items()})
+    framing = recipe.framings[name]
+    subjects = tuple(range(persons)) if framing.persons == "all" else (int(rng.integers(persons)),)
+    lens = _choice(rng, camera.lens_weights)
+    front = rng.random() < camera.front_probability
+    span = (max(azimuths[0], camera.front_azimuth_deg[0]), min(azimuths[1], camera.front_azimuth_deg[1])) if front else azimuths
     shot = Shot(
-        azimuth_deg=_u(rng, azimuths),
-        elevation_deg=_u(rng, camera.elevation_deg),
-        focal_mm=_u(rng, camera.focal_mm),
+        framing=name,
+        subjects=subjects,
+        cut=framing.cut,
+        lens=lens,
+        azimuth_deg=_u(rng, span),
+        elevation_deg=_u(rng, framing.elevation_deg),
+        focal_mm=_u(rng, camera.lenses[lens]["focal_mm"]),
         sensor_mm=camera.sensor_mm,
-        margin=_u(rng, camera.framing_margin),
+        margin=_u(rng, framing.margin),
         look_at_jitter=tuple(float(v) for v in rng.uniform(-1, 1, 3) * camera.look_at_jitter),
         roll_deg=float(rng.normal(0.0, camera.roll_sd_deg)),
         min_height_m=camera.min_height_m,
         clip_m=camera.clip_m,
     )
+    picks = rng.choice(len(lights), size=min(photos, len(lights)), replace=False)
     photo_lights = tuple(
         PhotoLight(light=lights[int(i)], rotation_deg=_u(rng, (0.0, 360.0)), strength=_u(rng, light_recipe.strength),
                    exposure_key=_u(rng, light_recipe.exposure_key))

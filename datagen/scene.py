@@ -19,13 +19,75 @@ RGB = tuple[float, float, float]
 
 @dataclass(frozen=True)
 class Material:
-    """A Principled BSDF: colour, roughness and optional subsurface scattering."""
+    """A Principled BSDF: colour, roughness, optional subsurface scattering and fabric pattern.
+
+    ``pattern`` is ``solid``, ``stripes``, ``checks``, ``print``, ``denim`` or ``knit``: a
+    procedural texture mixing ``colour`` and ``pattern_colour`` with a repeat of
+    ``pattern_scale_m`` metres, turned by ``pattern_angle_deg``.
+    """
 
     colour: RGB
     roughness: float
     subsurface: float = 0.0
     subsurface_radius: RGB = (1.0, 0.35, 0.2)
     subsurface_scale_m: float = 0.0
+    pattern: str = "solid"
+    pattern_colour: RGB = (0.0, 0.0, 0.0)
+    pattern_scale_m: float = 0.02
+    pattern_angle_deg: float = 0.0
+
+
+@dataclass(frozen=True)
+class Garment:
+    """One garment's cut and shape (see :mod:`datagen.garments` and the recipe's ``[garments]``).
+
+    Attributes:
+        layer: ``top`` or ``bottom``; kind: its name in the recipe.
+        sleeves: ``none``, ``short``, ``elbow``, ``long`` (tops); legs: ``long``, ``capri``,
+            ``shorts``, ``skirt`` or ``bare`` (bottoms).
+        ease_m, flare_m: looseness, and the extra reached at a free end.
+        drape_m, drape_count: vertical folds: depth at the free end, how many round.
+        collar_m: collar band height (tops).
+        long: a top's skirt extension, or a skirt's length, as a share from hips to ankles.
+        bend_m, wavelength_m: compression rings at bent joints: depth at a right angle, spacing.
+        wrinkle_m, hem_m: fine wrinkles, and the height of hems, cuffs and waistbands.
+        seed: the fold pattern's phases.
+    """
+
+    layer: str
+    kind: str
+    sleeves: str
+    legs: str
+    ease_m: float
+    flare_m: float
+    drape_m: float
+    drape_count: float
+    collar_m: float
+    long: float
+    bend_m: float
+    wavelength_m: float
+    wrinkle_m: float
+    hem_m: float
+    seed: int
+
+
+@dataclass(frozen=True)
+class Hair:
+    """A hair style cut from anny's hair proxy: ``length`` (share of its height kept from the top,
+    1 = none), ``volume_m``, ``curl_m``, ``extra`` (``none``, ``ponytail``, ``bun``); and the
+    beard (``beard_m``, 0 = none), ``headwear`` (``none``, ``cap``, ``beanie``, ``hat``) and what
+    one hand holds (``held``: ``none``, ``bag``, ``phone``, ``cup``; ``held_side`` ``L`` or ``R``)."""
+
+    style: str
+    length: float
+    volume_m: float
+    curl_m: float
+    extra: str
+    beard_m: float
+    headwear: str
+    seed: int
+    held: str = "none"
+    held_side: str = "R"
 
 
 @dataclass(frozen=True)
@@ -38,10 +100,11 @@ class Person:
             that does not intersect itself.
         yaw_deg, position_m: turn about Z and (x, y) of the body's centre on the ground.
         footprint_m: the nominal radius used for spacing.
-        sleeves: ``long``, ``short`` or ``none``; legs: ``long`` or ``shorts``.
-        skirt, hair: whether the skirt and hair shells are worn.
-        materials: part name -> material, for every part the person has (``skin``,
-            ``eyes``, ``top``, ``bottom``, ``shoes``, and ``skirt``, ``hair`` when worn).
+        top, bottom: the garments.
+        hair: hair style, beard and headwear.
+        materials: part name -> material, for every part a person may have: ``skin``,
+            ``lips``, ``eyes``, ``brows``, ``top``, ``bottom``, ``shoes``, ``hair``, ``beard``,
+            ``headwear``.
     """
 
     age_group: str
@@ -51,10 +114,9 @@ class Person:
     yaw_deg: float
     position_m: tuple[float, float]
     footprint_m: float
-    sleeves: str
-    legs: str
-    skirt: bool
-    hair: bool
+    top: Garment
+    bottom: Garment
+    hair: Hair
     materials: dict[str, Material]
 
 
@@ -66,11 +128,27 @@ class Ground:
 
 @dataclass(frozen=True)
 class Backdrop:
-    """A wall behind the group: ``distance_m`` from the origin, turned ``azimuth_deg`` about Z."""
+    """A wall behind the group: ``distance_m`` from the origin, turned ``azimuth_deg`` about Z;
+    with ``corner_side`` (-1 or 1, 0 = none) a second wall meets it at a right angle on that side."""
 
     size_m: float
     distance_m: float
     azimuth_deg: float
+    material: Material
+    corner_side: int = 0
+    corner_distance_m: float = 0.0
+
+
+@dataclass(frozen=True)
+class Prop:
+    """A box or a column standing on the ground: centre (x, y), size, turn, material."""
+
+    shape: str
+    position_m: tuple[float, float]
+    width_m: float
+    depth_m: float
+    height_m: float
+    yaw_deg: float
     material: Material
 
 
@@ -98,13 +176,19 @@ class PhotoLight:
 
 @dataclass(frozen=True)
 class Shot:
-    """Where a view's camera goes, relative to the persons' bounding sphere (centre c, radius r).
+    """Where a view's camera goes, relative to the framed region's bounding sphere (centre c, radius r).
 
-    The camera looks at ``c + look_at_jitter * r`` from azimuth/elevation, at the distance at
-    which the sphere spans ``1 / margin`` of the image, rolled by ``roll_deg``, never lower
-    than ``min_height_m``.
+    The framed region is the part above ``cut`` (a share of each person's height) of the
+    persons ``subjects`` (indices into the scene's persons). The camera looks at
+    ``c + look_at_jitter * r`` from azimuth/elevation, at the distance at which the sphere
+    spans ``1 / margin`` of the image, rolled by ``roll_deg``, never lower than
+    ``min_height_m``.
     """
 
+    framing: str
+    subjects: tuple[int, ...]
+    cut: float
+    lens: str
     azimuth_deg: float
     elevation_deg: float
     focal_mm: float
@@ -158,6 +242,7 @@ class Scene:
     ground: Ground
     backdrop: Backdrop | None
     views: tuple[View, ...]
+    props: tuple[Prop, ...] = ()
 
     def with_views(self, views: tuple[View, ...]) -> "Scene":
         return replace(self, views=tuple(views))

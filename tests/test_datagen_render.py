@@ -31,19 +31,22 @@ def _sphere_person(centre, radius):
     from datagen.bodies import PersonMesh
 
     sphere = trimesh.creation.icosphere(subdivisions=5, radius=radius)
-    return PersonMesh((sphere.vertices + centre).astype(np.float32), {"skin": sphere.faces.astype(np.int32)}, 0)
+    vertices = (sphere.vertices + centre).astype(np.float32)
+    return PersonMesh({"skin": (vertices, sphere.faces.astype(np.int32))}, 0, float(vertices[:, 2].max()))
 
 
 def _sphere_scene(lights):
     """Two 'persons' (spheres) on the ground under an overcast sky, one view; cameras not yet placed."""
-    from datagen.scene import Ground, Material, Person, PhotoLight, Scene, Shot, View
+    from datagen.scene import Garment, Ground, Hair, Material, Person, PhotoLight, Scene, Shot, View
 
     skin = Material((0.5, 0.4, 0.3), 0.5)
+    plain = Garment("top", "none", "none", "", *([0.0] * 10), seed=0)
     person = Person(age_group="adult", phenotype={}, pose_family="standing", pose_candidates=(), yaw_deg=0.0,
-                    position_m=(0.0, 0.0), footprint_m=0.3, sleeves="none", legs="shorts", skirt=False, hair=False,
-                    materials={"skin": skin})
-    shot = Shot(azimuth_deg=20.0, elevation_deg=15.0, focal_mm=50.0, sensor_mm=36.0, margin=1.1,
-                look_at_jitter=(0.0, 0.0, 0.0), roll_deg=3.0, min_height_m=0.15, clip_m=(0.05, 500.0))
+                    position_m=(0.0, 0.0), footprint_m=0.3, top=plain, bottom=plain,
+                    hair=Hair("bald", 1.0, 0.0, 0.0, "none", 0.0, "none", 0), materials={"skin": skin})
+    shot = Shot(framing="full_body", subjects=(0, 1), cut=0.0, lens="normal", azimuth_deg=20.0, elevation_deg=15.0,
+                focal_mm=50.0, sensor_mm=36.0, margin=1.1, look_at_jitter=(0.0, 0.0, 0.0), roll_deg=3.0,
+                min_height_m=0.15, clip_m=(0.05, 500.0))
     photo = PhotoLight(light=lights["overcast-0"], rotation_deg=0.0, strength=1.0, exposure_key=0.18)
     return Scene(seed=0, scene=0, attempt=0, recipe="test", render_seed=5, persons=(person, person),
                  ground=Ground(80.0, Material((0.3, 0.3, 0.3), 0.8)), backdrop=None, views=(View(shot, (photo,)),))
@@ -57,7 +60,7 @@ def test_known_geometry_gives_the_expected_depth_and_mask_ids(renderer):
     lights = {light.id: light for light in resolve_lights(load_manifest(), {})}
     spheres = [(np.array([-0.6, 0.0, 0.5]), 0.5), (np.array([0.7, 0.8, 0.4]), 0.4)]
     people = [_sphere_person(c, r) for c, r in spheres]
-    scene = frame_views(_sphere_scene(lights), np.concatenate([p.vertices for p in people]), 64)
+    scene = frame_views(_sphere_scene(lights), people, 64)
     (out,) = renderer.render(scene, people)
     camera = scene.views[0].camera
     depth, mask = out["depth"], out["mask"]
@@ -178,11 +181,11 @@ def test_resuming_with_an_edited_recipe_is_refused_naming_the_change(tmp_path):
     out = tmp_path / "out"
     _build(out, "--scenes", "1", "--views", "1", "--recipe", str(recipe))
     record = json.loads((out / "build.json").read_text())
-    assert record["recipe"]["persons"]["skirt_probability"] == 0.2 and len(record["recipe_sha256"]) == 64
-    recipe.write_text(default.replace("skirt_probability = 0.2", "skirt_probability = 0.5"))
+    assert record["recipe"]["hair"]["beard_probability"] == 0.35 and len(record["recipe_sha256"]) == 64
+    recipe.write_text(default.replace("beard_probability = 0.35", "beard_probability = 0.5"))
     refused = _build(out, "--scenes", "2", "--views", "1", "--recipe", str(recipe), check=False)
     assert refused.returncode == 1 and len(refused.stderr.strip().splitlines()) == 1
-    assert "persons.skirt_probability: 0.2 -> 0.5" in refused.stderr
+    assert "hair.beard_probability: 0.35 -> 0.5" in refused.stderr
     assert not (out / "scene-000001.tar").exists()
 
 

@@ -47,12 +47,25 @@ def test_recipe_distributions(recipe, lights):
     assert {p.pose_family for p in persons} == set(POSE_FAMILIES)
     skins = np.array([p.materials["skin"].colour for p in persons])
     assert skins.mean(axis=1).max() > 5 * skins.mean(axis=1).min()  # light to dark
-    # Every part a person wears has its material decided here, not in the renderer.
+    # Every part a person may wear has its material decided here, not in the renderer.
     for p in persons:
-        worn = {"skirt"} if p.skirt else set()
-        worn |= {"hair"} if p.hair else set()
-        assert set(p.materials) == {"skin", "eyes", "top", "bottom", "shoes"} | worn
+        assert set(p.materials) == {"skin", "lips", "eyes", "brows", "hair", "beard", "top", "bottom", "shoes",
+                                    "headwear", "held"}
         assert -35.0 <= p.yaw_deg <= 35.0
+        assert p.bottom.legs != "bare" or p.top.kind == "dress"
+        assert p.hair.beard_m == 0 or (p.age_group == "adult" and p.phenotype["gender"] > 0.5)
+    assert {p.top.kind for p in persons} == set(recipe.garments.tops)
+    assert {p.hair.style for p in persons} == set(recipe.hair.styles)
+    assert {p.materials["top"].pattern for p in persons} == set(recipe.materials.patterns) - {"denim"}
+    assert {p.hair.headwear for p in persons} == set(recipe.hair.headwear_weights)
+    shots = [view.shot for scene in scenes[:60] for view in scene.views]
+    framings = {name: np.mean([shot.framing == name for shot in shots]) for name in recipe.framings}
+    for name, framing in recipe.framings.items():
+        assert abs(framings[name] - framing.weight / sum(f.weight for f in recipe.framings.values())) < 0.04, name
+    assert all(len(shot.subjects) == 1 for shot in shots if recipe.framings[shot.framing].persons == "one")
+    front = np.mean([abs(shot.azimuth_deg) <= 55.0 for shot in shots])
+    assert 0.75 <= front <= 0.9  # the front share plus the all-round draws that land in front
+    assert {shot.lens for shot in shots} == set(recipe.camera.lenses)
     for scene in scenes[:20]:
         assert len(scene.views) == 20 and all(view.camera is None for view in scene.views)
         for view in scene.views:
@@ -124,14 +137,22 @@ def test_bad_recipes_are_refused(tmp_path):
 
 
 def test_cameras_look_at_the_persons_with_the_recipes_framing(recipe, lights):
-    from datagen.cameras import bounding_sphere, frame_views
+    from types import SimpleNamespace
+
+    from datagen.cameras import bounding_sphere, frame_views, framed_points
 
     scene = sample_scene(3, 1, recipe, lights)
-    points = np.random.default_rng(0).normal(size=(500, 3)) * [0.3, 0.2, 0.5] + [0.0, 0.0, 0.9]
-    framed = frame_views(scene, points, 128)
-    centre, radius = bounding_sphere(points)
+    rng = np.random.default_rng(0)
+    people = []
+    for person in scene.persons:
+        points = rng.normal(size=(500, 3)) * [0.3, 0.2, 0.5] + [person.position_m[0], person.position_m[1], 0.9]
+        people.append(SimpleNamespace(vertices=points, head_top_m=float(points[:, 2].max()) - 0.05))
+    framed = frame_views(scene, people, 128)
     for view in framed.views:
         camera, shot = view.camera, view.shot
+        region = framed_points(shot, people)
+        assert region[:, 2].min() >= shot.cut * min(people[i].head_top_m for i in shot.subjects) - 1e-9
+        centre, radius = bounding_sphere(region)
         K, pose = np.array(camera.K), np.array(camera.cam_to_world)
         assert np.allclose(pose[:3, :3].T @ pose[:3, :3], np.eye(3), atol=1e-12)
         assert np.isclose(np.linalg.det(pose[:3, :3]), 1.0)
@@ -143,7 +164,9 @@ def test_cameras_look_at_the_persons_with_the_recipes_framing(recipe, lights):
         assert w > 0 and np.allclose([u / w, v / w], [63.5, 63.5], atol=1e-6)
         distance = np.linalg.norm(target - pose[:3, 3])
         assert np.isclose(K[0, 0], shot.focal_mm / shot.sensor_mm * 128)
-        assert radius / distance <= np.sin(np.arctan(shot.sensor_mm / 2 / shot.focal_mm)) + 1e-9
+        if pose[2, 3] > shot.min_height_m:  # not lifted off the ground: the framing is exact
+            # The region's sphere spans 1 / margin of the frame (margin < 1 crops into it).
+            assert np.isclose(radius / distance, np.sin(np.arctan(shot.sensor_mm / 2 / shot.focal_mm)) / shot.margin)
 
 
 def test_registry_lights_are_fetched_once_and_checked(tmp_path, monkeypatch):
