@@ -200,6 +200,8 @@ class Renderer:
         colour = _WORLDS[light.kind](self, nodes, links, light, photo, background)
         links.new(colour, background.inputs["Color"])
         links.new(background.outputs["Background"], output.inputs["Surface"])
+        world.cycles.sampling_method = "MANUAL"
+        world.cycles.sample_map_resolution = self.settings.world_map_resolution
         self.scene.world = world
 
     def _world_hdri_file(self, nodes, links, light: Light, photo: PhotoLight, background):

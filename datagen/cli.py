@@ -85,12 +85,20 @@ def verify(root: Path):
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), help="PNG to write [default: ROOT/contact-sheet.png].")
 @click.option("--rows", type=int, default=12, help="Samples shown.")
 @click.option("--every", type=int, default=1, help="Show every N-th sample (e.g. 20: one view per scene).")
-def preview(root: Path, out: Path | None, rows: int, every: int):
+@click.option("--random", "random_photos", type=int, default=0,
+              help="Instead: a grid of this many random photos, and beside it (<out>-targets.png) their shaded height targets.")
+@click.option("--seed", type=int, default=0, help="Which random photos (with --random).")
+def preview(root: Path, out: Path | None, rows: int, every: int, random_photos: int, seed: int):
     """Write a contact sheet: photos, height, albedo, mask and normals per sample."""
-    from datagen.preview import contact_sheet
+    from datagen.preview import contact_sheet, photo_sheets
 
+    out = out or root / "contact-sheet.png"
     try:
-        path = contact_sheet(root, out or root / "contact-sheet.png", max_rows=rows, every=every)
+        if random_photos:
+            paths = photo_sheets(root, out, out.with_name(out.stem + "-targets.png"), count=random_photos, seed=seed)
+        else:
+            paths = (contact_sheet(root, out, max_rows=rows, every=every),)
     except ValueError as error:
         raise click.ClickException(str(error)) from None
-    click.echo(str(path))
+    for path in paths:
+        click.echo(str(path))

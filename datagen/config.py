@@ -25,10 +25,13 @@ class RenderSettings:
         transparent_bounces: light path limits.
         clamp_indirect: clamps fireflies from indirect light (0 = off).
         filter_width: pixel filter width, pixels.
+        world_map_resolution: side of the world light's importance map. Blender's automatic
+            choice rebuilds a map of the HDRI's size for every photo (0.85 CPU-core-s each at
+            1024x512); 256 costs nothing measurable and samples the sky as well.
     """
 
     resolution: int = 256
-    samples: int = 8
+    samples: int = 12
     adaptive_threshold: float = 0.05
     adaptive_min_samples: int = 8
     denoise: bool = True
@@ -40,6 +43,7 @@ class RenderSettings:
     transparent_bounces: int = 2
     clamp_indirect: float = 5.0
     filter_width: float = 1.5
+    world_map_resolution: int = 256
 
 
 @dataclass(frozen=True)

@@ -41,6 +41,35 @@ def contact_sheet(root: str | Path, out: str | Path, *, max_rows: int = 12, ever
     return sheets.contact_sheet(rows, labels, out)
 
 
+def photo_sheets(root: str | Path, photos_out: str | Path, targets_out: str | Path, *, count: int = 48,
+                 columns: int = 8, seed: int = 0) -> tuple[Path, Path]:
+    """``count`` random photos of a dataset in a grid, and the shaded height targets of the same views.
+
+    The views are drawn without replacement from every sample of every shard (seeded), one
+    photo of each; the second sheet shows each view's training target
+    (:meth:`relief.shards.Sample.height_target`) lit from the upper left, persons only.
+    """
+    from relief.core import shade
+
+    samples = list(iter_dataset(root))
+    if not samples:
+        raise ValueError(f"{root}: no samples to show")
+    rng = np.random.default_rng(seed)
+    chosen = rng.choice(len(samples), size=min(count, len(samples)), replace=False)
+    photos, targets, labels = [], [], []
+    for index in chosen:
+        sample = samples[int(index)]
+        photo = int(rng.integers(len(sample.photos)))
+        photos.append(sample.photos[photo])
+        mask = sample.mask > 0
+        targets.append(np.where(mask, shade(sample.height_target().astype(np.float64), elevation_deg=40.0), 0.12))
+        labels.append(f"{sample.key} {sample.meta.get('camera', {}).get('framing', '')}")
+    rows = lambda tiles: [tiles[i:i + columns] for i in range(0, len(tiles), columns)]  # noqa: E731
+    names = [" | ".join(labels[i:i + columns]) for i in range(0, len(labels), columns)]
+    return (sheets.contact_sheet(rows(photos), names, photos_out),
+            sheets.contact_sheet(rows(targets), names, targets_out))
+
+
 def _height_image(depth: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """Persons' depth as brightness (near = bright), normalised over the persons' pixels."""
     image = np.zeros(depth.shape, np.float64)

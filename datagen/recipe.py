@@ -28,6 +28,8 @@ class PersonsRecipe:
     count_weights: Weights
     age_groups: dict[str, dict]  # name -> {"weight", "anny_age": [low, high]}
     pose_weights: Weights
+    phenotype: dict[str, list]  # gender_beta, muscle_beta, young_muscle, weight_beta, height_beta, proportions
+    footprint_m: Weights  # adult, young
     yaw_deg: Range
     gap_m: Range
     depth_spread_m: Range
@@ -71,6 +73,13 @@ class HairRecipe:
 @dataclass(frozen=True)
 class MaterialsRecipe:
     cloth_roughness: Range
+    garment_value: Range
+    neutral_share: float
+    saturated_share: float
+    saturation_vivid: Range
+    saturation_muted: Range
+    skin_jitter: Range
+    hair_jitter: Range
     patterns: Weights
     pattern_scale_m: Range
     lip_tint: RGB
@@ -117,6 +126,7 @@ class PropsRecipe:
     width_m: Range
     height_m: Range
     albedo: Range
+    roughness: Range
 
 
 @dataclass(frozen=True)
@@ -310,6 +320,10 @@ def _check(recipe: Recipe, path: Path) -> None:
         raise ValueError(f"{path}: count_weights keys must be 1, 2 or 3 persons")
     for group in persons.age_groups:
         persons.age_range(group)
+    phenotype_keys = {"gender_beta", "muscle_beta", "young_muscle", "weight_beta", "height_beta", "proportions"}
+    if set(persons.phenotype) != phenotype_keys or set(persons.footprint_m) != {"adult", "young"}:
+        raise ValueError(f"{path}: persons.phenotype needs {', '.join(sorted(phenotype_keys))}; "
+                         "persons.footprint_m needs adult and young")
     for label, weights in (("framings", {k: f.weight for k, f in recipe.framings.items()}),
                            ("lenses", recipe.camera.lens_weights)):
         if not weights or min(weights.values()) < 0 or sum(weights.values()) <= 0:

@@ -106,7 +106,7 @@ def _sample_props(rng: np.random.Generator, recipe: Recipe, persons: list[Person
         if all(np.hypot(position[0] - p.position_m[0], position[1] - p.position_m[1]) > reach + p.footprint_m
                for p in persons):
             props.append(Prop(shape, position, width, depth, height, _u(rng, (0.0, 360.0)),
-                              Material(_grey(rng, props_recipe.albedo), _u(rng, (0.3, 0.9)))))
+                              Material(_grey(rng, props_recipe.albedo), _u(rng, props_recipe.roughness))))
     return tuple(props)
 
 
@@ -116,13 +116,14 @@ def _sample_person(rng: np.random.Generator, recipe: Recipe) -> dict:
     group = _choice(rng, persons.age_group_weights)
     age = _u(rng, persons.age_range(group))
     adult = group == "adult"
+    draws = persons.phenotype
     phenotype = {
-        "gender": float(rng.beta(0.7, 0.7)),  # most bodies clearly male or female, some between
+        "gender": float(rng.beta(*draws["gender_beta"])),
         "age": age,
-        "muscle": float(rng.beta(2.0, 2.0)) if adult else float(rng.uniform(0.3, 0.6)),
-        "weight": float(rng.beta(2.0, 2.2)),
-        "height": float(rng.beta(2.0, 2.0)),
-        "proportions": float(rng.uniform(0.0, 0.6)),
+        "muscle": float(rng.beta(*draws["muscle_beta"])) if adult else float(rng.uniform(*draws["young_muscle"])),
+        "weight": float(rng.beta(*draws["weight_beta"])),
+        "height": float(rng.beta(*draws["height_beta"])),
+        "proportions": float(rng.uniform(*draws["proportions"])),
     }
     family = _choice(rng, persons.pose_weights)
     pose_candidates = tuple(sample_pose(rng, family) for _ in range(POSE_CANDIDATES))
@@ -169,10 +170,11 @@ def _sample_hair(rng: np.random.Generator, recipe: Recipe, *, man: bool) -> Hair
 def _sample_materials(rng: np.random.Generator, recipe: Recipe, top: Garment, bottom: Garment, hair: Hair) -> dict:
     """Every part's material: skin tone, fabrics with patterns, hair colour for hair, brows and beard."""
     materials = recipe.materials
-    skin_colour = np.clip(SKIN_TONES[rng.integers(len(SKIN_TONES))] * rng.uniform(0.92, 1.08, 3), 0.02, 0.9)
+    skin_colour = np.clip(SKIN_TONES[rng.integers(len(SKIN_TONES))] * rng.uniform(*materials.skin_jitter, 3), 0.02, 0.9)
     skin = Material(_rgb(skin_colour), materials.skin_roughness, materials.skin_subsurface,
                     materials.skin_subsurface_radius, materials.skin_subsurface_scale_m)
-    hair_colour = _rgb(np.clip(HAIR_COLOURS[rng.choice(len(HAIR_COLOURS), p=HAIR_WEIGHTS)] * rng.uniform(0.85, 1.15, 3), 0, 1))
+    hair_colour = _rgb(np.clip(HAIR_COLOURS[rng.choice(len(HAIR_COLOURS), p=HAIR_WEIGHTS)]
+                               * rng.uniform(*materials.hair_jitter, 3), 0, 1))
     hair_material = Material(hair_colour, materials.hair_roughness)
     parts = {
         "skin": skin,
@@ -199,7 +201,7 @@ def _fabric(rng: np.random.Generator, recipe: Recipe, *, denim_bias: bool = Fals
     if not denim_bias:
         weights.pop("denim", None)
     pattern = _choice(rng, weights)
-    colour, second = _garment_colour(rng), _garment_colour(rng)
+    colour, second = _garment_colour(rng, materials), _garment_colour(rng, materials)
     if pattern == "denim":  # indigo warp, white weft
         colour = _rgb(np.array([0.04, 0.07, 0.16]) * rng.uniform(0.6, 1.8) * rng.uniform(0.9, 1.1, 3))
         second = _rgb(np.clip(np.array(colour) * 2.5 + 0.05, 0, 1))
@@ -212,12 +214,12 @@ def _fabric(rng: np.random.Generator, recipe: Recipe, *, denim_bias: bool = Fals
 def _place(rng: np.random.Generator, recipe: Recipe, drawn: list[dict]) -> list[Person]:
     """Positions on the ground in a loose row across the front, left to right.
 
-    The spacing uses a nominal footprint (0.3 m for adults, less for children); the body
+    The spacing uses the recipe's nominal footprint (smaller for the young); the body
     module checks the real footprints and the scene is redrawn if two still overlap.
     """
     x, previous, placed = 0.0, None, []
     for person in drawn:
-        radius = 0.3 if person["age_group"] == "adult" else 0.22
+        radius = recipe.persons.footprint_m["adult" if person["age_group"] == "adult" else "young"]
         offset = 0.0
         if previous is not None:
             x += previous + radius + _u(rng, recipe.persons.gap_m)
@@ -262,14 +264,15 @@ def _sample_view(rng: np.random.Generator, recipe: Recipe, lights: list[Light], 
     return View(shot=shot, photos=photo_lights)
 
 
-def _garment_colour(rng: np.random.Generator) -> tuple[float, float, float]:
-    """A fabric colour: saturated, muted or neutral, as clothes come."""
+def _garment_colour(rng: np.random.Generator, materials) -> tuple[float, float, float]:
+    """A fabric colour: neutral, saturated or muted, as clothes come (shares in the recipe)."""
     kind = rng.random()
-    value = rng.uniform(0.03, 0.7) ** 1.3
-    if kind < 0.3:  # neutral: black, grey, white, denim-ish greys
+    value = rng.uniform(*materials.garment_value) ** 1.3
+    if kind < materials.neutral_share:  # black, grey, white
         return _rgb(np.full(3, value) * rng.uniform(0.95, 1.05, 3))
     hue = rng.uniform(0, 1)
-    saturation = rng.uniform(0.5, 0.9) if kind < 0.65 else rng.uniform(0.15, 0.45)
+    vivid = kind < materials.neutral_share + materials.saturated_share
+    saturation = rng.uniform(*(materials.saturation_vivid if vivid else materials.saturation_muted))
     return _rgb(_hsv_to_rgb(hue, saturation, value))
 
 
