@@ -104,7 +104,8 @@ class BodyModel:
         parts = dress(spec, pose, rest, posed, self.topology, head_transform, hands)
         skull = posed[np.unique(self.topology.groups["body"])]
         skull = skull[self.topology.bone_family[np.unique(self.topology.groups["body"])] == "head"]
-        rotation, shift = _placement(np.concatenate([v for v, _ in parts.values()]), spec.yaw_deg, spec.position_m)
+        rotation, shift = _placement(parts["skin"][0], np.concatenate([v for v, _ in parts.values()]), spec.yaw_deg,
+                                     spec.position_m)
         placed = {name: ((v @ rotation.T + shift).astype(np.float32), f) for name, (v, f) in parts.items()}
         head_top = float((skull @ rotation.T + shift)[:, 2].max())
         return PersonMesh(placed, index, head_top)
@@ -146,12 +147,14 @@ def _euler_xyz(rx: float, ry: float, rz: float) -> np.ndarray:
     return rot_z @ rot_y @ rot_x
 
 
-def _placement(vertices: np.ndarray, yaw_deg: float, position) -> tuple[np.ndarray, np.ndarray]:
-    """Rotation and shift that turn a body about z, stand it on z = 0 and move its centre to ``position`` (x, y)."""
+def _placement(body: np.ndarray, everything: np.ndarray, yaw_deg: float, position) -> tuple[np.ndarray, np.ndarray]:
+    """Rotation and shift that turn a person about z, move the body's centre to ``position``
+    (x, y; the clothes do not move it) and stand the lowest point of everything on z = 0."""
     rotation = _euler_xyz(0.0, 0.0, yaw_deg)
-    rotated = vertices @ rotation.T
+    rotated = body @ rotation.T
     centre = (rotated.min(axis=0) + rotated.max(axis=0)) / 2
-    return rotation, -np.array([centre[0] - position[0], centre[1] - position[1], rotated[:, 2].min()])
+    lowest = (everything @ rotation.T)[:, 2].min()
+    return rotation, -np.array([centre[0] - position[0], centre[1] - position[1], lowest])
 
 
 def _obj_face_groups(path: Path, base_vertex_of_model: np.ndarray) -> dict[str, np.ndarray]:
