@@ -146,7 +146,7 @@ def _garment_parts(spec: Person, pose: dict, rest: np.ndarray, posed: np.ndarray
 
 def _shape(shell: Shell, garment: Garment, pose: dict, joints: dict, hip, ankle, shoulder_z, *, torso: bool):
     """Ease, folds and ridges of a top (``torso``) or of trousers; returns posed ``(vertices, faces)``."""
-    shell = subdivide(shell)
+    shell = smooth(subdivide(shell))  # rounds the proxy's facets, which would show in the depth
     rng = np.random.default_rng(garment.seed)
     r = shell.rest
     offset = np.full(len(r), 0.004 + garment.ease_m)
@@ -186,7 +186,7 @@ def _skirt(rest, posed, skirt_faces, garment: Garment, hip, ankle):
     """The skirt proxy cut at ``garment.long`` from the hips to the ankles, flared and draped."""
     lowest_z = rest[skirt_faces][:, :, 2].min(axis=1)
     hem_z = ring_level(rest[np.unique(skirt_faces)][:, 2], hip[2] - garment.long * (hip[2] - ankle[2]))
-    shell = subdivide(cut_shell(rest, posed, skirt_faces[lowest_z >= hem_z - 0.001]))
+    shell = smooth(subdivide(cut_shell(rest, posed, skirt_faces[lowest_z >= hem_z - 0.001])))
     rng = np.random.default_rng(garment.seed + 1)
     r = shell.rest
     top_z = r[:, 2].max()
@@ -223,7 +223,7 @@ def _head_parts(hair: Hair, rest, posed, topology: Topology, head: np.ndarray) -
         strands = drape_folds(r, crown, np.array([0.0, 0.0, -1.0]), count=36.0, phase=rng.uniform(0, 6.3),
                               start=0.0, length=0.12)
         bottom = np.clip((crown[2] - r[:, 2]) / 0.25, 0, 1)  # more volume further down (bobs, long hair)
-        offset = (HAIR_BASE_M + hair.volume_m * (0.6 + 0.6 * bottom) + 0.0015 * strands
+        offset = (HAIR_BASE_M + hair.volume_m * (0.6 + 0.6 * bottom) + 0.001 * strands
                   + hair.curl_m * wrinkles(r, rng, waves=10, wavelength=(0.015, 0.04)))
         out["hair"] = (displaced(shell, np.maximum(offset, 0.001)), shell.faces)
         if hair.extra != "none":
@@ -233,7 +233,7 @@ def _head_parts(hair: Hair, rest, posed, topology: Topology, head: np.ndarray) -
             vertices = vertices @ head[:3, :3].T + head[:3, 3]
             out["hair"] = _join([out["hair"], (vertices, faces)])
     if hair.headwear != "none":
-        out["headwear"] = _headwear(hair, rest, posed, proxy, z, low, high, crown, head, rng)
+        out["headwear"] = _headwear(hair, rest, posed, proxy, z, topology, crown, head, rng)
     return out
 
 
@@ -246,16 +246,17 @@ def _hair_proxy(rest, topology: Topology) -> np.ndarray:
     return proxy[~over_face]
 
 
-def _headwear(hair: Hair, rest, posed, proxy, z, low, high, crown, head, rng):
+def _headwear(hair: Hair, rest, posed, proxy, z, topology: Topology, crown, head, rng):
     """A cap (crown + front peak), a beanie (lower, ribbed) or a hat (crown + round brim)."""
-    cut = {"cap": 0.8, "beanie": 0.72, "hat": 0.8}[hair.headwear]
-    shell = smooth(subdivide(cut_shell(rest, posed, proxy[z >= low + cut * (high - low)]), 2))
-    lift = HAIR_BASE_M + hair.volume_m * 0.8 + 0.008
+    # The rim sits on the forehead, just above the brows (a beanie a little lower).
+    eye_z = (topology.joint(rest, "l-eye")[2] + topology.joint(rest, "r-eye")[2]) / 2
+    rim_z = eye_z + {"cap": 0.038, "beanie": 0.028, "hat": 0.038}[hair.headwear]
+    shell = smooth(subdivide(cut_shell(rest, posed, proxy[z >= rim_z]), 2))
+    lift = HAIR_BASE_M + hair.volume_m * 1.3 + hair.curl_m + 0.006  # over the hair it covers
     offset = np.full(len(shell.rest), lift)
     if hair.headwear == "beanie":
         offset += 0.004 + 0.0015 * np.sin(2 * np.pi * shell.rest[:, 2] / 0.008)
     pieces = [(displaced(shell, offset), shell.faces)]
-    rim_z = low + cut * (high - low)
     if hair.headwear in ("cap", "hat"):
         radius = 0.13 if hair.headwear == "cap" else rng.uniform(0.16, 0.2)
         centre = np.array([crown[0], crown[1] + (0.0 if hair.headwear == "hat" else 0.0), rim_z + 0.01])
@@ -324,9 +325,7 @@ def _brim(centre, radius, *, front_only: bool, rings=4, segments=24):
     points = np.stack([rr * np.cos(pp), rr * np.sin(pp) * 1.1, -0.15 * (rr - inner)], -1).reshape(-1, 3) + centre
     if front_only:
         points[:, 1] -= 0.02
-    faces = _grid_faces(rings, segments, closed=not front_only)
-    # Both sides visible: duplicate the faces reversed.
-    return points, np.concatenate([faces, faces[:, ::-1]])
+    return points, _grid_faces(rings, segments, closed=not front_only)  # Cycles shades both sides
 
 
 def _grid_faces(rows: int, cols: int, *, closed: bool) -> np.ndarray:
