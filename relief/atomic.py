@@ -11,6 +11,9 @@ import hashlib
 import os
 from pathlib import Path
 
+# Temporary files are named ``.<name>.partial-<pid><suffix>``: hidden, and tied to their writer.
+PARTIAL_MARK = ".partial-"
+
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike):
@@ -22,14 +25,17 @@ def atomic_path(path: str | os.PathLike):
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.partial-{os.getpid()}{path.suffix}")
+    tmp = path.with_name(f".{path.stem}{PARTIAL_MARK}{os.getpid()}{path.suffix}")
     try:
         yield tmp
         with open(tmp, "rb+") as handle:
             os.fsync(handle.fileno())
         os.replace(tmp, path)
     finally:
-        tmp.unlink(missing_ok=True)
+        try:
+            tmp.unlink(missing_ok=True)
+        except OSError:
+            pass  # the folder itself is unwritable or gone: the original error says so
 
 
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:

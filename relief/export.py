@@ -5,6 +5,7 @@ Shared by ``relief-from-depth`` and ``relief-predict`` so both give the same fil
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -17,6 +18,10 @@ from relief.io import write_grey_png, write_height_exr, write_height_png16
 from relief.mesh import MESH_FORMATS, export_mesh, relief_solid, solid_size
 
 IMAGE_FORMATS = ("exr", "png", "preview")
+# The smallest triangle budget a mesh can keep: a solid needs its sides and bottom too.
+MIN_TRIANGLES = 1000
+# Physical sizes above this (mm) are taken for a typo.
+MAX_SIZE_MM = 10_000.0
 ALL_FORMATS = IMAGE_FORMATS + MESH_FORMATS
 DEFAULT_FORMATS = ("exr", "png", "preview", "stl")
 
@@ -43,8 +48,8 @@ class ExportOptions:
     relief_depth_mm: float = 5.0
     base_mm: float = 3.0
     polarity: str = "emboss"
-    max_triangles: int | None = None
-    mesh_method: str = "adaptive"
+    max_triangles: int | None = 2_000_000
+    mesh_method: str = "grid"
     light_azimuth_deg: float = 315.0
     light_elevation_deg: float = 30.0
 
@@ -52,10 +57,28 @@ class ExportOptions:
         unknown = sorted(set(self.formats) - set(ALL_FORMATS))
         if unknown:
             raise ValueError(f"unknown output format(s) {', '.join(unknown)}; choose from {', '.join(ALL_FORMATS)}")
+        if not self.formats:
+            raise ValueError(f"--formats names no format; choose from {', '.join(ALL_FORMATS)}")
         if self.polarity not in ("emboss", "engrave"):
             raise ValueError(f"polarity must be emboss or engrave, got {self.polarity!r}")
         if (self.long_side_mm is None) == (self.width_mm is None):
-            raise ValueError("give exactly one of long_side_mm and width_mm")
+            raise ValueError("give exactly one of --size-mm and --width-mm")
+        for name, value in (("--size-mm", self.long_side_mm), ("--width-mm", self.width_mm)):
+            if value is not None and not (math.isfinite(value) and 0 < value <= MAX_SIZE_MM):
+                raise ValueError(f"{name} must be above 0 and at most {MAX_SIZE_MM:g} mm, got {value}")
+        if not (math.isfinite(self.relief_depth_mm) and 0 < self.relief_depth_mm <= MAX_SIZE_MM):
+            raise ValueError(f"--depth-mm must be above 0 and at most {MAX_SIZE_MM:g} mm, got {self.relief_depth_mm}")
+        if not (math.isfinite(self.base_mm) and 0 <= self.base_mm <= MAX_SIZE_MM):
+            raise ValueError(f"--base-mm must be at least 0 and at most {MAX_SIZE_MM:g} mm, got {self.base_mm}")
+        if self.max_triangles is not None and self.max_triangles < MIN_TRIANGLES:
+            raise ValueError(f"--max-triangles must be at least {MIN_TRIANGLES} (or 0 for one vertex per pixel), "
+                             f"got {self.max_triangles}")
+        if self.mesh_method not in ("grid", "adaptive"):
+            raise ValueError(f"mesh method must be grid or adaptive, got {self.mesh_method!r}")
+        if not math.isfinite(self.light_azimuth_deg):
+            raise ValueError(f"--light-azimuth must be a finite angle, got {self.light_azimuth_deg}")
+        if not (math.isfinite(self.light_elevation_deg) and 0 < self.light_elevation_deg <= 90):
+            raise ValueError(f"--light-elevation must be above 0 and at most 90 degrees, got {self.light_elevation_deg}")
 
 
 @dataclass

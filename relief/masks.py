@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from relief.io import InputError, read_mask
+from relief.logs import third_party_quiet
 
 MASK_SUFFIX = ".mask.png"
 MAX_PERSONS = 4
@@ -39,7 +40,8 @@ def sidecar_mask_path(photo: Path, mask_dir: Path | None) -> Path | None:
 class PersonSegmenter:
     """Automatic person masks with mediapipe 0.10.21's pose model (bundled weights, CPU)."""
 
-    def __init__(self):
+    def __init__(self, *, verbose: bool = False):
+        self._verbose = verbose
         try:
             import mediapipe as mp
         except ImportError as error:
@@ -58,7 +60,8 @@ class PersonSegmenter:
         found = np.zeros(work.shape[:2], bool)
         persons, largest = 0, 0.0
         for _ in range(MAX_PERSONS):
-            result = self._pose.process(work)
+            with third_party_quiet(self._verbose):
+                result = self._pose.process(work)
             if result.pose_landmarks is None or result.segmentation_mask is None:
                 break
             person = _with_landmarks(result.segmentation_mask > 0.5, result.pose_landmarks, ~found)

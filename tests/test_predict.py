@@ -55,8 +55,8 @@ def test_every_input_kind_is_read(model, tmp_path):
     rgb, mask = _person_photo()
     kinds = {
         "rgb.jpg": Image.fromarray(rgb), "grey.png": Image.fromarray(rgb).convert("L"),
-        "cmyk.jpg": Image.fromarray(rgb).convert("CMYK"), "photo.tif": Image.fromarray(rgb),
-        "photo.webp": Image.fromarray(rgb),
+        "cmyk.jpg": Image.fromarray(rgb).convert("CMYK"), "tiff.tif": Image.fromarray(rgb),
+        "webp.webp": Image.fromarray(rgb),
         "grey16.png": Image.fromarray((np.asarray(Image.fromarray(rgb).convert("L"), np.uint16) * 257)),
     }
     for name, image in kinds.items():

@@ -20,7 +20,9 @@ from tqdm import tqdm
 from relief import __version__
 from relief.atomic import write_bytes_atomic
 from relief.core import depth_to_height, relief_from_height
-from relief.export import ALL_FORMATS, DEFAULT_FORMATS, ExportOptions, export_relief
+from relief.cli.common import (CONTEXT, export_from, export_options, positive, prepare_out, remove_outputs,
+                               verbosity_options, write_report)
+from relief.export import ExportOptions, export_relief
 from relief.io import InputError, read_height_map, read_mask
 from relief.masks import MASK_SUFFIX, sidecar_mask_path
 
@@ -91,73 +93,66 @@ def relief_for_file(path: Path, config: FromDepthConfig, *, mask_path: Path | No
 
 
 def run(inputs: list[Path], out_dir: Path, config: FromDepthConfig, *, mask_path: Path | None = None,
-        echo=click.echo) -> int:
-    """Process every input; returns the number that failed."""
+        quiet: bool = False, echo=click.echo) -> int:
+    """Process every input; returns the number that failed. Each map's JSON is written last,
+    and a map that fails leaves none of its outputs."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    write_bytes_atomic(out_dir / "relief-from-depth.json",
-                       json.dumps({"version": __version__, "config": asdict(config)}, indent=2).encode())
-    failed = 0
-    progress = tqdm(inputs, unit="map", disable=len(inputs) < 2, file=sys.stderr)
+    failed, results, stems = 0, {}, {}
+    progress = tqdm(inputs, unit="map", disable=quiet or len(inputs) < 2, file=sys.stderr)
     for path in progress:
         started = time.perf_counter()
         try:
+            if path.stem in stems and stems[path.stem] != path:
+                raise InputError(f"{path}: has the same name as {stems[path.stem]}, whose outputs it would overwrite; "
+                                 "rename one of them")
+            stems[path.stem] = path
             relief, notes = relief_for_file(path, config, mask_path=mask_path)
             solve_seconds = time.perf_counter() - started
             report = export_relief(relief, out_dir, path.stem, config.export)
-        except (InputError, ValueError) as error:
+            summary = {**notes, **report.as_dict(), "version": __version__}
+            summary["seconds"] = {"relief": solve_seconds, **report.seconds}
+            write_bytes_atomic(out_dir / f"{path.stem}.json", json.dumps(summary, indent=2).encode())
+        except (InputError, ValueError, OSError) as error:
             failed += 1
-            message = str(error) if str(error).startswith(str(path)) else f"{path}: {error}"
+            if stems.get(path.stem) == path:
+                remove_outputs(out_dir, path.stem)
+            text = str(error) if not isinstance(error, OSError) else \
+                f"cannot write the outputs ({error.strerror or error}); free space or choose another --out"
+            message = text if text.startswith(str(path)) else f"{path}: {text}"
             tqdm.write(f"error: {message}", file=sys.stderr)
+            results[str(path)] = {"status": "failed", "error": message}
             continue
         if "warning" in notes:
             tqdm.write(f"warning: {path}: {notes['warning']}", file=sys.stderr)
-        summary = {**notes, **report.as_dict(), "version": __version__}
-        summary["seconds"] = {"relief": solve_seconds, **report.seconds}
-        write_bytes_atomic(out_dir / f"{path.stem}.json", json.dumps(summary, indent=2).encode())
-    ok = len(inputs) - failed
-    echo(f"{ok} of {len(inputs)} map(s) done, {failed} failed; outputs in {out_dir}", err=True)
+        results[str(path)] = {"status": "done", "report": str(out_dir / f"{path.stem}.json")}
+    line = f"{len(inputs) - failed} of {len(inputs)} map(s) done, {failed} failed; outputs in {out_dir}"
+    try:
+        write_report(out_dir, "relief-from-depth", {"config": asdict(config), "inputs": results, "summary": line})
+    except OSError as error:
+        tqdm.write(f"error: {out_dir}: cannot write the run report ({error.strerror or error}); free space", file=sys.stderr)
+        failed += 1
+    echo(line, err=True)
     return failed
 
 
-@click.command(context_settings={"help_option_names": ["-h", "--help"], "show_default": True})
+@click.command(context_settings=CONTEXT)
 @click.argument("inputs", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path), help="Output folder.")
-@click.option("--mask", "mask_path", type=click.Path(path_type=Path),
+@click.option("--mask", "mask_path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help=f"Subject mask for a single input (non-zero = subject). Otherwise <stem>{MASK_SUFFIX} beside each input is used if present.")
 @click.option("--kind", type=click.Choice(["depth", "height"]), default="depth", help="depth: larger is farther; height: larger is nearer.")
 @click.option("--pixel-size", type=float, help="Length of one pixel in the map's value units (default: EXR pixel_size attribute, else estimated).")
 @click.option("--alpha", type=float, default=FromDepthConfig.alpha, help="Gradient compression strength of Phi1.")
-@click.option("--depth-mm", "relief_depth_mm", type=float, default=5.0, help="Relief depth, mm.")
-@click.option("--size-mm", "long_side_mm", type=float, help="Long side of the relief, mm [default: 150].")
-@click.option("--width-mm", type=float, help="Width of the relief, mm (instead of --size-mm).")
-@click.option("--base-mm", type=float, default=3.0, help="Base thickness under the lowest point, mm.")
-@click.option("--polarity", type=click.Choice(["emboss", "engrave"]), default="emboss", help="Raised or sunk relief.")
-@click.option("--formats", default=",".join(DEFAULT_FORMATS), help=f"Comma-separated, from {','.join(ALL_FORMATS)}.")
-@click.option("--max-triangles", type=int, help="Triangle budget of each mesh (default: one vertex per pixel).")
-@click.option("--mesh-method", type=click.Choice(["adaptive", "grid"]), default="adaptive",
-              help="How the budget is met: Delatin's adaptive triangulation or a coarser regular grid (faster).")
-@click.option("--light-azimuth", type=float, default=315.0, help="Preview light azimuth, degrees (315 = upper left).")
-@click.option("--light-elevation", type=float, default=30.0, help="Preview light elevation, degrees.")
-def main(inputs, out_dir, mask_path, kind, pixel_size, alpha, relief_depth_mm, long_side_mm, width_mm, base_mm,
-         polarity, formats, max_triangles, mesh_method, light_azimuth, light_elevation):
+@export_options
+@verbosity_options
+def main(inputs, out_dir, mask_path, kind, pixel_size, alpha, quiet, verbose, **export_params):
     """Turn depth or height maps (EXR, 16-bit PNG, TIFF, NPY) into bas-reliefs."""
     if mask_path is not None and len(inputs) > 1:
         raise click.UsageError(f"--mask applies to one input, got {len(inputs)}; name masks <stem>{MASK_SUFFIX} instead")
-    if long_side_mm is not None and width_mm is not None:
-        raise click.UsageError("give --size-mm or --width-mm, not both")
-    if long_side_mm is None and width_mm is None:
-        long_side_mm = 150.0
-    try:
-        export = ExportOptions(
-            formats=tuple(f.strip().lower() for f in formats.split(",") if f.strip()),
-            long_side_mm=long_side_mm, width_mm=width_mm, relief_depth_mm=relief_depth_mm, base_mm=base_mm,
-            polarity=polarity, max_triangles=max_triangles, mesh_method=mesh_method,
-            light_azimuth_deg=light_azimuth, light_elevation_deg=light_elevation,
-        )
-        config = replace(FromDepthConfig(), kind=kind, pixel_size=pixel_size, alpha=alpha, export=export)
-        if not alpha > 0:
-            raise ValueError(f"--alpha must be positive, got {alpha}")
-    except ValueError as error:
-        raise click.UsageError(str(error)) from None
-    failed = run(list(inputs), out_dir, config, mask_path=mask_path)
+    export = export_from(export_params)
+    positive("--pixel-size", pixel_size)
+    positive("--alpha", alpha, allow_none=False)
+    config = replace(FromDepthConfig(), kind=kind, pixel_size=pixel_size, alpha=alpha, export=export)
+    prepare_out(out_dir)
+    failed = run(list(inputs), out_dir, config, mask_path=mask_path, quiet=quiet)
     sys.exit(1 if failed else 0)

@@ -7,6 +7,7 @@ a final line says how many. The networks load once per run.
 from __future__ import annotations
 
 import json
+import math
 import sys
 import time
 from dataclasses import asdict, dataclass, field
@@ -19,7 +20,9 @@ from tqdm import tqdm
 
 from relief import __version__
 from relief.atomic import write_bytes_atomic
-from relief.export import ALL_FORMATS, DEFAULT_FORMATS, ExportOptions, ExportReport, export_relief
+from relief.cli.common import (CONTEXT, device_option, export_from, export_options, fail, prepare_out, remove_outputs,
+                               resolve_device, third_party_quiet, verbosity_options, write_report)
+from relief.export import ExportReport, export_relief
 from relief.io import InputError, write_grey_png
 from relief.masks import MASK_SUFFIX, PersonSegmenter, choose_mask
 from relief.model import STYLES, ModelError
@@ -30,16 +33,39 @@ from relief.sheets import contact_sheet
 SHEET_THUMB = 200
 
 
-def collect_photos(inputs: list[Path]) -> list[Path]:
-    """The photos named, and every photo in named folders (sorted), masks excluded."""
-    photos = []
+# Files relief-predict writes; a folder of photos that holds its own outputs skips them.
+OUTPUT_ENDINGS = (MASK_SUFFIX, ".preview.png", ".relief.png", ".instances.png", "contact-sheet.png")
+
+
+def collect_photos(inputs: list[Path], out_dir: Path | None = None) -> tuple[list[Path], list[str]]:
+    """The photos named, and every photo in named folders (sorted), masks and our outputs excluded.
+
+    Returns the photos and one line per input that is refused before any work: a missing
+    path, a second photo with the stem of an earlier one (its outputs would overwrite them).
+    """
+    photos, problems, stems = [], [], {}
     for item in inputs:
         if item.is_dir():
-            photos += sorted(p for p in item.iterdir() if p.suffix.lower() in PHOTO_SUFFIXES
-                             and not p.name.endswith(MASK_SUFFIX) and not p.name.startswith("."))
+            found = sorted(p for p in item.iterdir() if p.suffix.lower() in PHOTO_SUFFIXES and p.is_file()
+                           and not p.name.endswith(OUTPUT_ENDINGS) and not p.name.startswith("."))
+        elif item.is_symlink() and not item.exists():
+            problems.append(f"{item}: is a broken link (its target is missing); fix or remove the link")
+            continue
+        elif not item.exists():
+            problems.append(f"{item}: no such file or folder; check the path")
+            continue
         else:
-            photos.append(item)
-    return photos
+            found = [item]
+        for photo in found:
+            earlier = stems.get(photo.stem)
+            if earlier is not None and earlier.resolve() != photo.resolve():
+                problems.append(f"{photo}: has the same name as {earlier}, whose outputs it would overwrite; "
+                                "rename one of them")
+                continue
+            if earlier is None:
+                stems[photo.stem] = photo
+                photos.append(photo)
+    return photos, problems
 
 
 @dataclass
@@ -59,18 +85,20 @@ class PhotoResult:
 class PhotoRunner:
     """relief-predict's work on one photo file: read, mask, :func:`predict_relief`, write.
 
-    Loads the networks once (and the automatic segmenter on first need).
+    Loads the networks once (and the automatic segmenter on first need, its log lines
+    silenced unless ``verbose``).
     """
 
-    def __init__(self, config: PredictConfig):
-        self.config = config
+    def __init__(self, config: PredictConfig, *, verbose: bool = False):
+        self.config, self.verbose = config, verbose
         self.networks = load_networks(style=config.style, model=config.model, detail_model=config.detail_model,
                                       device=config.device)
         self._segmenter = None
 
     def segmenter(self) -> PersonSegmenter:
         if self._segmenter is None:
-            self._segmenter = PersonSegmenter()
+            with third_party_quiet(self.verbose):
+                self._segmenter = PersonSegmenter(verbose=self.verbose)
         return self._segmenter
 
     def run(self, photo_path: Path, out_dir: Path) -> PhotoResult:
@@ -108,69 +136,66 @@ def sheet_of_results(rows: list[tuple[Path, Path, Path]], out: Path) -> None:
     contact_sheet(tiles, [photo.name for photo, _, _ in rows], out, cell=(SHEET_THUMB, SHEET_THUMB))
 
 
-@click.command(context_settings={"help_option_names": ["-h", "--help"], "show_default": True})
+@click.command(context_settings=CONTEXT)
 @click.argument("inputs", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path), help="Output folder.")
 @click.option("--style", type=click.Choice(STYLES), default="l2", help="Which structure model: L2, L1 or normal loss.")
-@click.option("--model", type=click.Path(path_type=Path), help="Another SNet model file (.safetensors with .json).")
-@click.option("--detail-model", type=click.Path(path_type=Path), help="Another DNet model file.")
-@click.option("--mask-dir", type=click.Path(file_okay=False, path_type=Path), help=f"Folder of masks named <stem>{MASK_SUFFIX} or <stem>.png.")
-@click.option("--structure-size", type=int, help="SNet's long side, pixels [default: 1.5x the model's training size].")
-@click.option("--detail-weight", type=float, default=1.0, help="How much detail DNet adds above the structure resolution.")
-@click.option("--device", type=click.Choice(["cpu", "cuda"]), default="cpu")
-@click.option("--formats", default=",".join(DEFAULT_FORMATS), help=f"Comma-separated, from {','.join(ALL_FORMATS)}.")
-@click.option("--depth-mm", "relief_depth_mm", type=float, default=5.0, help="Relief depth, mm.")
-@click.option("--size-mm", "long_side_mm", type=float, help="Long side, mm [default: 150].")
-@click.option("--width-mm", type=float, help="Width, mm (instead of --size-mm).")
-@click.option("--base-mm", type=float, default=3.0, help="Base thickness, mm.")
-@click.option("--polarity", type=click.Choice(["emboss", "engrave"]), default="emboss")
-@click.option("--max-triangles", type=int, default=2_000_000,
-              help="Triangle budget per mesh; 0 for one vertex per pixel whatever the size.")
-@click.option("--mesh-method", type=click.Choice(["grid", "adaptive"]), default="grid",
-              help="How the budget is met: a coarser regular grid (fast) or Delatin's adaptive triangulation.")
-def main(inputs, out_dir, style, model, detail_model, mask_dir, structure_size, detail_weight, device, formats,
-         relief_depth_mm, long_side_mm, width_mm, base_mm, polarity, max_triangles, mesh_method):
+@click.option("--model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="Another SNet model file (.safetensors with its .json beside it).")
+@click.option("--detail-model", type=click.Path(exists=True, dir_okay=False, path_type=Path), help="Another DNet model file.")
+@click.option("--mask-dir", type=click.Path(exists=True, file_okay=False, path_type=Path),
+              help=f"Folder of masks named <stem>{MASK_SUFFIX} or <stem>.png.")
+@click.option("--structure-size", type=click.IntRange(min=32), help="SNet's long side, pixels [default: 1.5x the model's training size].")
+@click.option("--detail-weight", type=float, default=1.0, help="How much detail DNet adds above the structure resolution (0 to 4).")
+@device_option
+@export_options
+@verbosity_options
+def main(inputs, out_dir, style, model, detail_model, mask_dir, structure_size, detail_weight, device, quiet, verbose,
+         **export_params):
     """Turn photographs of people into bas-reliefs (height maps, preview, meshes)."""
-    if long_side_mm is not None and width_mm is not None:
-        raise click.UsageError("give --size-mm or --width-mm, not both")
-    if long_side_mm is None and width_mm is None:
-        long_side_mm = 150.0
     # The preview is always written: the contact sheet shows it.
-    wanted = {f.strip().lower() for f in formats.split(",") if f.strip()} | {"preview"}
-    try:
-        export = ExportOptions(formats=tuple(sorted(wanted)),
-                               long_side_mm=long_side_mm, width_mm=width_mm, relief_depth_mm=relief_depth_mm,
-                               base_mm=base_mm, polarity=polarity, max_triangles=max_triangles or None,
-                               mesh_method=mesh_method)
-    except ValueError as error:
-        raise click.UsageError(str(error)) from None
+    export = export_from(export_params, always=("preview",))
+    if not (math.isfinite(detail_weight) and 0 <= detail_weight <= 4):
+        raise click.UsageError(f"--detail-weight must be between 0 and 4, got {detail_weight}")
+    photos, problems = collect_photos(list(inputs), out_dir)
+    if not photos and not problems:
+        raise click.UsageError(f"no photos ({', '.join(PHOTO_SUFFIXES)}) in {', '.join(map(str, inputs))}")
     config = PredictConfig(style=style, model=str(model) if model else None,
                            detail_model=str(detail_model) if detail_model else None, structure_size=structure_size,
                            detail_weight=detail_weight, mask_dir=str(mask_dir) if mask_dir else None,
-                           device=device, export=export)
-    photos = collect_photos(list(inputs))
-    if not photos:
-        raise click.UsageError(f"no photos ({', '.join(PHOTO_SUFFIXES)}) in {', '.join(map(str, inputs))}")
+                           device=resolve_device(device), export=export)
+    prepare_out(out_dir)
     try:
-        runner = PhotoRunner(config)
+        with third_party_quiet(verbose):
+            runner = PhotoRunner(config, verbose=verbose)
     except (ModelError, RuntimeError) as error:
         raise click.ClickException(str(error)) from None
-    out_dir.mkdir(parents=True, exist_ok=True)
-    write_bytes_atomic(out_dir / "relief-predict.json", json.dumps(
-        {"version": __version__, "config": asdict(config), "model": runner.networks.model_id}, indent=2).encode())
-    failed, done = 0, []
-    for photo in tqdm(photos, unit="photo", disable=len(photos) < 2, file=sys.stderr):
+    failed, done, results = len(problems), [], {}
+    for message in problems:
+        fail(message)
+        results[message.split(": ", 1)[0]] = {"status": "failed", "error": message}
+    for photo in tqdm(photos, unit="photo", disable=quiet or len(photos) < 2, file=sys.stderr):
         try:
             result = runner.run(photo, out_dir)
-        except (InputError, ValueError) as error:
+            report = {**asdict(result), "model": runner.networks.model_id, "version": __version__}
+            write_bytes_atomic(out_dir / f"{photo.stem}.json", json.dumps(report, indent=2, default=str).encode())
+        except (InputError, ValueError, OSError) as error:
             failed += 1
-            text = str(error)
+            remove_outputs(out_dir, photo.stem)
+            text = str(error) if not isinstance(error, OSError) else f"cannot write the outputs ({error.strerror or error}); free space or choose another --out"
             tqdm.write(f"error: {text if text.startswith(str(photo)) else f'{photo}: {text}'}", file=sys.stderr)
+            results[str(photo)] = {"status": "failed", "error": text}
             continue
-        report = {**asdict(result), "model": runner.networks.model_id, "version": __version__}
-        write_bytes_atomic(out_dir / f"{photo.stem}.json", json.dumps(report, indent=2, default=str).encode())
+        results[str(photo)] = {"status": "done", "report": str(out_dir / f"{photo.stem}.json")}
         done.append((photo, Path(result.mask_file), Path(result.export.files["preview"])))
-    if done:
-        sheet_of_results(done, out_dir / "contact-sheet.png")
-    click.echo(f"{len(done)} of {len(photos)} photo(s) done, {failed} failed; outputs in {out_dir}", err=True)
+    summary = f"{len(done)} of {len(photos) + len(problems)} photo(s) done, {failed} failed; outputs in {out_dir}"
+    try:
+        if done:
+            sheet_of_results(done, out_dir / "contact-sheet.png")
+        write_report(out_dir, "relief-predict", {"config": asdict(config), "model": runner.networks.model_id,
+                                                 "photos": results, "summary": summary})
+    except OSError as error:
+        fail(f"{out_dir}: cannot write the contact sheet or report ({error.strerror or error}); free space")
+        failed += 1
+    click.echo(summary, err=True)
     sys.exit(1 if failed else 0)

@@ -1,0 +1,167 @@
+"""Bad input to relief-predict and relief-from-depth: one line naming the file or option and
+the fix, never a traceback, never exit 0 with a wrong result; good inputs still finish.
+
+(The first part of the bad-input matrix; the other commands follow the same convention.)
+"""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+pytestmark = pytest.mark.slow
+BIN = Path(sys.executable).parent
+HOPPER = Path(__file__).resolve().parents[1] / "examples" / "photos" / "grace_hopper.jpg"
+BUST = Path(__file__).resolve().parents[1] / "examples" / "bust.exr"
+
+
+def _photo(folder: Path, name: str, size=(96, 128)) -> Path:
+    width, height = size
+    v, u = np.mgrid[0:height, 0:width]
+    mask = ((u - width / 2) / (width * 0.2)) ** 2 + ((v - height / 2) / (height * 0.35)) ** 2 < 1
+    rgb = np.where(mask[..., None], [200, 150, 120], [60, 90, 140]).astype(np.uint8)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / name
+    Image.fromarray(rgb).save(path)
+    Image.fromarray((mask * 255).astype(np.uint8)).save(folder / f"{path.stem}.mask.png")
+    return path
+
+
+def _run(command: str, *args, **kwargs):
+    return subprocess.run([str(BIN / command), *map(str, args)], capture_output=True, text=True, **kwargs)
+
+
+def _no_traceback(result):
+    assert "Traceback" not in result.stderr and "Traceback" not in result.stdout, result.stderr
+
+
+@pytest.mark.parametrize("flags, needle", [
+    (["--size-mm", "inf"], "--size-mm must be above 0"),
+    (["--size-mm", "-10"], "--size-mm must be above 0"),
+    (["--depth-mm", "inf"], "--depth-mm must be above 0"),
+    (["--base-mm", "-1"], "--base-mm must be at least 0"),
+    (["--max-triangles", "-1"], "--max-triangles must be at least"),
+    (["--max-triangles", "10"], "--max-triangles must be at least"),
+    (["--light-azimuth", "nan"], "--light-azimuth must be a finite"),
+    (["--light-elevation", "95"], "--light-elevation must be above 0"),
+    (["--size-mm", "100", "--width-mm", "80"], "not both"),
+    (["--formats", "stl,gif"], "unknown output format"),
+])
+@pytest.mark.parametrize("command", ["relief-predict", "relief-from-depth"])
+def test_bad_export_options_are_usage_errors_before_any_work(command, flags, needle, tmp_path):
+    source = _photo(tmp_path, "a.png") if command == "relief-predict" else BUST
+    out = tmp_path / "out"
+    result = _run(command, source, "--out", out, *flags)
+    _no_traceback(result)
+    assert result.returncode == 2 and needle in result.stderr, result.stderr
+    assert not out.exists()  # refused before anything was written
+
+
+@pytest.mark.parametrize("flags, needle", [
+    (["--structure-size", "0"], "--structure-size"),
+    (["--structure-size", "-5"], "--structure-size"),
+    (["--detail-weight", "nan"], "--detail-weight must be between"),
+    (["--detail-model", "missing.safetensors"], "does not exist"),
+    (["--mask-dir", "no-such-folder"], "does not exist"),
+])
+def test_bad_predict_options_are_usage_errors(flags, needle, tmp_path):
+    result = _run("relief-predict", _photo(tmp_path, "a.png"), "--out", tmp_path / "out", *flags)
+    _no_traceback(result)
+    assert result.returncode == 2 and needle in result.stderr, result.stderr
+
+
+def test_cuda_without_a_gpu_is_a_usage_error(tmp_path):
+    import torch
+
+    if torch.cuda.is_available():
+        pytest.skip("this machine has CUDA")
+    result = _run("relief-predict", _photo(tmp_path, "a.png"), "--out", tmp_path / "out", "--device", "cuda")
+    _no_traceback(result)
+    assert result.returncode == 2 and "no CUDA GPU" in result.stderr
+
+
+def test_same_stems_missing_paths_and_good_photos_in_one_batch(tmp_path):
+    photos = tmp_path / "photos"
+    _photo(photos, "x.jpg")
+    _photo(photos, "x.png")  # the same stem: its outputs would overwrite x.jpg's
+    _photo(photos, "good.png")
+    out = tmp_path / "out"
+    result = _run("relief-predict", photos, tmp_path / "nowhere.jpg", "--out", out, "--formats", "exr")
+    _no_traceback(result)
+    assert result.returncode == 1
+    errors = [line for line in result.stderr.splitlines() if line.startswith("error:")]
+    assert any("x.png: has the same name as" in e and "rename one" in e for e in errors), errors
+    assert any("nowhere.jpg: no such file or folder" in e for e in errors), errors
+    assert "2 of 4 photo(s) done, 2 failed" in result.stderr
+    assert (out / "x.relief.exr").exists() and (out / "good.json").exists()
+    report = (out / "relief-predict.json").read_text()
+    assert '"failed"' in report and '"done"' in report
+
+
+def test_output_folder_inside_the_input_is_not_read_back(tmp_path):
+    photos = tmp_path / "photos"
+    _photo(photos, "a.png")
+    for _ in range(2):
+        result = _run("relief-predict", photos, "--out", photos, "--formats", "exr,png")
+        _no_traceback(result)
+        assert result.returncode == 0 and "1 of 1 photo(s) done" in result.stderr, result.stderr
+
+
+def test_an_unwritable_output_folder_is_refused_in_one_line(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    for command, source in (("relief-predict", _photo(tmp_path, "a.png")), ("relief-from-depth", BUST)):
+        result = _run(command, source, "--out", blocker / "out")
+        _no_traceback(result)
+        assert result.returncode == 2 and "--out" in result.stderr and "cannot write there" in result.stderr
+
+
+@pytest.mark.parametrize("damage", ["truncate", "flip-header", "zero"])
+def test_a_corrupt_model_is_one_line(damage, tmp_path):
+    from relief.model import style_path
+
+    for suffix in (".safetensors", ".json"):
+        shutil.copy(style_path("l2").with_suffix(suffix), tmp_path / f"m{suffix}")
+    weights = tmp_path / "m.safetensors"
+    data = bytearray(weights.read_bytes())
+    data = {"truncate": data[: len(data) // 2], "zero": bytearray(), "flip-header": data[:8] + b"{" * 4 + data[12:]}[damage]
+    weights.write_bytes(bytes(data))
+    result = _run("relief-predict", _photo(tmp_path, "a.png"), "--out", tmp_path / "out", "--model", weights)
+    _no_traceback(result)
+    assert result.returncode == 1 and "m.safetensors" in result.stderr
+    assert len([line for line in result.stderr.splitlines() if line.strip()]) == 1, result.stderr
+
+
+def test_automatic_masks_leave_no_log_noise(tmp_path):
+    result = _run("relief-predict", HOPPER, "--out", tmp_path / "out", "--formats", "png")
+    assert result.returncode == 0, result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert lines == [f"1 of 1 photo(s) done, 0 failed; outputs in {tmp_path / 'out'}"], lines
+    noisy = _run("relief-predict", HOPPER, "--out", tmp_path / "out2", "--formats", "png", "--verbose")
+    assert noisy.returncode == 0 and len(noisy.stderr.splitlines()) > 1
+
+
+def test_a_full_disk_fails_the_photo_cleanly_and_the_batch_goes_on(tmp_path):
+    if os.geteuid() != 0:
+        pytest.skip("mounting a small tmpfs needs root")
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=600k", "tmpfs", str(disk)], capture_output=True).returncode:
+        pytest.skip("this machine does not allow mounting a tmpfs")
+    try:
+        photos = tmp_path / "photos"
+        _photo(photos, "big.png", size=(1400, 1000))  # its STL does not fit in 600 kB
+        _photo(photos, "small.png", size=(64, 48))
+        result = _run("relief-predict", photos, "--out", disk, "--formats", "exr,stl", "--max-triangles", "0")
+        _no_traceback(result)
+        assert result.returncode == 1 and "cannot write the outputs" in result.stderr, result.stderr
+        assert not list(disk.glob("big.*")), list(disk.iterdir())  # complete or absent
+        assert not list(disk.glob(".*partial*"))
+        assert (disk / "small.json").exists()
+    finally:
+        subprocess.run(["umount", str(disk)], capture_output=True)
