@@ -23,6 +23,7 @@ from datagen.lights import resolve_lights, verify_files
 from datagen.recipe import Recipe, load_recipe, recipe_differences, recipe_sha256
 from relief import __version__
 from relief.atomic import sha256_of, write_bytes_atomic
+from relief.logs import third_party_quiet
 from relief.manifest import MANIFEST_PATH, load_manifest
 from relief.shards import PARTIAL_MARK, ShardWriter
 
@@ -48,7 +49,7 @@ def skip_record(out: Path, scene: int) -> Path:
 
 
 def build(config: BuildConfig, out: str | Path, *, progress: bool = True, manifest_path: Path = MANIFEST_PATH,
-          stop_after: int | None = None) -> BuildReport:
+          stop_after: int | None = None, verbose: bool = False) -> BuildReport:
     """Build (or finish building) this worker's scenes of ``config`` into ``out``.
 
     Args:
@@ -57,6 +58,7 @@ def build(config: BuildConfig, out: str | Path, *, progress: bool = True, manife
         progress: show a progress bar with ETA on stderr.
         manifest_path: the illumination manifest.
         stop_after: build at most this many scenes in this call (for benchmarks).
+        verbose: let Blender, warp and anny print their log lines (silenced otherwise).
     Raises:
         ValueError: the folder holds a build with another configuration, or a light file
             fails its checksum (before anything is rendered).
@@ -84,7 +86,8 @@ def build(config: BuildConfig, out: str | Path, *, progress: bool = True, manife
 
     from datagen.factory import SceneFactory
 
-    factory = SceneFactory(config, recipe, lights)
+    with third_party_quiet(verbose):
+        factory = SceneFactory(config, recipe, lights)
     shard_meta = {"config": config.as_dict(), "versions": factory.versions, "recipe": recipe.as_dict(),
                   "recipe_sha256": recipe_sha256(recipe)}
     bar = tqdm(todo, unit="scene", disable=not progress, file=sys.stderr, dynamic_ncols=True)
@@ -93,7 +96,8 @@ def build(config: BuildConfig, out: str | Path, *, progress: bool = True, manife
         failures = []
         for attempt in range(config.max_attempts):
             try:
-                with ShardWriter(scene_shard(out, scene), meta={**shard_meta, "scene": scene, "attempt": attempt}) as writer:
+                with third_party_quiet(verbose), \
+                        ShardWriter(scene_shard(out, scene), meta={**shard_meta, "scene": scene, "attempt": attempt}) as writer:
                     for sample in factory.samples(scene, attempt):
                         writer.add(sample)
                 report.built.append(scene)

@@ -19,19 +19,22 @@ def main():
 
 
 @main.command()
-@click.option("--scenes", type=int, required=True, help="Number of scenes in the dataset (indices 0..N-1).")
+@click.option("--scenes", type=click.IntRange(min=1), required=True, help="Number of scenes in the dataset (indices 0..N-1).")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("data/synthetic"), help="Dataset folder.")
-@click.option("--resolution", type=int, default=RenderSettings.resolution, help="Square image side, pixels.")
-@click.option("--views", type=int, help="Viewpoints per scene [default: the recipe's, 20].")
-@click.option("--photos-per-view", "--illuminations", "photos_per_view", type=int, help="Illuminations (photos) per view [default: the recipe's, 3].")
-@click.option("--samples", type=int, default=RenderSettings.samples, help="Cycles samples per pixel.")
+@click.option("--resolution", type=click.IntRange(min=16, max=8192), default=RenderSettings.resolution, help="Square image side, pixels.")
+@click.option("--views", type=click.IntRange(min=1), help="Viewpoints per scene [default: the recipe's, 20].")
+@click.option("--photos-per-view", "--illuminations", "photos_per_view", type=click.IntRange(min=1),
+              help="Illuminations (photos) per view [default: the recipe's, 3].")
+@click.option("--samples", type=click.IntRange(min=1), default=RenderSettings.samples, help="Cycles samples per pixel.")
 @click.option("--seed", type=int, default=0, help="Dataset seed; scene k depends on (seed, k) only.")
 @click.option("--recipe", default="default", help="A recipe name in blender_scenes/ or a TOML path.")
 @click.option("--split", type=click.Choice(["train", "validation"]), default="train", help="Which lights of the manifest to use.")
 @click.option("--shard-index", type=int, default=0, help="This worker's index (0-based) ...")
 @click.option("--shard-count", type=int, default=1, help="... of this many workers sharing the scenes.")
-@click.option("--no-progress", is_flag=True, help="No progress bar.")
-def build(scenes, out, resolution, views, photos_per_view, samples, seed, recipe, split, shard_index, shard_count, no_progress):
+@click.option("--quiet", "--no-progress", "no_progress", is_flag=True, help="No progress bar.")
+@click.option("--verbose", is_flag=True, help="Also show Blender's, warp's and anny's log lines.")
+def build(scenes, out, resolution, views, photos_per_view, samples, seed, recipe, split, shard_index, shard_count, no_progress,
+          verbose):
     """Render scenes of posed people into shards; rerun the same command to resume."""
     from datagen.build import build as run_build
 
@@ -42,7 +45,7 @@ def build(scenes, out, resolution, views, photos_per_view, samples, seed, recipe
                          render=replace(RenderSettings(), resolution=resolution, samples=samples))
     try:
         config.my_scenes()
-        report = run_build(config, out, progress=not no_progress)
+        report = run_build(config, out, progress=not no_progress, verbose=verbose)
     except ValueError as error:
         raise click.ClickException(str(error)) from None
     click.echo(json.dumps({"built": len(report.built), "skipped": report.skipped,
@@ -93,12 +96,14 @@ def preview(root: Path, out: Path | None, rows: int, every: int, random_photos: 
     from datagen.preview import contact_sheet, photo_sheets
 
     out = out or root / "contact-sheet.png"
+    from relief.shards import ShardError
+
     try:
         if random_photos:
             paths = photo_sheets(root, out, out.with_name(out.stem + "-targets.png"), count=random_photos, seed=seed)
         else:
             paths = (contact_sheet(root, out, max_rows=rows, every=every),)
-    except ValueError as error:
+    except (ValueError, ShardError) as error:
         raise click.ClickException(str(error)) from None
     for path in paths:
         click.echo(str(path))

@@ -48,9 +48,14 @@ def read_exr(source) -> tuple[dict[str, np.ndarray], dict]:
         ``(H, W, 3|4)`` array), merged over the parts of a multi-part file such as
         Blender's multi-layer output; and the first part's header attributes.
     """
-    with OpenEXR.File(source if hasattr(source, "read") else str(source)) as exr:
+    from relief.logs import third_party_quiet
+
+    # OpenEXR prints its own warning for a damaged file besides raising: keep it off stderr.
+    with third_party_quiet(False), OpenEXR.File(source if hasattr(source, "read") else str(source)) as exr:
         channels = {}
         for part in exr.parts:
             channels.update({name: np.array(channel.pixels) for name, channel in part.channels.items()})
+        if not exr.parts or not channels:
+            raise ValueError("the file holds no image part")
         header = dict(exr.parts[0].header)
     return channels, header

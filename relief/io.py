@@ -23,6 +23,10 @@ _EXR_HEIGHT_CHANNELS = ("Z", "Y", "depth", "height", "R", "V")
 PIXEL_SIZE_ATTRIBUTE = "pixel_size"
 
 
+# A mask of fewer pixels than this cannot make a relief (the plate would be flat).
+MIN_MASK_PIXELS = 9
+
+
 class InputError(ValueError):
     """A bad input file; ``str(error)`` is one line naming the file and the fix."""
 
@@ -54,9 +58,16 @@ def read_height_map(path: str | os.PathLike) -> tuple[np.ndarray, dict]:
             values, info = _read_image_height(path)
     except InputError:
         raise
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a folder, not a {suffix[1:].upper()} file; name the file inside it") from None
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file (or a broken link); check the path") from None
     except Exception as error:  # noqa: BLE001 - every library error becomes one line
-        raise InputError(f"{path}: cannot be read ({_one_line(error)}); check that the file is a complete {suffix[1:].upper()} file") from None
+        detail = "the file is truncated or not an EXR file" if suffix == ".exr" else _one_line(error)
+        raise InputError(f"{path}: cannot be read ({detail}); check that the file is a complete {suffix[1:].upper()} file") from None
     values = np.asarray(values)
+    if np.iscomplexobj(values):
+        raise InputError(f"{path}: holds complex numbers; save the real height values only")
     if values.ndim == 3 and values.shape[2] == 1:
         values = values[:, :, 0]
     if values.ndim != 2:
@@ -93,6 +104,9 @@ def read_mask(path: str | os.PathLike, shape: tuple[int, int]) -> np.ndarray:
     mask = values > 0.5 * peak if peak > 0 else np.zeros(values.shape, dtype=bool)
     if not mask.any():
         raise InputError(f"{path}: mask is empty (no non-zero pixel); mark the subject with non-zero values")
+    if mask.sum() < MIN_MASK_PIXELS:
+        raise InputError(f"{path}: mask covers only {int(mask.sum())} pixel(s), too few for a relief; mark the whole "
+                         f"subject (at least {MIN_MASK_PIXELS} pixels)")
     return mask
 
 

@@ -28,3 +28,35 @@ def third_party_quiet(verbose: bool):
         os.dup2(saved[1], 2)
         for fd in (*saved, null):
             os.close(fd)
+
+
+@contextlib.contextmanager
+def quiet_process(verbose: bool):
+    """For a whole command: C libraries' writes to file descriptor 2 go nowhere, while
+    Python's ``sys.stderr`` (our messages, progress bars) keeps the terminal.
+
+    Needed because some libraries (mediapipe's TensorFlow Lite) log from their own threads
+    at moments no narrower block can catch. Unless ``verbose``.
+    """
+    if verbose:
+        yield
+        return
+    sys.stderr.flush()
+    try:
+        on_terminal = sys.stderr.fileno() == 2
+    except (AttributeError, OSError, ValueError):
+        on_terminal = False  # captured (a test runner): Python's writes do not reach fd 2 anyway
+    terminal = os.dup(2)
+    null = os.open(os.devnull, os.O_WRONLY)
+    previous = sys.stderr
+    if on_terminal:
+        sys.stderr = os.fdopen(terminal, "w", buffering=1, closefd=False)
+    os.dup2(null, 2)
+    try:
+        yield
+    finally:
+        sys.stderr.flush()
+        os.dup2(terminal, 2)
+        sys.stderr = previous
+        os.close(terminal)
+        os.close(null)

@@ -311,10 +311,24 @@ def iter_samples(shard: str | os.PathLike, *, verify: bool = False, on_error=Non
             on_error(str(error))
 
 
+def missing_members(members: dict[str, bytes]) -> list[str]:
+    """The fields a decodable sample needs that ``members`` lacks (a damaged tar header loses some)."""
+    if "json" not in members:
+        return ["json"]
+    try:
+        count = len(json.loads(members["json"])["illuminations"])
+    except (ValueError, KeyError, TypeError):
+        return ["json"]
+    needed = ["mask.png", *(f"photo{i}.png" for i in range(count))]
+    if "depth.exr" not in members and "height.exr" not in members:
+        needed.append("depth.exr")
+    return [name for name in needed if name not in members]
+
+
 def _decode_or_raise(shard, key: str, members: dict[str, bytes]) -> Sample:
     try:
         return decode_sample(key, members)
-    except (KeyError, ValueError, OSError) as error:
+    except (KeyError, ValueError, OSError, Image.DecompressionBombError) as error:
         raise ShardError(f"{shard}: sample {key} cannot be decoded ({error}); run `datagen verify`") from None
 
 
@@ -415,6 +429,13 @@ def _encode_png(array: np.ndarray) -> bytes:
     return buffer.getvalue()
 
 
+# A member image larger than this is refused before it is decoded (a decompression bomb).
+MAX_MEMBER_PIXELS = 16_000_000
+
+
 def _decode_png(data: bytes) -> np.ndarray:
     with Image.open(io.BytesIO(data)) as image:
+        if image.width * image.height > MAX_MEMBER_PIXELS:
+            raise ValueError(f"a {image.width}x{image.height} image is larger than any sample holds "
+                             f"({MAX_MEMBER_PIXELS // 1_000_000} megapixels)")
         return np.asarray(image)

@@ -165,3 +165,100 @@ def test_a_full_disk_fails_the_photo_cleanly_and_the_batch_goes_on(tmp_path):
         assert (disk / "small.json").exists()
     finally:
         subprocess.run(["umount", str(disk)], capture_output=True)
+
+
+def _dome_shards(root: Path, **kwargs) -> Path:
+    from synthetic_shards import make_training_shards
+
+    return make_training_shards(root, **kwargs)
+
+
+def test_maps_that_are_not_height_maps_are_one_line(tmp_path):
+    maps = tmp_path / "maps"
+    maps.mkdir()
+    np.save(maps / "complex.npy", np.ones((20, 20), np.complex64))
+    shutil.copy(BUST, maps / "good.exr")
+    (maps / "truncated.exr").write_bytes(BUST.read_bytes()[:400])
+    depth = np.full((20, 20), 2.0, np.float32)
+    np.save(maps / "dot.npy", depth)
+    mask = np.zeros((20, 20), np.uint8)
+    mask[5, 5] = 255
+    Image.fromarray(mask).save(maps / "dot.mask.png")
+    result = _run("relief-from-depth", *sorted(maps.glob("*.exr")), maps / "complex.npy", maps / "dot.npy",
+                  "--out", tmp_path / "out", "--pixel-size", "0.01", "--formats", "exr")
+    _no_traceback(result)
+    assert result.returncode == 1
+    text = result.stderr
+    assert "complex.npy: holds complex numbers" in text
+    assert "truncated.exr: cannot be read (the file is truncated or not an EXR file)" in text
+    assert "dot.mask.png: mask covers only 1 pixel(s)" in text
+    assert "OpenEXR" not in text and "list index" not in text
+    assert "1 of 4 map(s) done" in text and (tmp_path / "out" / "good.json").exists()
+
+
+@pytest.mark.parametrize("flags, needle", [(["--pixel-size", "0"], "--pixel-size"), (["--pixel-size", "inf"], "--pixel-size"),
+                                           (["--alpha", "-1"], "--alpha")])
+def test_bad_from_depth_options(flags, needle, tmp_path):
+    result = _run("relief-from-depth", BUST, "--out", tmp_path / "out", *flags)
+    _no_traceback(result)
+    assert result.returncode == 2 and needle in result.stderr
+
+
+def test_relief_eval_refuses_a_bomb_member_and_a_bad_shard_in_one_line(tmp_path):
+    import io
+    import tarfile
+
+    data = _dome_shards(tmp_path / "data", scenes=1, views=2, size=32)
+    shard = next(data.glob("*.tar"))
+    # Replace the first mask member by a PNG that claims 100000 x 100000 pixels.
+    bomb = io.BytesIO()
+    Image.new("1", (100000, 100000)).save(bomb, format="PNG")
+    members = []
+    with tarfile.open(shard) as tar:
+        for info in tar:
+            payload = tar.extractfile(info).read()
+            members.append((info, bomb.getvalue() if info.name.endswith("v00.mask.png") else payload))
+    with tarfile.open(shard, "w", format=tarfile.USTAR_FORMAT) as tar:
+        for info, payload in members:
+            info.size = len(payload)
+            tar.addfile(info, io.BytesIO(payload))
+    result = _run("relief-eval", data, "--out", tmp_path / "eval")
+    _no_traceback(result)
+    assert result.returncode == 1 and "cannot be decoded" in result.stderr
+    assert "decompression bomb" in result.stderr or "larger than any sample" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_training_skips_a_sample_that_lost_a_member(tmp_path):
+    import json as json_module
+
+    from relief.shards import iter_raw_samples, missing_members
+
+    data = _dome_shards(tmp_path / "data", scenes=1, views=2, size=32)
+    key, members = next(iter_raw_samples(next(data.glob("*.tar"))))
+    assert missing_members(members) == []
+    del members["mask.png"]
+    assert missing_members(members) == ["mask.png"]
+    assert missing_members({"json": json_module.dumps({"illuminations": [{}]}).encode()}) == ["mask.png", "photo0.png", "depth.exr"]
+
+
+@pytest.mark.parametrize("flags, needle", [(["--batch-size", "0"], "--batch-size"), (["--crop", "0"], "--crop"),
+                                           (["--device", "cuda"], "--device")])
+def test_bad_train_options_are_usage_errors(flags, needle, tmp_path):
+    import torch
+
+    if needle == "--device" and torch.cuda.is_available():
+        pytest.skip("this machine has CUDA")
+    data = _dome_shards(tmp_path / "data", scenes=2, views=2, size=32)
+    result = _run("relief-train", "--data", data, "--out", tmp_path / "run", *flags)
+    _no_traceback(result)
+    assert result.returncode == 2 and needle in result.stderr, result.stderr
+
+
+@pytest.mark.parametrize("flags, needle", [(["--views", "0"], "--views"), (["--scenes", "0"], "--scenes"),
+                                           (["--samples", "0"], "--samples")])
+def test_bad_build_options_are_usage_errors(flags, needle, tmp_path):
+    args = ["--scenes", "1", *flags] if "--scenes" not in flags else flags
+    result = _run("datagen", "build", "--out", tmp_path / "out", *args)
+    _no_traceback(result)
+    assert result.returncode == 2 and needle in result.stderr, result.stderr

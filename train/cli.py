@@ -9,6 +9,7 @@ from pathlib import Path
 
 import click
 
+from relief.cli.common import device_option, resolve_device
 from train.config import PAPER_STAGES, TrainConfig
 from train.losses import LossParams
 
@@ -21,27 +22,30 @@ from train.losses import LossParams
 @click.option("--epochs", help="Override epoch counts: N for every stage, or per stage as snet-l2=60,dnet=20.")
 @click.option("--snet", default="snet", help="SNet variant (relief.networks.VARIANTS).")
 @click.option("--dnet", default="dnet", help="DNet variant.")
-@click.option("--lr", type=float, default=TrainConfig.lr)
-@click.option("--batch-size", type=int, default=TrainConfig.batch_size)
-@click.option("--crop", type=int, default=TrainConfig.crop)
-@click.option("--workers", type=int, default=TrainConfig.workers, help="Data-loader worker processes.")
-@click.option("--seed", type=int, default=TrainConfig.seed)
-@click.option("--val-every", type=int, default=TrainConfig.val_every, help="Hold out every N-th scene.")
-@click.option("--patience", type=int, default=TrainConfig.patience, help="Epochs without validation gain before a stage stops.")
-@click.option("--checkpoint-every", type=int, default=TrainConfig.checkpoint_every)
-@click.option("--log-every", type=int, default=TrainConfig.log_every)
-@click.option("--alpha", type=float, default=LossParams.alpha)
-@click.option("--alpha1", type=float, default=LossParams.alpha1)
-@click.option("--alpha2", type=float, default=LossParams.alpha2)
-@click.option("--eta", type=float, default=LossParams.eta)
-@click.option("--device", default="cpu", help="cpu or cuda.")
-@click.option("--max-steps", type=int, help="Stop after this many steps (resume later).")
-@click.option("--no-progress", is_flag=True)
+@click.option("--lr", type=click.FloatRange(min=0, min_open=True), default=TrainConfig.lr, help="Adam's learning rate.")
+@click.option("--batch-size", type=click.IntRange(min=1), default=TrainConfig.batch_size, help="Crops per step and process.")
+@click.option("--crop", type=click.IntRange(min=16), default=TrainConfig.crop, help="Square training crop, pixels.")
+@click.option("--workers", type=click.IntRange(min=0), default=TrainConfig.workers, help="Data-loader worker processes.")
+@click.option("--seed", type=int, default=TrainConfig.seed, help="Every random choice of the run (order, crops, jitter, weights).")
+@click.option("--val-every", type=click.IntRange(min=0), default=TrainConfig.val_every, help="Hold out every N-th scene.")
+@click.option("--patience", type=click.IntRange(min=1), default=TrainConfig.patience, help="Epochs without validation gain before a stage stops.")
+@click.option("--checkpoint-every", type=click.IntRange(min=1), default=TrainConfig.checkpoint_every, help="Steps between checkpoints.")
+@click.option("--log-every", type=click.IntRange(min=1), default=TrainConfig.log_every, help="Steps between logged losses (images every 10 logs).")
+@click.option("--alpha", type=click.FloatRange(min=0, min_open=True), default=LossParams.alpha, help="Phi1's strength (structure target).")
+@click.option("--alpha1", type=click.FloatRange(min=0, min_open=True), default=LossParams.alpha1, help="Phi2's lower band edge (detail target).")
+@click.option("--alpha2", type=click.FloatRange(min=0, min_open=True), default=LossParams.alpha2, help="Phi2's upper band edge (above --alpha1).")
+@click.option("--eta", type=click.FloatRange(min=0, min_open=True), default=LossParams.eta, help="The normal loss' z component (steepness of its normals).")
+@device_option
+@click.option("--max-steps", type=click.IntRange(min=1), help="Stop after this many steps (resume later).")
+@click.option("--quiet", "--no-progress", "no_progress", is_flag=True, help="No progress bar.")
 def main(data, run_dir, resume, stages, epochs, snet, dnet, lr, batch_size, crop, workers, seed, val_every, patience,
          checkpoint_every, log_every, alpha, alpha1, alpha2, eta, device, max_steps, no_progress):
     """Train the structure network (L2s, then L1s and Ln fine-tuning) and the detail network."""
     from train.trainer import ConfigMismatch, train
 
+    if not alpha1 < alpha2:
+        raise click.UsageError(f"--alpha1 must be below --alpha2, got {alpha1} and {alpha2}")
+    device = resolve_device(device)
     wanted = [s.strip() for s in stages.split(",") if s.strip()]
     known = {s.name: s for s in PAPER_STAGES}
     unknown = [s for s in wanted if s not in known]

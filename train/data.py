@@ -24,7 +24,7 @@ import torch
 from torch.utils.data import IterableDataset, get_worker_info
 
 from relief.networks import network_input
-from relief.shards import decode_sample, iter_raw_samples, list_shards, photo_splits, read_index
+from relief.shards import decode_sample, iter_raw_samples, list_shards, missing_members, photo_splits, read_index
 
 
 @dataclass(frozen=True)
@@ -172,6 +172,10 @@ class TrainStream(IterableDataset):
             found = False
             for shard in shards:
                 for key, members in iter_raw_samples(shard, verify=True, on_error=warn):
+                    lost = missing_members(members)
+                    if lost:
+                        warn(f"{shard}: sample {key} lacks {', '.join(lost)} (a damaged tar header?); skipped")
+                        continue
                     photos = self.split.train_photos(json.loads(members["json"]))
                     if not photos:
                         continue
@@ -190,7 +194,11 @@ def validation_items(split: Split, *, crop: int, limit: int | None = None, warn=
     count = 0
     held = set(split.val_shards)
     for shard in split.val_shards + split.train_shards:
-        for key, members in iter_raw_samples(shard, verify=True, on_error=warn or (lambda m: print(f"warning: {m}", file=sys.stderr))):
+        report = warn or (lambda m: print(f"warning: {m}", file=sys.stderr))
+        for key, members in iter_raw_samples(shard, verify=True, on_error=report):
+            if missing_members(members):
+                report(f"{shard}: sample {key} lacks {', '.join(missing_members(members))}; skipped")
+                continue
             for photo in split.val_photos(json.loads(members["json"]), shard in held):
                 yield make_item(members, key, photo, crop=crop, rng=None)
                 count += 1

@@ -24,6 +24,7 @@ from relief.cli.common import (CONTEXT, device_option, export_from, export_optio
                                resolve_device, third_party_quiet, verbosity_options, write_report)
 from relief.export import ExportReport, export_relief
 from relief.io import InputError, write_grey_png
+from relief.logs import quiet_process
 from relief.masks import MASK_SUFFIX, PersonSegmenter, choose_mask
 from relief.model import STYLES, ModelError
 from relief.photos import PHOTO_SUFFIXES, read_photo
@@ -165,16 +166,23 @@ def main(inputs, out_dir, style, model, detail_model, mask_dir, structure_size, 
                            detail_weight=detail_weight, mask_dir=str(mask_dir) if mask_dir else None,
                            device=resolve_device(device), export=export)
     prepare_out(out_dir)
+    with quiet_process(verbose):
+        sys.exit(_run_photos(photos, problems, out_dir, config, quiet=quiet, verbose=verbose))
+
+
+def _run_photos(photos, problems, out_dir: Path, config: PredictConfig, *, quiet: bool, verbose: bool) -> int:
+    """The batch after validation; returns the exit code."""
     try:
         with third_party_quiet(verbose):
             runner = PhotoRunner(config, verbose=verbose)
     except (ModelError, RuntimeError) as error:
-        raise click.ClickException(str(error)) from None
+        fail(str(error))
+        return 1
     failed, done, results = len(problems), [], {}
     for message in problems:
         fail(message)
         results[message.split(": ", 1)[0]] = {"status": "failed", "error": message}
-    for photo in tqdm(photos, unit="photo", disable=quiet or len(photos) < 2, file=sys.stderr):
+    for photo in tqdm(photos, unit="photo", disable=quiet or len(photos) < 2, file=sys.stderr, dynamic_ncols=True):
         try:
             result = runner.run(photo, out_dir)
             report = {**asdict(result), "model": runner.networks.model_id, "version": __version__}
@@ -198,4 +206,4 @@ def main(inputs, out_dir, style, model, detail_model, mask_dir, structure_size, 
         fail(f"{out_dir}: cannot write the contact sheet or report ({error.strerror or error}); free space")
         failed += 1
     click.echo(summary, err=True)
-    sys.exit(1 if failed else 0)
+    return 1 if failed else 0
