@@ -262,3 +262,29 @@ def test_bad_build_options_are_usage_errors(flags, needle, tmp_path):
     result = _run("datagen", "build", "--out", tmp_path / "out", *args)
     _no_traceback(result)
     assert result.returncode == 2 and needle in result.stderr, result.stderr
+
+
+def test_killed_runs_leave_only_complete_outputs_after_a_rerun(tmp_path):
+    import random
+    import signal
+    import time
+
+    photos = tmp_path / "photos"
+    for k in range(4):
+        _photo(photos, f"p{k}.png", size=(400, 300))
+    out = tmp_path / "out"
+    args = [str(BIN / "relief-predict"), str(photos), "--out", str(out), "--formats", "exr,png,stl", "--max-triangles", "0"]
+    chance = random.Random(7)
+    for _ in range(3):  # killed at random moments
+        proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(chance.uniform(1.0, 6.0))
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    for json_file in out.glob("p*.json"):  # whatever has its JSON is complete
+        stem = json_file.name[:-5]
+        assert all((out / f"{stem}{end}").exists() for end in (".relief.exr", ".relief.png", ".stl", ".mask.png"))
+    result = subprocess.run(args, capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert not list(out.glob(".*partial*"))
+    for k in range(4):
+        assert all((out / f"p{k}{end}").exists() for end in (".json", ".relief.exr", ".relief.png", ".stl", ".mask.png"))
