@@ -14,6 +14,7 @@ import click
 import numpy as np
 
 from relief.atomic import write_bytes_atomic
+from relief.cli.common import device_option, prepare_out, resolve_device, verbosity_options
 from relief.core import shade
 from relief.evaluate import baselines, markdown_table, metrics, reference_relief, summarise
 from relief.model import STYLES, ModelError
@@ -30,12 +31,16 @@ SHEET_COLUMNS = ("photo", "oracle", "model", "luminance", "dome")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("out/eval"),
               help="Folder for eval.json, eval.md and cases.png.")
 @click.option("--style", type=click.Choice(STYLES), default="l2", help="Which shipped structure model to score.")
-@click.option("--model", type=click.Path(path_type=Path), help="Another SNet model file.")
+@click.option("--model", type=click.Path(exists=True, dir_okay=False, path_type=Path), help="Another SNet model file.")
 @click.option("--limit", type=click.IntRange(min=1), default=200, help="At most this many photos.")
-def main(data, out_dir, style, model, limit):
+@device_option
+@verbosity_options
+def main(data, out_dir, style, model, limit, device, quiet, verbose):
     """Score the relief model on held-out synthetic samples (e.g. `datagen build --split validation`)."""
+    device = resolve_device(device)
+    prepare_out(out_dir)
     try:
-        networks = load_networks(style=style, model=model)
+        networks = load_networks(style=style, model=model, device=device)
     except ModelError as error:
         raise click.ClickException(str(error)) from None
     alpha = networks.snet_info["loss_params"]["alpha"]
@@ -77,4 +82,5 @@ def main(data, out_dir, style, model, limit):
     contact_sheet([[rgb] + [shade(methods[name]) for name in SHEET_COLUMNS[1:]] for _, _, rgb, methods in chosen],
                   [f"{key}: model {error:.1f} deg" for error, key, _, _ in chosen], out_dir / "cases.png",
                   columns=list(SHEET_COLUMNS))
+    click.echo(f"{len(rows)} photo(s) of {data} scored; report in {out_dir / 'eval.json'}", err=True)
     sys.exit(0)
