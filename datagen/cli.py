@@ -10,6 +10,7 @@ from pathlib import Path
 import click
 
 from datagen.config import BuildConfig, RenderSettings
+from relief.cli.common import write_report
 from relief.shards import verify_dataset
 
 
@@ -48,8 +49,9 @@ def build(scenes, out, resolution, views, photos_per_view, samples, seed, recipe
         report = run_build(config, out, progress=not no_progress, verbose=verbose)
     except ValueError as error:
         raise click.ClickException(str(error)) from None
-    click.echo(json.dumps({"built": len(report.built), "skipped": report.skipped,
-                           "already_done": len(report.already_done)}), err=True)
+    summary = {"built": len(report.built), "skipped": report.skipped, "already_done": len(report.already_done)}
+    write_report(out, "datagen-build", {"config": config.as_dict(), **summary, "built_scenes": report.built})
+    click.echo(json.dumps(summary), err=True)
     sys.exit(0)
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import click
 
-from relief.cli.common import device_option, resolve_device
+from relief.cli.common import device_option, resolve_device, write_report
 from train.config import PAPER_STAGES, TrainConfig
 from train.losses import LossParams
 
@@ -67,6 +67,8 @@ def main(data, run_dir, resume, stages, epochs, snet, dnet, lr, batch_size, crop
         results = train(config, run_dir, resume=resume, device=device, progress=not no_progress, max_steps=max_steps)
     except (ConfigMismatch, ValueError) as error:
         raise click.ClickException(str(error)) from None
+    write_report(run_dir, "relief-train", {"config": config.as_dict(), "validation_loss": results,
+                                           "finished_stages": sorted(results)})
     click.echo(json.dumps({"validation_loss": results}), err=True)
     sys.exit(0)
 
