@@ -9,6 +9,7 @@ K has the top-left pixel centre at (0, 0) and a horizontal sensor fit. Pure nump
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -90,7 +91,7 @@ def frame_views(scene: Scene, persons: list[np.ndarray], resolution: int) -> Sce
     views = []
     for view in scene.views:
         centre, radius = bounding_sphere(framed_points(view.shot, persons))
-        views.append(type(view)(view.shot, view.photos, place_camera(view.shot, centre, radius, resolution)))
+        views.append(replace(view, camera=place_camera(view.shot, centre, radius, resolution)))
     return scene.with_views(tuple(views))
 
 

@@ -74,15 +74,7 @@ def dress(spec: Person, pose: dict, rest: np.ndarray, posed: np.ndarray, topolog
         vertices, faces = _held(spec.hair.held, topology.joint(rest, f"{side.lower()}-hand"), side)
         transform = hands[side]
         add("held", vertices @ transform[:3, :3].T + transform[:3, 3], faces)
-    merged = {}
-    for name, pieces in parts.items():
-        offset, vs, fs = 0, [], []
-        for vertices, faces in pieces:
-            vs.append(vertices)
-            fs.append(faces + offset)
-            offset += len(vertices)
-        merged[name] = (np.concatenate(vs), np.concatenate(fs))
-    return merged
+    return {name: _join(pieces) for name, pieces in parts.items()}
 
 
 def _compact(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -38,6 +38,21 @@ def atomic_path(path: str | os.PathLike):
             pass  # the folder itself is unwritable or gone: the original error says so
 
 
+def partial_writer_alive(path: str | os.PathLike) -> bool:
+    """Whether the process named in a temporary file's ``.partial-<pid>`` still runs here."""
+    name = Path(path).name
+    pid = name.split(PARTIAL_MARK, 1)[1].split(".")[0] if PARTIAL_MARK in name else ""
+    if not pid.isdigit():
+        return False
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically."""
     with atomic_path(path) as tmp:

@@ -9,6 +9,7 @@ import numpy as np
 import OpenEXR
 
 from relief.atomic import write_bytes_atomic
+from relief.logs import third_party_quiet
 
 _PIXEL_TYPES = (np.float16, np.float32, np.uint32)
 
@@ -48,8 +49,6 @@ def read_exr(source) -> tuple[dict[str, np.ndarray], dict]:
         ``(H, W, 3|4)`` array), merged over the parts of a multi-part file such as
         Blender's multi-layer output; and the first part's header attributes.
     """
-    from relief.logs import third_party_quiet
-
     # OpenEXR prints its own warning for a damaged file besides raising: keep it off stderr.
     with third_party_quiet(False), OpenEXR.File(source if hasattr(source, "read") else str(source)) as exr:
         channels = {}

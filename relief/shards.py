@@ -24,6 +24,7 @@ from typing import Iterable, Iterator
 import numpy as np
 from PIL import Image
 
+from relief.atomic import partial_writer_alive
 from relief.core.targets import height_target
 from relief.exr import encode_exr, read_exr
 
@@ -391,23 +392,11 @@ def verify_dataset(root: str | os.PathLike) -> dict[str, list[str]]:
     root = Path(root)
     report = {str(shard): verify_shard(shard) for shard in list_shards(root)}
     for leftover in sorted(root.rglob(f"*{PARTIAL_MARK}*")):
-        if _writer_alive(leftover):
+        if partial_writer_alive(leftover):
             continue  # a build is writing it right now
         report[str(leftover)] = [f"{leftover}: unfinished shard left by an interrupted writer; delete it or resume the build"]
     return report
 
-
-def _writer_alive(partial: Path) -> bool:
-    """Whether the process named in ``.<name>.partial-<pid>...`` still runs on this machine."""
-    pid = partial.name.split(PARTIAL_MARK, 1)[1].split(".")[0]
-    if not pid.isdigit():
-        return False
-    try:
-        os.kill(int(pid), 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
     return True
 
 

@@ -7,6 +7,7 @@ with one line naming the option and the fix.
 
 from __future__ import annotations
 
+import glob
 import json
 import math
 import os
@@ -16,7 +17,7 @@ from pathlib import Path
 import click
 
 from relief import __version__
-from relief.atomic import PARTIAL_MARK, write_bytes_atomic
+from relief.atomic import PARTIAL_MARK, partial_writer_alive, write_bytes_atomic
 from relief.export import ALL_FORMATS, DEFAULT_FORMATS, MIN_TRIANGLES, ExportOptions
 from relief.logs import third_party_quiet  # noqa: F401 - re-exported for the commands
 
@@ -112,33 +113,21 @@ def prepare_out(out_dir: Path, inputs: list[Path] = ()) -> list[str]:
                                "write to") from None
     removed = []
     for leftover in out_dir.glob(f".*{PARTIAL_MARK}*"):
-        pid = leftover.name.split(PARTIAL_MARK, 1)[1].split(".")[0]
-        if pid.isdigit() and not _alive(int(pid)):
+        if not partial_writer_alive(leftover):
             leftover.unlink(missing_ok=True)
             removed.append(leftover.name)
     return removed
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
     return True
 
 
 def remove_outputs(out_dir: Path, stem: str) -> None:
     """Delete what a failed photo left, so that an output either is complete or is not there."""
-    for path in out_dir.glob(f"{glob_escape(stem)}.*"):
+    for path in out_dir.glob(f"{glob.escape(stem)}.*"):
         if path.is_file() and path.name[len(stem):].startswith((".relief.", ".preview.", ".mask.", ".json", ".stl", ".obj",
                                                                  ".ply", ".3mf", ".instances.")):
             path.unlink(missing_ok=True)
-
-
-def glob_escape(text: str) -> str:
-    return "".join(f"[{c}]" if c in "*?[]" else c for c in text)
 
 
 def write_report(out_dir: Path, command: str, payload: dict) -> Path:
