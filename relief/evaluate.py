@@ -22,9 +22,9 @@ photos of the other scenes; and ``oracle`` (the reference itself). The model get
 from __future__ import annotations
 
 import numpy as np
-from scipy.ndimage import distance_transform_edt, gaussian_filter
+from scipy.ndimage import gaussian_filter
 
-from relief.core import edge_domain, gradient, integrate_poisson_masked, luminance, phi1, shade
+from relief.core import dome_height, edge_domain, gradient, integrate_poisson_masked, luminance, phi1, shade
 
 METRICS = ("angular_error_deg", "gradient_l1", "within_10deg", "shaded_ssim", "bandpass_corr", "background_gradient")
 BASELINES = ("luminance", "dome")
@@ -40,11 +40,6 @@ def reference_relief(height: np.ndarray, mask: np.ndarray, alpha: float) -> np.n
 def luminance_height(rgb: np.ndarray) -> np.ndarray:
     """Rec. 709 luminance of an sRGB photo in [0, 1], over the whole picture."""
     return luminance(rgb)
-
-
-def dome_height(mask: np.ndarray) -> np.ndarray:
-    """The silhouette inflated: ``sqrt(distance to the outline)`` inside, 0 outside."""
-    return np.sqrt(distance_transform_edt(mask))
 
 
 def baseline_candidates(rgb: np.ndarray, mask: np.ndarray) -> dict[str, np.ndarray]:

@@ -1,7 +1,12 @@
 """SNet and DNet: DenseNet-like encoder-decoders from small named blocks (torch).
 
 The network maps ``(B, 4, H, W)`` (the masked photo in [0, 1] and the mask) to
-``(B, 1, H, W)``: a height in pixel units for SNet, a Laplacian-domain detail for DNet. Any
+``(B, 1, H, W)``: a height in pixel units for SNet, a Laplacian-domain detail for DNet. A
+variant with ``prior="dome"`` takes a fifth channel, the silhouette dome of the mask
+(:func:`relief.core.dome_height`), and predicts a correction to it: its output is
+``prior_scale * dome + head(...)``, with the head starting at zero, so an untrained network
+already gives the dome baseline at the data's global scale and training can only start from
+there (the dome beat the first model trained without it). Any
 ``H, W`` works (odd sizes too): pooling rounds up and every upsampling goes to the exact
 size of its skip connection.
 
@@ -25,7 +30,21 @@ VARIANTS: dict[str, dict] = {
     # A tiny variant for tests.
     "tiny": dict(stem=8, entry=8, growth=4, down_layers=(1, 2), up_layers=(1,), half=8, compression=0.5),
 }
+# SNet correcting the silhouette dome, at three capacities (the sweep of docs/training.md).
+VARIANTS["snet-dome"] = dict(VARIANTS["snet"], prior="dome")
+VARIANTS["snet-dome-s"] = dict(VARIANTS["snet-dome"], stem=12, entry=24, growth=10, down_layers=(2, 4, 4, 6))
+# The larger one grows where it is cheap, at 1/8 to 1/32: wider blocks at 1/4 and 1/2 cost
+# most of the time at 1024x1024 (growth 20 everywhere took 1.4 s there).
+VARIANTS["snet-dome-l"] = dict(VARIANTS["snet-dome"], growth=16, down_layers=(3, 6, 10, 14), up_layers=(2, 4, 4))
+VARIANTS["tiny-dome"] = dict(VARIANTS["tiny"], prior="dome")
 IN_CHANNELS = 4
+PRIORS = ("dome",)
+# The least-squares scale of the dome onto the targets over 50 photos of 10 v2 scenes
+# (alpha 4; 10th-90th percentile per photo 1.2-2.1): where the prior scale starts.
+DOME_SCALE = 1.54
+# The dome's input channel is divided by this to put it near the photo's [0, 1] range
+# (sqrt of a 64-pixel distance).
+DOME_INPUT_NORM = 8.0
 
 
 class DenseLayer(nn.Module):
@@ -83,11 +102,15 @@ class ReliefNet(nn.Module):
     """
 
     def __init__(self, *, stem: int, entry: int, growth: int, down_layers: tuple[int, ...],
-                 up_layers: tuple[int, ...], half: int, compression: float):
+                 up_layers: tuple[int, ...], half: int, compression: float, prior: str | None = None):
         super().__init__()
         if len(up_layers) != len(down_layers) - 1:
             raise ValueError("up_layers needs one entry per down level but the deepest")
-        self.stem = _conv_bn_relu(IN_CHANNELS, stem, stride=2)
+        if prior is not None and prior not in PRIORS:
+            raise ValueError(f"unknown prior {prior!r}; choose from {', '.join(PRIORS)}")
+        self.prior = prior
+        self.in_channels = IN_CHANNELS + (prior is not None)
+        self.stem = _conv_bn_relu(self.in_channels, stem, stride=2)
         self.entry = _conv_bn_relu(stem, entry, stride=2)
         self.down = nn.ModuleList()
         self.transitions = nn.ModuleList()
@@ -108,12 +131,19 @@ class ReliefNet(nn.Module):
             channels = step.out_channels
         self.reduce = nn.Sequential(nn.BatchNorm2d(channels), nn.ReLU(inplace=True), nn.Conv2d(channels, half, 1, bias=False))
         self.at_half = _conv_bn_relu(half + stem, half)
-        self.head = nn.Conv2d(half + IN_CHANNELS, 1, 3, padding=1)
+        self.head = nn.Conv2d(half + self.in_channels, 1, 3, padding=1)
+        if prior is not None:
+            self.prior_scale = nn.Parameter(torch.tensor(DOME_SCALE))
+            nn.init.zeros_(self.head.weight)
+            nn.init.zeros_(self.head.bias)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """``(B, 4, H, W)`` -> ``(B, 1, H, W)``."""
-        if x.dim() != 4 or x.shape[1] != IN_CHANNELS:
-            raise ValueError(f"expected input (B, {IN_CHANNELS}, H, W), got {tuple(x.shape)}")
+        """``(B, C, H, W)`` -> ``(B, 1, H, W)``; C is 4, or 5 with a prior (its raw dome last)."""
+        if x.dim() != 4 or x.shape[1] != self.in_channels:
+            raise ValueError(f"expected input (B, {self.in_channels}, H, W), got {tuple(x.shape)}")
+        if self.prior is not None:
+            dome = x[:, IN_CHANNELS:]
+            x = torch.cat([x[:, :IN_CHANNELS], dome / DOME_INPUT_NORM], dim=1)
         stem = self.stem(x)
         y = self.entry(stem)
         skips = []
@@ -127,7 +157,8 @@ class ReliefNet(nn.Module):
         y = F.interpolate(self.reduce(y), size=stem.shape[-2:], mode="bilinear", align_corners=False)
         y = self.at_half(torch.cat([y, stem], dim=1))
         y = F.interpolate(y, size=x.shape[-2:], mode="bilinear", align_corners=False)
-        return self.head(torch.cat([y, x], dim=1))
+        out = self.head(torch.cat([y, x], dim=1))
+        return out + self.prior_scale * dome if self.prior is not None else out
 
 
 def _conv_bn_relu(channels: int, out_channels: int, *, stride: int = 1) -> nn.Sequential:
@@ -143,6 +174,13 @@ def build_network(variant: str | dict) -> ReliefNet:
     return ReliefNet(**{k: tuple(v) if isinstance(v, list) else v for k, v in spec.items()})
 
 
-def network_input(photo: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    """``(B, 3, H, W)`` photo in [0, 1] and ``(B, 1, H, W)`` mask -> the ``(B, 4, H, W)`` input."""
-    return torch.cat([photo * mask, mask], dim=1)
+def network_input(photo: torch.Tensor, mask: torch.Tensor, dome: torch.Tensor | None = None) -> torch.Tensor:
+    """``(B, 3, H, W)`` photo in [0, 1], ``(B, 1, H, W)`` mask and, for a network with a prior,
+    the ``(B, 1, H, W)`` dome of the mask -> the ``(B, 4 or 5, H, W)`` input."""
+    parts = [photo * mask, mask] + ([dome] if dome is not None else [])
+    return torch.cat(parts, dim=1)
+
+
+def needs_dome(network) -> bool:
+    """Whether ``network`` (a :class:`ReliefNet`, maybe wrapped in DDP) takes the dome channel."""
+    return getattr(getattr(network, "module", network), "prior", None) == "dome"

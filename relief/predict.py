@@ -16,14 +16,16 @@ from pathlib import Path
 
 import numpy as np
 
-from relief.core import flatten_background, fuse_scales, resize_image, upsample_height
+from relief.core import dome_height, flatten_background, fuse_scales, resize_image, upsample_height
 from relief.export import ExportOptions
 from relief.model import DEFAULT_MODEL_DIR, ModelError, load_model, style_path
-from relief.networks import network_input
+from relief.networks import needs_dome, network_input
 
-# Training crops show people at about 60% of the frame's height; photos of people usually
-# show them larger, so SNet runs at 1.5x the resolution it was trained at.
+# The fixed rule, for models that do not record their data's person sizes: SNet at 1.5x the
+# resolution it was trained at.
 STRUCTURE_FACTOR = 1.5
+# SNet's long side never exceeds this (1.0 s at 1024x1024 on 2 cores).
+MAX_STRUCTURE_SIDE = 1024
 
 
 @dataclass(frozen=True)
@@ -34,7 +36,8 @@ class PredictConfig:
         style: ``l2``, ``l1`` or ``normal``: which SNet of the model folder.
         model: an SNet model file instead of the shipped one for ``style``.
         detail_model: a DNet model file; default: ``dnet`` beside the SNet file, if present.
-        structure_size: SNet's long side in pixels; default 1.5x the model's training size.
+        structure_size: SNet's long side in pixels; default: from the persons' height in the
+            photo (:func:`structure_side`).
         detail_weight: how much of DNet's detail the fusion adds.
         mask_dir: a folder of masks kept apart from the photos.
         device: ``cpu`` or ``cuda``.
@@ -68,8 +71,35 @@ class Networks:
 
     @property
     def default_structure_size(self) -> int:
-        """SNet's default long side: :data:`STRUCTURE_FACTOR` times its training resolution."""
+        """The fixed rule: :data:`STRUCTURE_FACTOR` times SNet's training resolution."""
         return int(round(self.snet_info["trained_resolution"] * STRUCTURE_FACTOR))
+
+
+def structure_side(mask: np.ndarray, info: dict) -> int:
+    """SNet's long side for a photo: the persons at a size they had in the training data.
+
+    The training views are ``R`` pixels square (``info["trained_resolution"]``), framed from
+    full body to head and shoulders, their persons spanning from ``lo`` (the 10th percentile
+    of ``info["person_height_fraction"]``, the union mask's bounding box over the frame's
+    height) to all of the frame's height. A photo whose persons span ``p >= lo`` of its height
+    is framed like a training view and gets its height at ``R``; one with smaller persons (a
+    street, a wide group) is resized less, so that its persons are ``R * lo`` pixels tall, the
+    smallest size SNet saw often. Never above the photo's own size or
+    :data:`MAX_STRUCTURE_SIDE`. Models without the record use the fixed rule.
+
+    Args:
+        mask: ``(H, W)`` bool, the persons.
+        info: SNet's model description.
+    """
+    rows, cols = mask.shape
+    fractions = info.get("person_height_fraction")
+    if not fractions or not mask.any():
+        side = int(round(info["trained_resolution"] * STRUCTURE_FACTOR))
+    else:
+        extent = np.flatnonzero(mask.any(axis=1))
+        p = (extent[-1] - extent[0] + 1) / rows
+        side = int(round(max(rows, cols) * info["trained_resolution"] / rows * max(1.0, fractions["p10"] / p)))
+    return max(16, min(side, max(rows, cols), MAX_STRUCTURE_SIDE))
 
 
 def load_networks(*, style: str = "l2", model: str | Path | None = None, detail_model: str | Path | None = None,
@@ -124,8 +154,8 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
         rgb: ``(H, W, 3)`` float32 sRGB in [0, 1].
         mask: ``(H, W)`` bool, True on the persons.
         networks: from :func:`load_networks`.
-        structure_size: SNet's long side, pixels (default: the networks' default); a
-            photo no larger runs at its own size and without DNet.
+        structure_size: SNet's long side, pixels (default: :func:`structure_side` of the
+            mask); a photo no larger runs at its own size and without DNet.
         detail_weight: how much of DNet's detail to add (1 = as predicted).
         max_detail_pixels: DNet and the fusion work on the photo scaled down to at most
             this many pixels; the relief is then resampled to the photo's size.
@@ -141,7 +171,7 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
         rgb = np.clip(resize_image(rgb, work, method="box"), 0.0, 1.0)
         mask = resize_image(mask.astype(np.float32), work, method="box") > 0.5
     rows, cols = mask.shape
-    side = structure_size or networks.default_structure_size
+    side = structure_size or structure_side(mask, networks.snet_info)
     scale = min(1.0, side / max(rows, cols))
     small = (max(1, round(cols * scale)), max(1, round(rows * scale)))
     rgb_small = np.clip(resize_image(rgb, small, method="lanczos"), 0.0, 1.0)
@@ -172,6 +202,7 @@ def run_network(network, rgb: np.ndarray, mask: np.ndarray, *, device: str = "cp
 
     m = torch.from_numpy(mask.astype(np.float32))[None, None]
     x = torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1), dtype=np.float32))[None]
+    dome = torch.from_numpy(dome_height(mask).astype(np.float32))[None, None] if needs_dome(network) else None
     with torch.no_grad():
-        out = network(network_input(x, m).to(device))
+        out = network(network_input(x, m, dome).to(device))
     return out[0, 0].double().cpu().numpy()

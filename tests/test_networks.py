@@ -14,7 +14,8 @@ def test_forward_backward_keeps_shape(variant, size):
     net = build_network(variant)
     photo = torch.rand(2, 3, *size)
     mask = (torch.rand(2, 1, *size) > 0.5).float()
-    out = net(network_input(photo, mask))
+    dome = torch.rand(2, 1, *size) * 5 if net.prior else None
+    out = net(network_input(photo, mask, dome))
     assert out.shape == (2, 1, *size)
     assert torch.isfinite(out).all()
     out.square().mean().backward()
@@ -29,6 +30,36 @@ def test_variants_are_data():
         build_network("resnet")
     with pytest.raises(ValueError, match="expected input"):
         build_network("tiny")(torch.rand(1, 3, 16, 16))
+
+
+def test_a_prior_network_starts_at_the_scaled_dome_and_learns_a_correction():
+    import numpy as np
+
+    from relief.core import dome_height
+    from relief.networks import DOME_SCALE, needs_dome
+
+    torch.manual_seed(0)
+    net = build_network("tiny-dome")
+    assert needs_dome(net) and not needs_dome(build_network("tiny"))
+    mask = np.zeros((40, 30), bool)
+    mask[5:35, 8:22] = True
+    dome = torch.from_numpy(dome_height(mask).astype(np.float32))[None, None]
+    m = torch.from_numpy(mask.astype(np.float32))[None, None]
+    x = network_input(torch.rand(1, 3, 40, 30), m, dome)
+    out = net(x)
+    torch.testing.assert_close(out, DOME_SCALE * dome)  # untrained: exactly the dome baseline
+    with pytest.raises(ValueError, match=r"expected input \(B, 5"):
+        net(x[:, :4])
+    target = 3.0 * dome + torch.linspace(0, 2, 30)  # something the dome alone is not
+    optimizer = torch.optim.Adam(net.parameters(), lr=1e-2)
+    first = None
+    for _ in range(60):
+        loss = (net(x) - target).square().mean()
+        first = first if first is not None else loss.item()
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    assert loss.item() < 0.2 * first
 
 
 def test_fusion_keeps_structure_and_adds_detail_in_the_laplacian():

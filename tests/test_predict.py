@@ -161,7 +161,7 @@ def test_the_shipped_default_model_loads_and_predicts(style):
 
     network, info = load_model(style_path(style))
     assert info["style"] == style and info["training_data"]["shards"] >= 2
-    out = network(torch.rand(1, 4, 65, 90))
+    out = network(torch.rand(1, network.in_channels, 65, 90))
     assert out.shape == (1, 1, 65, 90) and torch.isfinite(out).all()
     detail, detail_info = load_model(style_path(style).with_name("dnet.safetensors"))
     assert detail_info["loss"] == "detail" and detail(torch.rand(1, 4, 40, 33)).shape == (1, 1, 40, 33)
@@ -182,6 +182,31 @@ def test_the_shipped_models_relief_is_unchanged(tmp_path):
     ours = read_exr(tmp_path / "three-persons.relief.exr")[0]["Y"]
     expected = read_exr(SHIPPED / "three-persons.expected.exr")[0]["Y"]
     assert np.abs(ours - expected).max() <= 1e-6 * (expected.max() - expected.min())
+
+
+def test_the_structure_size_puts_the_persons_at_their_training_size():
+    from relief.predict import MAX_STRUCTURE_SIDE, STRUCTURE_FACTOR, structure_side
+
+    info = {"trained_resolution": 256, "person_height_fraction": {"p10": 0.5, "p50": 0.75, "p90": 0.9}}
+
+    def mask(rows, cols, top, bottom):
+        m = np.zeros((rows, cols), bool)
+        m[top:bottom, cols // 3: cols // 2] = True
+        return m
+
+    # Framed like the training views: the photo's height goes to 256 (a 4:3 photo: long side 341).
+    assert structure_side(mask(1024, 1024, 100, 900), info) == 256
+    assert structure_side(mask(768, 1024, 100, 700), info) == 341
+    # A head-and-shoulders photo (persons cut by the frame) too.
+    assert structure_side(mask(1024, 1024, 20, 1024), info) == 256
+    # Small persons (a fifth of the height) reach the smallest training size: 128 px tall.
+    small = mask(2000, 3000, 800, 1200)
+    side = structure_side(small, info)
+    assert side == round(3000 * 128 / 400) == 960
+    # Never above the photo's size or the cap, and models without the record keep the fixed rule.
+    assert structure_side(mask(200, 300, 150, 170), info) == 300
+    assert structure_side(mask(4000, 6000, 1000, 1100), info) == MAX_STRUCTURE_SIDE
+    assert structure_side(mask(1024, 1024, 100, 900), {"trained_resolution": 256}) == round(256 * STRUCTURE_FACTOR)
 
 
 def test_predict_relief_is_arrays_in_arrays_out():

@@ -45,6 +45,28 @@ def test_training_overfits_a_tiny_set(tmp_path):
     assert info["style"] == "l2" and info["network"]["variant"] == "dnet" and info["training_data"]["shards"] == 2
 
 
+def test_a_dome_prior_snet_trains_on_one_dataset_validates_on_another_and_predicts(shards, tmp_path):
+    from relief.predict import load_networks, predict_relief
+
+    other = make_training_shards(tmp_path / "other", scenes=2, views=4, size=32, seed=7)
+    result = _train(shards, tmp_path / "run", "--stages", "snet-l2", "--epochs", "2", "--snet", "tiny-dome",
+                    "--val-data", str(other))
+    info = json.loads((tmp_path / "run" / "models" / "snet-l2.json").read_text())
+    assert info["network"]["prior"] == "dome" and info["input"].endswith("its dome")
+    assert info["training_data"]["shards"] == 6 + 2 and info["training_data"]["validation_shards"] == 2, result.stderr
+    assert info["train_config"]["val_data"] == str(other.resolve())
+    heights = info["person_height_fraction"]
+    assert heights["resolution"] == info["trained_resolution"] == 32 and 0 < heights["p10"] <= heights["p50"] <= heights["p90"] <= 1
+    networks = load_networks(model=tmp_path / "run" / "models" / "snet-l2.safetensors")
+    rng = np.random.default_rng(0)
+    mask = np.zeros((40, 50), bool)
+    mask[5:38, 15:35] = True
+    out = predict_relief(rng.random((40, 50, 3), dtype=np.float32), mask, networks=networks)
+    assert np.isfinite(out.height).all() and out.height[mask].max() > 0 and (out.height[~mask] == 0).all()
+    refused = _train(shards, tmp_path / "bad", "--val-data", str(tmp_path / "missing"), check=False)
+    assert refused.returncode == 2 and "--val-data" in refused.stderr
+
+
 def test_full_schedule_exports_every_style(shards, tmp_path):
     result = _train(shards, tmp_path, "--epochs", "1")
     assert set(json.loads(result.stderr.strip().splitlines()[-1])["validation_loss"]) == {"snet-l2", "snet-l1", "snet-normal", "dnet"}

@@ -30,6 +30,8 @@ from train.losses import LossParams
 @click.option("--workers", type=click.IntRange(min=0), default=TrainConfig.workers, help="Data-loader worker processes.")
 @click.option("--seed", type=int, default=TrainConfig.seed, help="Every random choice of the run (order, crops, jitter, weights).")
 @click.option("--val-every", type=click.IntRange(min=0), default=TrainConfig.val_every, help="Hold out every N-th scene.")
+@click.option("--val-data", type=click.Path(exists=True, file_okay=False, path_type=Path),
+              help="Validate on this shard folder instead (then every scene of DATA trains; --val-every is unused).")
 @click.option("--patience", type=click.IntRange(min=1), default=TrainConfig.patience, help="Epochs without validation gain before a stage stops.")
 @click.option("--checkpoint-every", type=click.IntRange(min=1), default=TrainConfig.checkpoint_every, help="Steps between checkpoints.")
 @click.option("--log-every", type=click.IntRange(min=1), default=TrainConfig.log_every, help="Steps between logged losses (images every 10 logs).")
@@ -40,7 +42,7 @@ from train.losses import LossParams
 @device_option
 @click.option("--max-steps", type=click.IntRange(min=1), help="Stop after this many steps (resume later).")
 @verbosity_options
-def main(data, run_dir, resume, stages, epochs, snet, dnet, lr, batch_size, crop, workers, seed, val_every, patience,
+def main(data, run_dir, resume, stages, epochs, snet, dnet, lr, batch_size, crop, workers, seed, val_every, val_data, patience,
          checkpoint_every, log_every, alpha, alpha1, alpha2, eta, device, max_steps, quiet, verbose):
     """Train the structure network (L2s, then L1s and Ln fine-tuning) and the detail network on
     the shards in DATA (a `datagen build --out` folder); checkpoints, logs and models go to --out."""
@@ -69,11 +71,14 @@ def main(data, run_dir, resume, stages, epochs, snet, dnet, lr, batch_size, crop
             stage = replace(stage, init_from=None)
         chosen.append(stage)
     config = TrainConfig(data=str(Path(data).resolve()), stages=tuple(chosen), lr=lr, batch_size=batch_size, crop=crop,
-                         workers=workers, seed=seed, val_every=val_every, patience=patience,
+                         workers=workers, seed=seed, val_every=val_every,
+                         val_data=str(Path(val_data).resolve()) if val_data else None, patience=patience,
                          checkpoint_every=checkpoint_every, log_every=log_every,
                          loss=LossParams(alpha=alpha, alpha1=alpha1, alpha2=alpha2, eta=eta))
     prepare_out(run_dir)
     shards_or_exit(Path(data), "trained")
+    if val_data:
+        shards_or_exit(Path(val_data), "trained")
     try:
         with quiet_process(verbose):  # torch's C++ warnings (gloo, DDP) unless --verbose
             results = train(config, run_dir, resume=resume, device=device, progress=not quiet, max_steps=max_steps)

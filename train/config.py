@@ -52,6 +52,7 @@ class TrainConfig:
         seed: every random choice of the run (data order, crops, jitter, initial weights).
         val_every: every ``val_every``-th shard (scene) is held out for validation; photos
             under lights of the manifest's validation split are held out too.
+        val_data: a separate shard folder to validate on instead (then all of ``data`` trains).
         patience: validations without improvement before a stage stops early.
         checkpoint_every: steps between checkpoints (and at the end of every epoch).
         log_every: steps between TensorBoard scalars; images every 10 logs.
@@ -67,6 +68,7 @@ class TrainConfig:
     workers: int = 2
     seed: int = 0
     val_every: int = 10
+    val_data: str | None = None
     patience: int = 3
     checkpoint_every: int = 200
     log_every: int = 20

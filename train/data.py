@@ -23,6 +23,7 @@ import numpy as np
 import torch
 from torch.utils.data import IterableDataset, get_worker_info
 
+from relief.core import dome_height
 from relief.networks import network_input
 from relief.shards import decode_sample, iter_raw_samples, list_shards, missing_members, photo_splits, read_index
 
@@ -32,17 +33,23 @@ class Split:
     """Which shards and photos belong to the training or the validation split.
 
     Every ``val_every``-th shard (scene) is held out whole; of the other shards, photos
-    under a validation light (the split ``datagen build`` recorded per photo) validate.
+    under a validation light (the split ``datagen build`` recorded per photo) validate. With
+    ``val_root`` (another dataset) every shard of ``root`` trains and ``val_root``'s validate.
     """
 
     train_shards: list[Path]
     val_shards: list[Path]
 
     @staticmethod
-    def of(root: str | Path, val_every: int) -> "Split":
+    def of(root: str | Path, val_every: int, val_root: str | Path | None = None) -> "Split":
         shards = list_shards(root)
         if not shards:
             raise ValueError(f"{root}: no shards found; build a dataset with `datagen build`")
+        if val_root is not None:
+            held = list_shards(val_root)
+            if not held:
+                raise ValueError(f"{val_root}: no shards found for validation; build them with `datagen build`")
+            return Split(shards, held)
         held = [s for i, s in enumerate(shards) if val_every and i % val_every == val_every - 1]
         return Split([s for s in shards if s not in held], held)
 
@@ -56,6 +63,35 @@ class Split:
         return list(range(len(splits))) if held_out else [i for i, split in enumerate(splits) if split == "validation"]
 
 
+def person_heights(shards: list[Path], limit: int = 400) -> dict:
+    """How tall the persons are in the training views, for :func:`relief.predict.structure_side`.
+
+    Returns ``{"resolution": the views' height in pixels, "p10", "p50", "p90": percentiles of
+    the persons' height as a fraction of the frame's (the bounding box of the union mask)}``
+    over up to ``limit`` views spread evenly over ``shards``.
+    """
+    from relief.shards import _decode_png
+
+    total = sum(len(read_index(shard)["samples"]) for shard in shards)
+    step = max(1, total // limit)
+    fractions, rows, number = [], 0, 0
+    for shard in shards:
+        for _, members in iter_raw_samples(shard):
+            number += 1
+            if (number - 1) % step or "mask.png" not in members:
+                continue
+            mask = _decode_png(members["mask.png"]) > 0
+            extent = np.flatnonzero(mask.any(axis=1))
+            if extent.size:
+                rows = mask.shape[0]
+                fractions.append((extent[-1] - extent[0] + 1) / rows)
+    if not fractions:
+        raise ValueError(f"no person masks in {[str(s) for s in shards]}")
+    p10, p50, p90 = np.percentile(fractions, [10, 50, 90])
+    return {"resolution": int(rows), "p10": round(float(p10), 4), "p50": round(float(p50), 4),
+            "p90": round(float(p90), 4), "views": len(fractions)}
+
+
 def count_samples(shards: list[Path]) -> int:
     return sum(len(read_index(s)["samples"]) for s in shards)
 
@@ -64,13 +100,15 @@ def make_item(members: dict[str, bytes], key: str, photo: int, *, crop: int, rng
     """Decode one sample and build a training item for one of its photos.
 
     Returns:
-        ``input`` (4, C, C) float32 (masked photo in [0, 1] and mask), ``height`` (1, C, C)
-        target in pixel units, ``mask`` (1, C, C) float32. ``rng`` None: centre crop, no
+        ``input`` (4, C, C) float32 (masked photo in [0, 1] and mask), ``dome`` (1, C, C) the
+        mask's dome (of the whole view, then cropped: what a prior network sees at prediction),
+        ``height`` (1, C, C) target in pixel units, ``mask`` (1, C, C) float32. ``rng`` None: centre crop, no
         flip, no jitter (validation).
     """
     sample = decode_sample(key, members)
     mask = (sample.mask > 0).astype(np.float32)
     height = sample.height_target()
+    dome = dome_height(mask > 0).astype(np.float32)
     image = sample.photos[photo].astype(np.float32) / 255.0
     rows, cols = mask.shape
     size = min(crop, rows, cols)
@@ -79,15 +117,16 @@ def make_item(members: dict[str, bytes], key: str, photo: int, *, crop: int, rng
     else:
         top, left = int(rng.integers(0, rows - size + 1)), int(rng.integers(0, cols - size + 1))
     window = (slice(top, top + size), slice(left, left + size))
-    image, mask, height = image[window], mask[window], height[window]
+    image, mask, height, dome = image[window], mask[window], height[window], dome[window]
     if rng is not None:
         if rng.random() < 0.5:
-            image, mask, height = image[:, ::-1], mask[:, ::-1], height[:, ::-1]
+            image, mask, height, dome = image[:, ::-1], mask[:, ::-1], height[:, ::-1], dome[:, ::-1]
         image = _jitter(image, rng)
     photo = torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1)))
     mask = torch.from_numpy(np.ascontiguousarray(mask)[None])
     return {
         "input": network_input(photo[None], mask[None])[0],
+        "dome": torch.from_numpy(np.ascontiguousarray(dome)[None]),
         "height": torch.from_numpy(np.ascontiguousarray(height)[None]),
         "mask": mask,
     }

@@ -33,10 +33,10 @@ from relief import torch_ops as T
 from relief.atomic import write_bytes_atomic
 from relief.core import shade
 from relief.model import save_model
-from relief.networks import build_network
+from relief.networks import build_network, needs_dome
 from train.checkpoint import load_checkpoint, save_checkpoint
 from train.config import Stage, TrainConfig
-from train.data import Split, TrainStream, validation_items
+from train.data import Split, TrainStream, person_heights, validation_items
 from train.losses import LOSSES, structure_target
 
 VALIDATION_LIMIT = 512  # validation items per evaluation
@@ -114,7 +114,7 @@ def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False, dev
         _claim_run(run_dir, config, resume)
     if world > 1:
         torch.distributed.barrier()
-    split = Split.of(config.data, config.val_every)
+    split = Split.of(config.data, config.val_every, config.val_data)
     run = Run(config, run_dir, split, _data_identity(config.data, split), rank, world, device, progress,
               _tensorboard(run_dir, rank))
     budget = StepBudget(max_steps)
@@ -182,6 +182,7 @@ def _train_epoch(run: Run, current: StageRun, stream: TrainStream, budget: StepB
             if budget.spent:
                 return False
             inputs, height, mask = (batch[k].to(run.device) for k in ("input", "height", "mask"))
+            inputs = with_prior(current.model, inputs, batch["dome"].to(run.device))
             loss = loss_fn(current.network(inputs), height, mask, config.loss)
             current.optimizer.zero_grad(set_to_none=True)
             loss.backward()
@@ -248,17 +249,24 @@ def _export(run: Run, current: StageRun) -> None:
     stage, state, config = current.stage, current.state, run.config
     if run.rank == 0:
         load_checkpoint(current.folder / "best.safetensors", current.model, None)
+        heights = person_heights(run.split.train_shards)
         info = {
             "stage": stage.name, "style": stage.style,
-            "loss": stage.loss, "loss_params": asdict(config.loss), "input": "masked photo RGB in [0, 1] + mask",
+            "loss": stage.loss, "loss_params": asdict(config.loss), "input": "masked photo RGB in [0, 1] + mask" + (" + its dome" if needs_dome(current.model) else ""),
             "output": "height in pixel units" if stage.loss != "detail" else "detail Laplacian in pixel units",
-            "trained_resolution": config.crop, "training_data": run.data_id,
+            "trained_resolution": heights["resolution"], "crop": config.crop, "person_height_fraction": heights,
+            "training_data": run.data_id,
             "validation": {"loss": state.best, "epochs": state.epoch, "corrupt_samples_skipped": state.corrupt},
             "train_config": config.as_dict(), "photo2relief": __version__, "torch": torch.__version__,
         }
         save_model(run.run_dir / "models" / stage.name, current.model, stage.network, info)
     if run.world > 1:
         torch.distributed.barrier()
+
+
+def with_prior(model, inputs: torch.Tensor, dome: torch.Tensor) -> torch.Tensor:
+    """The network's input: the 4 channels, and the dome when ``model`` takes it."""
+    return torch.cat([inputs, dome], dim=1) if needs_dome(model) else inputs
 
 
 @torch.no_grad()
@@ -268,6 +276,7 @@ def validate(model, stage: Stage, split: Split, config: TrainConfig, device: str
     total, count = 0.0, 0
     for item in validation_items(split, crop=config.crop, limit=VALIDATION_LIMIT):
         inputs, height, mask = (item[k][None].to(device) for k in ("input", "height", "mask"))
+        inputs = with_prior(model, inputs, item["dome"][None].to(device))
         total += float(LOSSES[stage.loss](model(inputs), height, mask, config.loss))
         count += 1
     model.train()
@@ -281,7 +290,7 @@ def _log_images(writer, stage, inputs, height, mask, network, config, step) -> N
     with torch.no_grad():
         pred = network(inputs[:1])[0, 0].float().cpu().numpy()
         target = T.integrate_poisson(*structure_target(height[:1], config.loss))[0, 0].cpu().numpy()
-    photo = inputs[0, :3].cpu().numpy()
+    photo = inputs[0, :3].cpu().numpy()  # the masked photo, whatever channels follow
     m = mask[0, 0].cpu().numpy()
     shaded = [shade(np.where(m > 0, h - h[m > 0].min() if (m > 0).any() else h, 0.0)) for h in (pred, target)]
     if stage.loss == "detail":

@@ -51,9 +51,11 @@ def _photos(shards, alpha: float, limit: int):
 @click.option("--style", type=click.Choice(STYLES), default="l2", help="Which shipped structure model to score.")
 @click.option("--model", type=click.Path(exists=True, dir_okay=False, path_type=Path), help="Another SNet model file.")
 @click.option("--limit", type=click.IntRange(min=1), default=200, help="At most this many photos (one per view).")
+@click.option("--structure-size", type=click.IntRange(min=32, max=4096),
+              help="SNet's long side for every photo [default: relief-predict's, from the persons' height].")
 @device_option
 @verbosity_options
-def main(data, out_dir, style, model, limit, device, quiet, verbose):
+def main(data, out_dir, style, model, limit, structure_size, device, quiet, verbose):
     """Score the relief model on held-out synthetic samples (e.g. `datagen build --split validation`)."""
     device = resolve_device(device)
     prepare_out(out_dir)
@@ -77,7 +79,7 @@ def main(data, out_dir, style, model, limit, device, quiet, verbose):
         rows, cases = [], []
         for sample, rgb, mask, reference, split in _photos(shards, alpha, limit):
             scales = leave_one_out_scales(terms, sample.meta.get("scene", sample.key))
-            prediction = predict_relief(rgb, mask, networks=networks).height
+            prediction = predict_relief(rgb, mask, networks=networks, structure_size=structure_size).height
             methods = {"model": prediction, **baselines(rgb, mask, reference, scales)}
             row = {name: metrics(relief, reference, mask) for name, relief in methods.items()}
             framing = (sample.meta.get("camera") or {}).get("framing", "unknown")
@@ -101,7 +103,8 @@ def main(data, out_dir, style, model, limit, device, quiet, verbose):
                                             f"({counts[key][value]} photos).")
     click.echo(table)
     write_bytes_atomic(out_dir / "eval.json", json.dumps({
-        "data": str(data), "photos": len(rows), "model": networks.model_id, "summary": summary,
+        "data": str(data), "photos": len(rows), "model": networks.model_id,
+        "structure_size": structure_size or "from the persons' height (relief-predict's default)", "summary": summary,
         "by_light_split": breakdowns["light_split"], "by_framing": breakdowns["framing"],
         "by_persons": breakdowns["persons"], "photos_by": counts,
         "global_scales": ("per scene, fitted on the other scenes' photos (leave one scene out)" if len(terms) > 1 else

@@ -1,6 +1,7 @@
 """The numeric core: plain functions on numpy arrays. Imports neither torch nor bpy."""
 
 from relief.core.colour import luminance
+from relief.core.dome import dome_height
 from relief.core.gradients import divergence, edge_domain, gradient, phi1, phi2, sigmoid_variant
 from relief.core.poisson import integrate_poisson, integrate_poisson_masked, solve_neumann_poisson
 from relief.core.relief import depth_to_height, flatten_background, relief_from_height, scale_relief
@@ -12,6 +13,7 @@ from relief.core.targets import height_target
 __all__ = [
     "depth_to_height",
     "divergence",
+    "dome_height",
     "edge_domain",
     "flatten_background",
     "fuse_scales",
