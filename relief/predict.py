@@ -2,8 +2,8 @@
 
 :func:`predict_relief` turns a photo and its person mask into a relief height field: SNet on
 the photo resized to the structure resolution and, when the photo is larger, DNet at the
-photo's resolution fused in with :func:`relief.core.fuse_scales`; the background is set flat
-at zero. ``relief-predict``, ``relief-eval`` and the benchmarks all call it, so they score
+photo's resolution fused in with :func:`relief.core.fuse_scales`; the relief stands on a
+flat background at zero (:func:`relief.core.stand_on_background`). ``relief-predict``, ``relief-eval`` and the benchmarks all call it, so they score
 and time exactly the same computation. Reading and writing files is theirs, not this
 module's.
 """
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from relief.core import dome_height, flatten_background, fuse_scales, resize_image, upsample_height
+from relief.core import dome_height, fuse_scales, resize_image, stand_on_background, upsample_height
 from relief.export import ExportOptions
 from relief.model import DEFAULT_MODEL_DIR, ModelError, load_model, style_path
 from relief.networks import needs_dome, network_input
@@ -183,6 +183,9 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
     network_seconds = time.perf_counter() - started
 
     started = time.perf_counter()
+    # SNet's height stands on the background at zero: its gradients integrated with the
+    # background held, at the structure resolution where it is cheap.
+    structure = stand_on_background(structure, mask_small)
     if detail is not None:
         height = fuse_scales(structure, detail, mask=mask, detail_weight=detail_weight)
     elif scale < 1.0:
@@ -191,7 +194,7 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
         height = structure.astype(np.float64)
     if (rows, cols) != (full_rows, full_cols):
         height = upsample_height(height, (full_rows, full_cols))
-    relief = flatten_background(height, full_mask)
+    relief = np.where(full_mask, np.clip(height, 0.0, None), 0.0)
     return Prediction(relief, small, detail is not None,
                       {"network": network_seconds, "fusion": time.perf_counter() - started})
 

@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from scipy.ndimage import binary_dilation
 
 from datagen.tonemap import srgb_uint8, tonemap_photo
-from relief.core import edge_domain, flatten_background, height_target, luminance, resize_image, shade
+from relief.core import edge_domain, height_target, luminance, resize_image, shade, stand_on_background
 
 
 def _scene(seed=0, size=(40, 30)):
@@ -120,26 +121,34 @@ def test_luminance_weights_sum_to_one():
         luminance(np.ones((4, 2)))
 
 
-# -- flatten_background -------------------------------------------------------------------------
+# -- stand_on_background ------------------------------------------------------------------------
 @given(st.floats(-50, 50), st.integers(0, 1000))
-def test_flatten_background_removes_the_offset_and_keeps_the_background_zero(offset, seed):
+def test_stand_on_background_removes_the_offset_and_keeps_the_background_zero(offset, seed):
     rng = np.random.default_rng(seed)
     mask = np.zeros((24, 20), bool)
     mask[4:20, 5:15] = True
     height = np.where(mask, rng.uniform(0, 5, mask.shape), rng.normal(size=mask.shape) * 100)
-    flat = flatten_background(height + offset, mask)
+    ring = binary_dilation(mask) & ~mask
+    height[ring] = height[mask].min() - 1.0  # the predicted steps across the outline
+    flat = stand_on_background(height + offset, mask)
     assert (flat[~mask] == 0).all() and (flat >= 0).all()
-    np.testing.assert_allclose(flat, flatten_background(height, mask), atol=1e-9)  # offset-free
+    np.testing.assert_allclose(flat, stand_on_background(height, mask), atol=1e-6)  # offset-free
 
 
-def test_flatten_background_levels_the_outline_and_handles_empty_masks():
-    mask = np.zeros((12, 12), bool)
-    mask[3:9, 3:9] = True
-    dome = np.where(mask, 10.0, 0.0)
-    dome[5:7, 5:7] = 12.0
-    flat = flatten_background(dome, mask)
-    assert flat[3, 3] == 0.0 and flat[5, 5] == 2.0
-    assert not flatten_background(dome, np.zeros_like(mask)).any()
+def test_stand_on_background_keeps_a_part_lower_than_the_outline():
+    # A near person (high) beside a far one (low, down to the background): leveling at the
+    # outline's median cut the far one flat; integrating the gradients keeps its shape.
+    mask = np.zeros((40, 60), bool)
+    mask[5:35, 5:25] = mask[5:35, 30:55] = True
+    yy, xx = np.mgrid[:40, :60]
+    dome = np.sqrt(np.clip(100 - (yy - 20) ** 2 / 2.25 - (xx - 42) ** 2 / 1.5, 0, None))
+    height = np.where(mask, np.where(xx < 28, 20.0 + dome / 4, dome), 0.0) - 7.0  # any offset
+    relief = stand_on_background(height, mask)
+    far = mask & (xx > 28)
+    # The far person's shape survives (leveling at the outline's median kept 70% of it, corr. 0.969).
+    assert np.corrcoef(relief[far], dome[far])[0, 1] > 0.999 and (relief[far] > 0).mean() > 0.8
+    assert relief[mask & (xx < 28)].min() > relief[far].max() * 0.5  # the near one stands in front
+    assert (relief[~mask] == 0).all() and not stand_on_background(height, np.zeros_like(mask)).any()
 
 
 # -- resize_image and edge_domain ---------------------------------------------------------------

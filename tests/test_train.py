@@ -29,8 +29,10 @@ def _train(data, out, *extra, check=True):
                           check=check)
 
 
-def _log(run):
-    return [json.loads(line) for line in (Path(run) / "train-log.jsonl").read_text().splitlines()]
+def _log(run, kind="loss"):
+    """The log's step lines (``loss``) or its end-of-epoch lines (``validation_loss``)."""
+    entries = [json.loads(line) for line in (Path(run) / "train-log.jsonl").read_text().splitlines()]
+    return [e for e in entries if kind in e]
 
 
 def test_training_overfits_a_tiny_set(tmp_path):
@@ -39,7 +41,7 @@ def test_training_overfits_a_tiny_set(tmp_path):
     _train(data, run, "--stages", "snet-l2", "--epochs", "150", "--patience", "1000", "--val-every", "2",
            "--workers", "0", "--lr", "3e-3", "--snet", "dnet")
     losses = [e["loss"] for e in _log(run)]
-    assert len(losses) == 150
+    assert len(losses) == 150 and len(_log(run, "validation_loss")) == 150
     assert np.mean(losses[-10:]) < np.mean(losses[:3]) / 10, (losses[:3], losses[-10:])
     info = json.loads((run / "models" / "snet-l2.json").read_text())
     assert info["style"] == "l2" and info["network"]["variant"] == "dnet" and info["training_data"]["shards"] == 2

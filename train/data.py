@@ -39,6 +39,7 @@ class Split:
 
     train_shards: list[Path]
     val_shards: list[Path]
+    separate: bool = False  # the validation shards are another dataset: no photo of a training shard validates
 
     @staticmethod
     def of(root: str | Path, val_every: int, val_root: str | Path | None = None) -> "Split":
@@ -49,7 +50,7 @@ class Split:
             held = list_shards(val_root)
             if not held:
                 raise ValueError(f"{val_root}: no shards found for validation; build them with `datagen build`")
-            return Split(shards, held)
+            return Split(shards, held, separate=True)
         held = [s for i, s in enumerate(shards) if val_every and i % val_every == val_every - 1]
         return Split([s for s in shards if s not in held], held)
 
@@ -232,7 +233,7 @@ def validation_items(split: Split, *, crop: int, limit: int | None = None, warn=
     """Every validation item once, in a fixed order: held-out scenes, and validation lights."""
     count = 0
     held = set(split.val_shards)
-    for shard in split.val_shards + split.train_shards:
+    for shard in split.val_shards + ([] if split.separate else split.train_shards):
         report = warn or (lambda m: print(f"warning: {m}", file=sys.stderr))
         for key, members in iter_raw_samples(shard, verify=True, on_error=report):
             if missing_members(members):

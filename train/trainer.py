@@ -211,6 +211,9 @@ def _end_epoch(run: Run, current: StageRun) -> None:
     state.step_in_epoch = 0
     if run.writer is not None:
         run.writer.add_scalar(f"{current.stage.name}/validation_loss", val, state.step)
+        with open(run.run_dir / "train-log.jsonl", "a") as log:
+            log.write(json.dumps({"stage": current.stage.name, "step": state.step, "epoch": state.epoch,
+                                  "validation_loss": val}) + "\n")
     if val < state.best:
         state.best, state.bad_epochs = val, 0
         if run.rank == 0:

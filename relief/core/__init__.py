@@ -4,7 +4,7 @@ from relief.core.colour import luminance
 from relief.core.dome import dome_height
 from relief.core.gradients import divergence, edge_domain, gradient, phi1, phi2, sigmoid_variant
 from relief.core.poisson import integrate_poisson, integrate_poisson_masked, solve_neumann_poisson
-from relief.core.relief import depth_to_height, flatten_background, relief_from_height, scale_relief
+from relief.core.relief import depth_to_height, relief_from_height, scale_relief, stand_on_background
 from relief.core.fusion import fuse_scales, upsample_height
 from relief.core.resample import resize_image
 from relief.core.shading import shade
@@ -15,7 +15,6 @@ __all__ = [
     "divergence",
     "dome_height",
     "edge_domain",
-    "flatten_background",
     "fuse_scales",
     "gradient",
     "height_target",
@@ -30,5 +29,6 @@ __all__ = [
     "shade",
     "sigmoid_variant",
     "solve_neumann_poisson",
+    "stand_on_background",
     "upsample_height",
 ]

@@ -83,25 +83,29 @@ def scale_relief(relief: np.ndarray, depth: float) -> np.ndarray:
     return relief * (depth / span)
 
 
-def flatten_background(height: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """Set the background to 0 and the subject's outline to about 0, the relief standing on it.
+def stand_on_background(height: np.ndarray, mask: np.ndarray, *, rtol: float = 1e-4) -> np.ndarray:
+    """The relief on a flat background: ``height``'s gradients, integrated with the background at 0.
 
-    A predicted height has a free offset; the median over the subject's outermost pixels
-    (those with a 4-neighbour outside the mask) becomes the zero level, and the subject is
-    clipped at it.
+    A predicted height has a free offset and an arbitrary background. The relief kept is the
+    least-squares fit of its gradients on every edge that touches the subject (its inside
+    and the steps across its outline, as the network was trained to predict them) with the
+    background held at zero: exactly how the training target is built from the true
+    gradients. Parts of the subject lower than its outline (a person behind another, a
+    tilted prediction) keep their shape; only what would still sink below the background is
+    cut at 0. (Leveling the prediction at its outline's median and cutting below, as before,
+    flattened such parts into holes: legs and heads vanished from the reliefs.)
 
     Args:
-        height: ``(H, W)`` heights in any unit.
+        height: ``(H, W)`` heights in pixel units (any offset; outside the mask only the
+            ring next to the outline matters).
         mask: ``(H, W)`` bool, True on the subject.
+        rtol: the integration's relative residual.
     Returns:
         ``(H, W)`` float64, 0 outside the mask and >= 0 inside; all zero for an empty mask.
     """
-    from scipy.ndimage import binary_erosion
-
     height = np.asarray(height, dtype=np.float64)
     mask = np.asarray(mask, dtype=bool)
     if not mask.any():
         return np.zeros_like(height)
-    outline = mask & ~binary_erosion(mask)
-    level = np.median(height[outline]) if outline.any() else height[mask].min()
-    return np.where(mask, np.clip(height - level, 0.0, None), 0.0)
+    relief = integrate_poisson_masked(*gradient(height), mask, rtol=rtol)
+    return np.where(mask, np.clip(relief, 0.0, None), 0.0)
