@@ -171,14 +171,15 @@ SHIPPED = Path(__file__).resolve().parent / "data" / "shipped-model"
 
 
 def test_the_shipped_models_relief_is_unchanged(tmp_path):
-    # The stored EXR was written by relief-predict before the library was refactored
-    # (commit 66b5967): SNet at 384x288, DNet at 400x300, fused. Any change to reading,
-    # resizing, the networks, the fusion or the export shows here.
+    # The stored EXR was written by relief-predict with the v2 default model (2026-12-15):
+    # SNet at 341x256 (the persons' height rule), standing on the background, DNet at
+    # 400x300, fused. Any change to reading, resizing, the networks, the fusion or the
+    # export shows here; a new shipped model rewrites it.
     result = CliRunner().invoke(predict, [str(SHIPPED / "three-persons.png"), "--out", str(tmp_path), "--formats", "exr"],
                                 catch_exceptions=False)
     assert result.exit_code == 0, result.output
     report = json.loads((tmp_path / "three-persons.json").read_text())
-    assert report["used_detail"] and report["structure_size"] == [384, 288]
+    assert report["used_detail"] and report["structure_size"] == [341, 256]
     ours = read_exr(tmp_path / "three-persons.relief.exr")[0]["Y"]
     expected = read_exr(SHIPPED / "three-persons.expected.exr")[0]["Y"]
     assert np.abs(ours - expected).max() <= 1e-6 * (expected.max() - expected.min())
