@@ -75,7 +75,8 @@ def run(name: str, variant: str, data: Path, val: Path, heldout: Path, out: Path
     report = folder / "eval" / "eval.json"
     train_samples = sum(len(read_index(s)["samples"]) for s in list_shards(data))
     epochs = max(1, round(samples / train_samples))
-    if not report.exists():
+    timing = folder / "train-seconds.json"
+    if not timing.exists():
         started = time.perf_counter()
         command = [str(BIN / "relief-train"), str(data), "--out", str(folder / "train"), "--stages", "snet-l2",
                    "--snet", variant, "--epochs", f"snet-l2={epochs}", "--crop", str(crop), "--val-data", str(val),
@@ -83,19 +84,19 @@ def run(name: str, variant: str, data: Path, val: Path, heldout: Path, out: Path
         if (folder / "train" / "config.json").exists():
             command.append("--resume")
         subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
-        seconds = time.perf_counter() - started
+        timing.write_text(json.dumps(time.perf_counter() - started))
+    if not report.exists():
         subprocess.run([str(BIN / "relief-eval"), str(heldout), "--out", str(folder / "eval"), "--model",
                         str(folder / "train" / "models" / "snet-l2.safetensors"), "--limit", "1000"],
                        check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        summary = json.loads(report.read_text())
-        summary["train_seconds"] = seconds
-        report.write_text(json.dumps(summary, indent=2))
     summary = json.loads(report.read_text())
+    summary["train_seconds"] = json.loads(timing.read_text())
     model, dome = summary["summary"]["model"], summary["summary"]["dome (best)"]
     log = [json.loads(line) for line in (folder / "train" / "train-log.jsonl").read_text().splitlines()]
     losses = [entry["loss"] for entry in log if "loss" in entry]
     info = json.loads((folder / "train" / "models" / "snet-l2.json").read_text())
     return {"run": name, "variant": variant, "scenes": len(list_shards(data)), "epochs": epochs,
+            "samples": epochs * train_samples,
             "parameters": sum(p.numel() for p in build_network(variant).parameters()),
             "train_loss": float(np.mean(losses[-max(1, len(losses) // 5):])),
             "validation_loss": info["validation"]["loss"], "train_minutes": summary["train_seconds"] / 60,
@@ -124,8 +125,10 @@ def main() -> None:
     timings = json.loads(timings_path.read_text())
     total = len(list_shards(args.data)) - args.val_scenes
     val = subset(args.data, slice(total, None), args.out, "data-val")
-    plan = [(f"curve-{n}", "snet-dome", n) for n in (total // 8, total // 4, total // 2, total)]
-    plan += [("capacity-s", "snet-dome-s", total), ("capacity-l", "snet-dome-l", total), ("no-prior", "snet", total)]
+    # The runs that decide the main training's network first, then the rest of the curve.
+    curve = [(f"curve-{n}", "snet-dome", n) for n in (total // 8, total // 4, total // 2, total)]
+    plan = [curve[0], curve[3], ("capacity-l", "snet-dome-l", total), ("no-prior", "snet", total), curve[1], curve[2],
+            ("capacity-s", "snet-dome-s", total)]
     rows = []
     for name, variant, count in plan:
         data = subset(args.data, slice(0, count), args.out, f"data-{count}")
@@ -134,11 +137,11 @@ def main() -> None:
         rows.append(row)
         print(json.dumps(row), flush=True)
     (args.out / "diagnose.json").write_text(json.dumps(rows, indent=2))
-    print("| run | SNet | scenes | epochs | parameters | train loss | val loss | minutes | angular error (deg) | "
+    print("| run | SNet | scenes | epochs (samples) | parameters | train loss | val loss | minutes | angular error (deg) | "
           "within 10 deg | shaded SSIM | band-pass | dome (best) | dome (global) | 1024 px (s) |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['run']} | {r['variant']} | {r['scenes']} | {r['epochs']} | {r['parameters'] / 1e6:.2f} M | "
+        print(f"| {r['run']} | {r['variant']} | {r['scenes']} | {r['epochs']} ({r['samples']}) | {r['parameters'] / 1e6:.2f} M | "
               f"{r['train_loss']:.3f} | {r['validation_loss']:.3f} | {r['train_minutes']:.1f} | "
               f"{r['angular_error_deg']:.2f} | {100 * r['within_10deg']:.1f}% | {r['shaded_ssim']:.3f} | "
               f"{r['bandpass_corr']:.3f} | {r['dome_best_angular_error_deg']:.2f} | "
@@ -152,7 +155,7 @@ def plot(rows: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     from matplotlib import pyplot as plt
 
-    curve = [r for r in rows if r["run"].startswith("curve-")]
+    curve = sorted((r for r in rows if r["run"].startswith("curve-")), key=lambda r: r["scenes"])
     figure, axes = plt.subplots(1, 2, figsize=(9, 3.4))
     scenes = [r["scenes"] for r in curve]
     axes[0].plot(scenes, [r["angular_error_deg"] for r in curve], "o-", label="snet-dome (held out)")

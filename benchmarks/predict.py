@@ -145,7 +145,7 @@ def main() -> None:
     new = PhotoRunner(PredictConfig(export=ExportOptions(formats=("preview", "stl"))))  # relief-predict's defaults
     old = PhotoRunner(PredictConfig(export=ExportOptions(formats=("preview", "stl"), mesh_method="grid")))
     print(f"machine: {os.cpu_count()} cores; model {new.networks.model_id['snet']}; "
-          f"structure size {new.networks.default_structure_size}")
+          "structure size by relief.predict.structure_side")
     stls = {}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)

@@ -76,29 +76,33 @@ class Networks:
 
 
 def structure_side(mask: np.ndarray, info: dict) -> int:
-    """SNet's long side for a photo: the persons at a size they had in the training data.
+    """SNet's long side for a photo: at least the fixed rule, more when the persons are small.
 
-    The training views are ``R`` pixels square (``info["trained_resolution"]``), framed from
-    full body to head and shoulders, their persons spanning from ``lo`` (the 10th percentile
-    of ``info["person_height_fraction"]``, the union mask's bounding box over the frame's
-    height) to all of the frame's height. A photo whose persons span ``p >= lo`` of its height
-    is framed like a training view and gets its height at ``R``; one with smaller persons (a
-    street, a wide group) is resized less, so that its persons are ``R * lo`` pixels tall, the
-    smallest size SNet saw often. Never above the photo's own size or
-    :data:`MAX_STRUCTURE_SIDE`. Models without the record use the fixed rule.
+    The fixed rule is :data:`STRUCTURE_FACTOR` times the training resolution ``R``
+    (``info["trained_resolution"]``). The model also records how tall its training persons
+    were (``info["person_height_fraction"]``: the union mask's bounding box over the frame's
+    height, percentiles); when the photo's persons span less than the 10th percentile ``lo``
+    of that, SNet runs large enough for them to be ``R * lo`` pixels tall, the smallest size
+    it saw often, if that is above the fixed rule (a street, a wide group). Never above the
+    photo's own size or :data:`MAX_STRUCTURE_SIDE`.
+
+    Matching the persons' height alone (a photo framed like a training view at ``R``) was
+    measured against the fixed rule on held-out photos rendered at 512 and 1024 px: better on
+    head-and-shoulders views, worse on full-body ones and overall (docs/training.md), so it
+    only ever enlarges.
 
     Args:
         mask: ``(H, W)`` bool, the persons.
         info: SNet's model description.
     """
     rows, cols = mask.shape
+    side = int(round(info["trained_resolution"] * STRUCTURE_FACTOR))
     fractions = info.get("person_height_fraction")
-    if not fractions or not mask.any():
-        side = int(round(info["trained_resolution"] * STRUCTURE_FACTOR))
-    else:
+    if fractions and mask.any():
         extent = np.flatnonzero(mask.any(axis=1))
         p = (extent[-1] - extent[0] + 1) / rows
-        side = int(round(max(rows, cols) * info["trained_resolution"] / rows * max(1.0, fractions["p10"] / p)))
+        if p < fractions["p10"]:
+            side = max(side, int(round(max(rows, cols) * info["trained_resolution"] / rows * fractions["p10"] / p)))
     return max(16, min(side, max(rows, cols), MAX_STRUCTURE_SIDE))
 
 

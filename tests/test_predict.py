@@ -172,42 +172,41 @@ SHIPPED = Path(__file__).resolve().parent / "data" / "shipped-model"
 
 def test_the_shipped_models_relief_is_unchanged(tmp_path):
     # The stored EXR was written by relief-predict with the v2 default model (2026-12-15):
-    # SNet at 341x256 (the persons' height rule), standing on the background, DNet at
+    # SNet at 384x288 (1.5x the training size), standing on the background, DNet at
     # 400x300, fused. Any change to reading, resizing, the networks, the fusion or the
     # export shows here; a new shipped model rewrites it.
     result = CliRunner().invoke(predict, [str(SHIPPED / "three-persons.png"), "--out", str(tmp_path), "--formats", "exr"],
                                 catch_exceptions=False)
     assert result.exit_code == 0, result.output
     report = json.loads((tmp_path / "three-persons.json").read_text())
-    assert report["used_detail"] and report["structure_size"] == [341, 256]
+    assert report["used_detail"] and report["structure_size"] == [384, 288]
     ours = read_exr(tmp_path / "three-persons.relief.exr")[0]["Y"]
     expected = read_exr(SHIPPED / "three-persons.expected.exr")[0]["Y"]
     assert np.abs(ours - expected).max() <= 1e-6 * (expected.max() - expected.min())
 
 
-def test_the_structure_size_puts_the_persons_at_their_training_size():
+def test_the_structure_size_enlarges_small_persons_to_their_training_size():
     from relief.predict import MAX_STRUCTURE_SIDE, STRUCTURE_FACTOR, structure_side
 
     info = {"trained_resolution": 256, "person_height_fraction": {"p10": 0.5, "p50": 0.75, "p90": 0.9}}
+    fixed = round(256 * STRUCTURE_FACTOR)
 
     def mask(rows, cols, top, bottom):
         m = np.zeros((rows, cols), bool)
         m[top:bottom, cols // 3: cols // 2] = True
         return m
 
-    # Framed like the training views: the photo's height goes to 256 (a 4:3 photo: long side 341).
-    assert structure_side(mask(1024, 1024, 100, 900), info) == 256
-    assert structure_side(mask(768, 1024, 100, 700), info) == 341
-    # A head-and-shoulders photo (persons cut by the frame) too.
-    assert structure_side(mask(1024, 1024, 20, 1024), info) == 256
+    # Framed like the training views, full body to head and shoulders: the fixed rule.
+    assert structure_side(mask(1024, 1024, 100, 900), info) == fixed
+    assert structure_side(mask(1024, 1024, 20, 1024), info) == fixed
     # Small persons (a fifth of the height) reach the smallest training size: 128 px tall.
-    small = mask(2000, 3000, 800, 1200)
-    side = structure_side(small, info)
-    assert side == round(3000 * 128 / 400) == 960
-    # Never above the photo's size or the cap, and models without the record keep the fixed rule.
+    assert structure_side(mask(2000, 3000, 800, 1200), info) == round(3000 * 128 / 400) == 960
+    # Persons just under the 10th percentile: never below the fixed rule.
+    assert structure_side(mask(1024, 1024, 100, 560), info) == fixed
+    # Never above the photo's size or the cap; models without the record keep the fixed rule.
     assert structure_side(mask(200, 300, 150, 170), info) == 300
     assert structure_side(mask(4000, 6000, 1000, 1100), info) == MAX_STRUCTURE_SIDE
-    assert structure_side(mask(1024, 1024, 100, 900), {"trained_resolution": 256}) == round(256 * STRUCTURE_FACTOR)
+    assert structure_side(mask(1024, 1024, 900, 1000), {"trained_resolution": 256}) == fixed
 
 
 def test_predict_relief_is_arrays_in_arrays_out():

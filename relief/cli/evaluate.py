@@ -52,7 +52,7 @@ def _photos(shards, alpha: float, limit: int):
 @click.option("--model", type=click.Path(exists=True, dir_okay=False, path_type=Path), help="Another SNet model file.")
 @click.option("--limit", type=click.IntRange(min=1), default=200, help="At most this many photos (one per view).")
 @click.option("--structure-size", type=click.IntRange(min=32, max=4096),
-              help="SNet's long side for every photo [default: relief-predict's, from the persons' height].")
+              help="SNet's long side for every photo [default: relief-predict's rule].")
 @device_option
 @verbosity_options
 def main(data, out_dir, style, model, limit, structure_size, device, quiet, verbose):
@@ -104,7 +104,7 @@ def main(data, out_dir, style, model, limit, structure_size, device, quiet, verb
     click.echo(table)
     write_bytes_atomic(out_dir / "eval.json", json.dumps({
         "data": str(data), "photos": len(rows), "model": networks.model_id,
-        "structure_size": structure_size or "from the persons' height (relief-predict's default)", "summary": summary,
+        "structure_size": structure_size or "relief-predict's rule (relief.predict.structure_side)", "summary": summary,
         "by_light_split": breakdowns["light_split"], "by_framing": breakdowns["framing"],
         "by_persons": breakdowns["persons"], "photos_by": counts,
         "global_scales": ("per scene, fitted on the other scenes' photos (leave one scene out)" if len(terms) > 1 else

@@ -182,8 +182,8 @@ def sheet_of_results(rows: list[tuple[Path, Path, Path]], out: Path) -> None:
 @click.option("--mask-dir", type=click.Path(exists=True, file_okay=False, path_type=Path),
               help=f"Folder of masks named <stem>{MASK_SUFFIX} or <stem>.png.")
 @click.option("--structure-size", type=click.IntRange(min=32, max=4096),
-              help="SNet's long side, pixels (a smaller photo runs at its own size) [default: the persons at the height "
-                   "they had in the model's training views, at most 1024].")
+              help="SNet's long side, pixels (a smaller photo runs at its own size) [default: 1.5x the model's training "
+                   "size, more for persons smaller than its training persons, at most 1024].")
 @click.option("--detail-weight", type=float, default=1.0, help="How much detail DNet adds above the structure resolution (0 to 4).")
 @click.option("--persons", "persons_text", metavar="IDS",
               help=f"Keep only these persons, by the ids of <stem>{INSTANCES_SUFFIX} (1 = leftmost), e.g. 1,3.")
