@@ -159,6 +159,9 @@ def plot(rows: list[dict], path: Path) -> None:
     figure, axes = plt.subplots(1, 2, figsize=(9, 3.4))
     scenes = [r["scenes"] for r in curve]
     axes[0].plot(scenes, [r["angular_error_deg"] for r in curve], "o-", label="snet-dome (held out)")
+    for r in curve:
+        axes[0].annotate(f"{r['samples']} samples", (r["scenes"], r["angular_error_deg"]), fontsize=7,
+                         textcoords="offset points", xytext=(0, 6), ha="center")
     axes[0].axhline(curve[0]["dome_best_angular_error_deg"], color="grey", ls="--", label="dome (best scale)")
     axes[0].axhline(curve[0]["dome_global_angular_error_deg"], color="grey", ls=":", label="dome (global scale)")
     axes[0].set_xscale("log")
@@ -166,12 +169,15 @@ def plot(rows: list[dict], path: Path) -> None:
     axes[0].set_ylabel("mean angular error (deg)")
     axes[0].legend(fontsize=7)
     axes[1].plot(scenes, [r["train_loss"] for r in curve], "o-", label="training loss")
-    axes[1].plot(scenes, [r["validation_loss"] for r in curve], "s-", label="validation loss (validation lights)")
+    axes[1].plot(scenes, [r["validation_loss"] for r in curve], "s-", label="validation loss (5 fixed scenes)")
     axes[1].set_xscale("log")
     axes[1].set_xlabel("training scenes")
     axes[1].set_ylabel("L2s")
     axes[1].legend(fontsize=7)
-    figure.suptitle(f"SNet L2s stage, {curve[0]['epochs']}-{curve[-1]['epochs']} epochs at equal samples", fontsize=9)
+    for axis in axes:
+        axis.set_xticks(scenes, [str(n) for n in scenes])
+        axis.minorticks_off()
+    figure.suptitle("SNet L2s stage at a fixed budget of about 2,000 training samples (whole epochs)", fontsize=9)
     figure.tight_layout()
     figure.savefig(path, dpi=110)
 
