@@ -69,11 +69,6 @@ class Networks:
     device: str
     model_id: dict
 
-    @property
-    def default_structure_size(self) -> int:
-        """The fixed rule: :data:`STRUCTURE_FACTOR` times SNet's training resolution."""
-        return int(round(self.snet_info["trained_resolution"] * STRUCTURE_FACTOR))
-
 
 def structure_side(mask: np.ndarray, info: dict) -> int:
     """SNet's long side for a photo: at least the fixed rule, more when the persons are small.
