@@ -93,12 +93,20 @@ def structure_side(mask: np.ndarray, info: dict) -> int:
     rows, cols = mask.shape
     side = int(round(info["trained_resolution"] * STRUCTURE_FACTOR))
     fractions = info.get("person_height_fraction")
-    if fractions and mask.any():
-        extent = np.flatnonzero(mask.any(axis=1))
-        p = (extent[-1] - extent[0] + 1) / rows
-        if p < fractions["p10"]:
-            side = max(side, int(round(max(rows, cols) * info["trained_resolution"] / rows * fractions["p10"] / p)))
+    p = person_height_fraction(mask)
+    if fractions and p is not None and p < fractions["p10"]:
+        side = max(side, int(round(max(rows, cols) * info["trained_resolution"] / rows * fractions["p10"] / p)))
     return max(16, min(side, max(rows, cols), MAX_STRUCTURE_SIDE))
+
+
+def person_height_fraction(mask: np.ndarray) -> float | None:
+    """The persons' height over the frame's: the ``(H, W)`` mask's bounding box rows / H (None if empty).
+
+    The one measure of person size, for the training views (recorded with each model) and
+    for the photos :func:`structure_side` sizes.
+    """
+    extent = np.flatnonzero(np.asarray(mask, dtype=bool).any(axis=1))
+    return (extent[-1] - extent[0] + 1) / mask.shape[0] if extent.size else None
 
 
 def load_networks(*, style: str = "l2", model: str | Path | None = None, detail_model: str | Path | None = None,

@@ -71,6 +71,7 @@ def person_heights(shards: list[Path], limit: int = 400) -> dict:
     the persons' height as a fraction of the frame's (the bounding box of the union mask)}``
     over up to ``limit`` views spread evenly over ``shards``.
     """
+    from relief.predict import person_height_fraction
     from relief.shards import _decode_png
 
     total = sum(len(read_index(shard)["samples"]) for shard in shards)
@@ -82,10 +83,10 @@ def person_heights(shards: list[Path], limit: int = 400) -> dict:
             if (number - 1) % step or "mask.png" not in members:
                 continue
             mask = _decode_png(members["mask.png"]) > 0
-            extent = np.flatnonzero(mask.any(axis=1))
-            if extent.size:
+            fraction = person_height_fraction(mask)
+            if fraction is not None:
                 rows = mask.shape[0]
-                fractions.append((extent[-1] - extent[0] + 1) / rows)
+                fractions.append(fraction)
     if not fractions:
         raise ValueError(f"no person masks in {[str(s) for s in shards]}")
     p10, p50, p90 = np.percentile(fractions, [10, 50, 90])

@@ -86,6 +86,7 @@ class Run:
     device: str
     progress: bool
     writer: object | None
+    person_heights: dict | None = None  # of the training views, measured at the first export
 
 
 @dataclass
@@ -211,9 +212,7 @@ def _end_epoch(run: Run, current: StageRun) -> None:
     state.step_in_epoch = 0
     if run.writer is not None:
         run.writer.add_scalar(f"{current.stage.name}/validation_loss", val, state.step)
-        with open(run.run_dir / "train-log.jsonl", "a") as log:
-            log.write(json.dumps({"stage": current.stage.name, "step": state.step, "epoch": state.epoch,
-                                  "validation_loss": val}) + "\n")
+        _append_log(run, {"stage": current.stage.name, "step": state.step, "epoch": state.epoch, "validation_loss": val})
     if val < state.best:
         state.best, state.bad_epochs = val, 0
         if run.rank == 0:
@@ -235,9 +234,7 @@ def _log_step(run: Run, current: StageRun, loss: float, seconds: float, batch) -
     if run.writer is None:
         return
     config, state, name = run.config, current.state, current.stage.name
-    with open(run.run_dir / "train-log.jsonl", "a") as log:
-        log.write(json.dumps({"stage": name, "step": state.step, "epoch": state.epoch, "loss": loss,
-                              "corrupt": state.corrupt}) + "\n")
+    _append_log(run, {"stage": name, "step": state.step, "epoch": state.epoch, "loss": loss, "corrupt": state.corrupt})
     writer = run.writer
     writer.add_scalar(f"{name}/loss_{current.stage.loss}", loss, state.step)
     writer.add_scalar(f"{name}/lr", current.optimizer.param_groups[0]["lr"], state.step)
@@ -247,12 +244,20 @@ def _log_step(run: Run, current: StageRun, loss: float, seconds: float, batch) -
         _log_images(writer, current.stage, *batch, current.network, config, state.step)
 
 
+def _append_log(run: Run, entry: dict) -> None:
+    """One line of ``train-log.jsonl``: a logged step (``loss``) or an epoch's ``validation_loss``."""
+    with open(run.run_dir / "train-log.jsonl", "a") as log:
+        log.write(json.dumps(entry) + "\n")
+
+
 def _export(run: Run, current: StageRun) -> None:
     """Write the stage's best weights as a model file (rank 0), then wait for every process."""
     stage, state, config = current.stage, current.state, run.config
     if run.rank == 0:
         load_checkpoint(current.folder / "best.safetensors", current.model, None)
-        heights = person_heights(run.split.train_shards)
+        if run.person_heights is None:
+            run.person_heights = person_heights(run.split.train_shards)
+        heights = run.person_heights
         info = {
             "stage": stage.name, "style": stage.style,
             "loss": stage.loss, "loss_params": asdict(config.loss), "input": "masked photo RGB in [0, 1] + mask" + (" + its dome" if needs_dome(current.model) else ""),
