@@ -17,7 +17,15 @@ of whom two predicted persons each cover 20% or more), seconds per photo. Goals:
 and mean IoU 0.90 on set 1, 85% found on set 2, at most 0.5 s per photo. The previous
 method (IterativePoseSegmenter) runs beside the new one in the same run.
 
+3. Held-out lights (``--heldout``, default data/v2-heldout): every view of other scenes
+   rendered under the validation lights only, whose backgrounds (HDRIs) neither the
+   training data of the person network nor sets 1 and 2 show.
+
+Sets 1 and 2 come from the first 80 shards; the person network trains on the later ones
+(``python -m train.person_data --first 80``), scored with ``--person-net``.
+
     python benchmarks/masks.py [--data DIR] [--scenes 80] [--photos 240] [--crowded 60] [--seed 0]
+                               [--heldout DIR] [--person-net runs/person-net/person-net.safetensors]
 """
 
 from __future__ import annotations
@@ -35,21 +43,21 @@ from PIL import Image  # noqa: E402
 
 from relief.persons import IterativePoseSegmenter, PersonSegmenter  # noqa: E402
 from relief.shards import iter_samples, list_shards  # noqa: E402
+from train.crowds import MIN_SHARE, composite, cutouts_and_backgrounds  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SIDE = 1024
-MIN_SHARE = 0.0005
 
 
-def rendered_set(shards: list[Path], count: int) -> list[tuple[np.ndarray, np.ndarray, str]]:
-    """(rgb float32 (S, S, 3), instance ids (S, S) uint8, framing) for every 4th view."""
+def rendered_set(shards: list[Path], count: int, every: int = 4) -> list[tuple[np.ndarray, np.ndarray, str]]:
+    """(rgb float32 (S, S, 3), instance ids (S, S) uint8, framing) for every ``every``-th view."""
     photos = []
     for shard in shards:
         for sample in iter_samples(shard):
             view = int(sample.meta.get("view", 0))
-            if view % 4:
+            if view % every:
                 continue
-            rgb = sample.photos[(view // 4) % len(sample.photos)]
+            rgb = sample.photos[(view // every) % len(sample.photos)]
             framing = (sample.meta.get("camera") or {}).get("framing", "?")
             photos.append((_up(rgb), _up_ids(sample.mask), framing))
             if len(photos) >= count:
@@ -58,42 +66,10 @@ def rendered_set(shards: list[Path], count: int) -> list[tuple[np.ndarray, np.nd
 
 
 def crowded_set(shards: list[Path], count: int, seed: int) -> list[tuple[np.ndarray, np.ndarray, str]]:
-    """Composites of 4-8 rendered persons (see the module doc)."""
+    """Composites of 4-8 rendered persons (``train.crowds``)."""
     rng = np.random.default_rng(seed)
-    cutouts, backgrounds = [], []
-    for shard in shards:
-        for sample in iter_samples(shard):
-            if int(sample.meta.get("view", 0)) % 5:
-                continue
-            photo = sample.photos[0]
-            backgrounds.append((photo, sample.mask))
-            for k in np.unique(sample.mask)[1:]:
-                person = sample.mask == k
-                if person.sum() < 150:
-                    continue
-                rows, cols = np.nonzero(person)
-                box = (rows.min(), rows.max() + 1, cols.min(), cols.max() + 1)
-                cutouts.append((photo[box[0]:box[1], box[2]:box[3]], person[box[0]:box[1], box[2]:box[3]]))
-    composites = []
-    for _ in range(count):
-        photo, mask = backgrounds[rng.integers(len(backgrounds))]
-        rgb, ids = _up(photo), _up_ids(mask)
-        next_id = int(ids.max()) + 1
-        while len(set(np.unique(ids)) - {0}) < rng.integers(4, 9):
-            pixels, person = cutouts[rng.integers(len(cutouts))]
-            height = int(SIDE * rng.uniform(0.25, 0.7))
-            width = max(8, int(person.shape[1] * height / person.shape[0]))
-            pixels = np.asarray(Image.fromarray(pixels).resize((width, height), Image.Resampling.BILINEAR),
-                                np.float32) / 255
-            person = np.asarray(Image.fromarray(person.astype(np.uint8) * 255).resize((width, height))) > 127
-            top = int(rng.integers(max(1, SIDE - height - int(0.1 * SIDE)), SIDE - height + 1))
-            left = int(rng.integers(-width // 4, SIDE - 3 * width // 4))
-            _paste(rgb, ids, pixels, person, top, left, next_id)
-            next_id += 1
-            ids = _renumber(ids)
-            next_id = int(ids.max()) + 1
-        composites.append((rgb, ids, "crowd"))
-    return composites
+    cutouts, backgrounds = cutouts_and_backgrounds(shards)
+    return [(*composite(backgrounds, cutouts, rng, SIDE), "crowd") for _ in range(count)]
 
 
 def score(truth: np.ndarray, predicted: np.ndarray) -> dict:
@@ -149,25 +125,6 @@ def _up_ids(ids: np.ndarray) -> np.ndarray:
     return np.array(Image.fromarray(ids).resize((SIDE, SIDE), Image.Resampling.NEAREST))
 
 
-def _paste(rgb, ids, pixels, person, top, left, new_id) -> None:
-    rows, cols = person.shape
-    r0, c0 = max(0, top), max(0, left)
-    r1, c1 = min(SIDE, top + rows), min(SIDE, left + cols)
-    if r1 <= r0 or c1 <= c0:
-        return
-    region = person[r0 - top:r1 - top, c0 - left:c1 - left]
-    rgb[r0:r1, c0:c1][region] = pixels[r0 - top:r1 - top, c0 - left:c1 - left][region]
-    ids[r0:r1, c0:c1][region] = new_id
-
-
-def _renumber(ids: np.ndarray) -> np.ndarray:
-    """Ids of the persons still visible (at the counting threshold), 1..n."""
-    out = np.zeros_like(ids)
-    for new, k in enumerate([k for k in np.unique(ids)[1:] if (ids == k).mean() >= MIN_SHARE], start=1):
-        out[ids == k] = new
-    return out
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=ROOT / "data" / "v2-256")
@@ -176,18 +133,37 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--scenes", type=int, default=80,
                         help="use the first N shards only, so that a growing dataset gives the same photos")
+    parser.add_argument("--heldout", type=Path, default=ROOT / "data" / "v2-heldout",
+                        help="a shard folder of other scenes under the validation lights (every view is scored)")
+    parser.add_argument("--person-net", type=Path, default=None,
+                        help="also score the detectors refined by this person network (python -m train.person_net)")
+    parser.add_argument("--network-sides", type=int, nargs="+", default=[256],
+                        help="the person network's long side(s) to score, pixels")
     args = parser.parse_args()
     shards = list_shards(args.data)[:args.scenes]
     rendered = rendered_set(shards, args.photos)
     crowded = crowded_set(shards, args.crowded, args.seed)
+    sets = [("rendered", rendered), ("crowded", crowded)]
+    if args.heldout is not None and list_shards(args.heldout):
+        heldout = rendered_set(list_shards(args.heldout), 1000, every=1)
+        sets.append(("held-out lights", heldout))
+        print(f"held-out set: {len(heldout)} photos of {args.heldout} (other scenes, validation lights only)")
     framings = {}
     for _, _, framing in rendered:
         framings[framing] = framings.get(framing, 0) + 1
     print(f"machine: {os.cpu_count()} cores; {len(rendered)} rendered photos from {len(shards)} shards of {args.data} ({framings}), "
           f"{len(crowded)} crowded composites; all at {SIDE} px")
-    goals = {"rendered": "goal: found >= 95%, IoU >= 0.90", "crowded": "goal: found >= 85%"}
-    for name, method in (("new (detection first)", PersonSegmenter()), ("old (iterative pose)", IterativePoseSegmenter())):
-        for label, photos in (("rendered", rendered), ("crowded", crowded)):
+    goals = {"rendered": "goal: found >= 95%, IoU >= 0.90", "crowded": "goal: found >= 85%",
+             "held-out lights": "no goal: backgrounds the person network never saw"}
+    methods = [("new (detection first)", PersonSegmenter)]
+    if args.person_net is not None:
+        methods += [(f"detection first + person network at {side} px",
+                     lambda side=side: PersonSegmenter(network=args.person_net, network_side=side))
+                    for side in args.network_sides]
+    methods += [("old (iterative pose)", IterativePoseSegmenter)]
+    for name, make in methods:
+        method = make()
+        for label, photos in sets:
             r = run(method, photos)
             print(f"{name}, {label}: {r['photos']} photos, {r['persons']} persons: found {100 * r['found']:.1f}%, "
                   f"mean instance IoU {r['iou']:.3f}, merged {r['merged']}, split {r['split']}, "

@@ -3,9 +3,9 @@
 :class:`PersonSegmenter` (the default) finds person candidates first, with the offline
 detectors mediapipe 0.10.21 and OpenCV ship: mediapipe's full-range face detector (many
 faces, small ones too), OpenCV's HOG people detector (upright full bodies, weights built
-in), and the pose model's own person detector run on the whole photo and on three
+in), and the pose model's own person detector run on the whole photo, on three
 overlapping vertical windows (groups stand side by side; each window yields its most
-prominent person). Each candidate's crop goes through the pose model with segmentation; a
+prominent person) and on a 3x2 grid of overlapping tiles (small persons: a street). Each candidate's crop goes through the pose model with segmentation; a
 candidate counts when at least two of its head and torso landmarks (nose, shoulders, hips)
 fall on its segmentation. The same person found twice (landmark boxes overlapping by
 half, or shared landmarks within a fifth of its size) is kept once. The union of the segmentations is then split between the persons by
@@ -15,6 +15,11 @@ chance: regions of mediapipe's selfie segmentation that no found person covers a
 again by the pose model with the found persons painted out, and what it still cannot place,
 if large and sure (a close-up seen from the side or the back, a body cut by the frame),
 becomes a person of its own.
+
+Optionally (``network=``), a person network of our own (:mod:`relief.person_net`, trained
+on the rendered data's exact instance masks) redraws the persons from the photo and what
+the detectors found. It is off by default: the one trained here lost to the detectors
+alone on rendered photos and was worse on real ones (docs/benchmarks.md).
 
 Measured against the previous method and these choices in ``benchmarks/masks.py``
 (results in docs/benchmarks.md).
@@ -29,13 +34,16 @@ left to right by their centres).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from relief.logs import third_party_quiet
 
 DETECTION_SIDE = 768  # photos are searched at about this long side
-HOG_SIDE = 640  # HOG runs on a smaller copy: its cost grows with the pixels
+HOG_SIDE = 480  # HOG runs on a smaller copy (its cost grows with the pixels); the tiles find the small persons
+TILES = (3, 2)  # columns, rows of overlapping tiles, each searched for its most prominent person
+TILE_OVERLAP = 0.25  # each tile reaches this share of a tile into its neighbours
 CROP_SIDE = 384  # each candidate crop is segmented at about this long side
 MAX_PERSONS = 12
 MIN_PERSON_SHARE = 0.0004  # outlines smaller than this share of the photo are dropped
@@ -101,7 +109,10 @@ class Person:
 class PersonSegmenter:
     """Detection-first instance masks (see the module doc); models load once."""
 
-    def __init__(self, *, verbose: bool = False):
+    def __init__(self, *, verbose: bool = False, network: str | Path | None = None, network_side: int = 256):
+        """``network``: a person network's model file (:mod:`relief.person_net`) to redraw
+        the detectors' persons with, or None (the default: the one trained here lost to the
+        detectors alone, see docs/benchmarks.md); ``network_side``: its long side, pixels."""
         import cv2
 
         mp = _load_mediapipe()
@@ -114,13 +125,29 @@ class PersonSegmenter:
             self._selfie = mp.solutions.selfie_segmentation.SelfieSegmentation(model_selection=0)
         self._hog = cv2.HOGDescriptor()
         self._hog.setSVMDetector(cv2.HOGDescriptor_getDefaultPeopleDetector())
+        self._network, self._network_side = None, network_side
+        if network is not None:
+            from relief import person_net
+
+            self._network = person_net.load(network)[0]
 
     def instances(self, rgb: np.ndarray) -> np.ndarray:
         """``(H, W, 3)`` float RGB in [0, 1] -> ``(H, W)`` uint8 instance mask."""
+        labels, probability = self.detect(rgb)
+        if self._network is not None:
+            from relief import person_net
+
+            labels = person_net.instances(self._network, rgb, probability, labels, self._network_side)
+        return _number(labels, rgb.shape[:2])
+
+    def detect(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The detectors' persons on the working copy (long side ``DETECTION_SIDE``): instance
+        ids ``(h, w)`` uint8 (not yet numbered or cleaned of fragments) and the person
+        probability ``(h, w)`` float32 in [0, 1] they rest on."""
         work, _ = _working_copy(rgb, DETECTION_SIDE)
         persons: list[Person] = []
         for candidate in self._candidates(work):
-            self._add(persons, self._person_in(work, candidate.box))
+            self._add(persons, self._person_in(work, candidate.box, whole=candidate.source == "tile"))
         with third_party_quiet(self._verbose):
             selfie = self._selfie.process(work).segmentation_mask
         rows, cols = work.shape[:2]
@@ -134,23 +161,30 @@ class PersonSegmenter:
                 self._add(persons, self._person_in(_paint_out(work, found), box, free=~found))
                 if len(persons) > before:
                     labels = _partition(persons, self._bones, (rows, cols))
-            self._add_close_ups(selfie, labels)
-        return _number(labels, rgb.shape[:2])
+        probability = np.max([person.probability for person in persons], axis=0) if persons \
+            else np.zeros((rows, cols), np.float32)
+        if selfie is not None:
+            close_up = self._add_close_ups(selfie, labels)
+            probability = np.where(close_up, selfie, probability)
+        return labels, probability.astype(np.float32)
 
     @staticmethod
-    def _add_close_ups(probability: np.ndarray, labels: np.ndarray) -> None:
+    def _add_close_ups(probability: np.ndarray, labels: np.ndarray) -> np.ndarray:
         """Persons the pose model cannot place (close-ups seen from the side or the back,
         bodies cut by the frame): large regions of the selfie segmentation that no found
-        person covers become persons of their own, in place."""
+        person covers become persons of their own, in place. Returns where they were added."""
         from scipy.ndimage import label
 
         regions, count = label((probability > 0.5) & (labels == 0))
+        added = np.zeros(labels.shape, bool)
         next_id = int(labels.max()) + 1
         for index in range(1, count + 1):
             region = regions == index
             if region.mean() >= CLOSE_UP_SHARE and probability[region].mean() >= CLOSE_UP_CONFIDENCE and next_id < 255:
                 labels[region] = next_id
+                added |= region
                 next_id += 1
+        return added
 
     def segment(self, rgb: np.ndarray) -> tuple[np.ndarray, int]:
         """The binary mask of all persons and their count (for callers that want no ids)."""
@@ -171,6 +205,14 @@ class PersonSegmenter:
         # groups stand side by side.
         for left in (0.0, 0.3, 0.6):
             candidates.append(Candidate(_clip((left * cols, 0, (left + 0.4) * cols, rows), cols, rows), "window"))
+        # Tiles: a person a tenth of the photo tall is too small for the pose model's
+        # detector in the whole photo or a window, but not in a tile (streets, wide groups).
+        width, height = cols / TILES[0], rows / TILES[1]
+        for i in range(TILES[0]):
+            for j in range(TILES[1]):
+                box = ((i - TILE_OVERLAP) * width, (j - TILE_OVERLAP) * height,
+                       (i + 1 + TILE_OVERLAP) * width, (j + 1 + TILE_OVERLAP) * height)
+                candidates.append(Candidate(_clip(box, cols, rows), "tile"))
         small, factor = _working_copy(work.astype(np.float32) / 255.0, HOG_SIDE)
         boxes, weights = self._hog.detectMultiScale(small, winStride=(8, 8), padding=(8, 8), scale=1.05)
         for (x, y, w, h), weight in zip(boxes, np.ravel(weights)):
@@ -180,8 +222,10 @@ class PersonSegmenter:
             candidates.append(Candidate(_clip((x - 0.25 * w, y - 0.1 * h, x + 1.25 * w, y + 1.1 * h), cols, rows), "hog"))
         return candidates
 
-    def _person_in(self, work: np.ndarray, box, free: np.ndarray | None = None) -> Person | None:
-        """The person the pose model finds in ``box`` of the working copy, or None."""
+    def _person_in(self, work: np.ndarray, box, free: np.ndarray | None = None, whole: bool = False) -> Person | None:
+        """The person the pose model finds in ``box`` of the working copy, or None. With
+        ``whole``, a person whose outline reaches an edge of the box inside the photo is
+        refused: it is a part of someone larger, whom the other candidates find whole."""
         x0, y0, x1, y1 = box
         crop = work[y0:y1, x0:x1]
         if min(crop.shape[:2]) < 16:
@@ -195,6 +239,8 @@ class PersonSegmenter:
         probability = _resize(result.segmentation_mask.astype(np.float32), cols, rows)
         if free is not None:
             probability = np.where(free[y0:y1, x0:x1], probability, 0.0)
+        if whole and _reaches_inner_edge(probability > 0.5, box, work.shape[:2]):
+            return None
         points, indices = [], []
         for index, point in enumerate(result.pose_landmarks.landmark):
             if point.visibility >= 0.5 and 0 <= point.x < 1 and 0 <= point.y < 1 and \
@@ -312,6 +358,14 @@ def _anchored(segmentation: np.ndarray, landmarks, free: np.ndarray | None) -> n
     if anchored < 2:
         return None
     return np.isin(regions, list(keep))
+
+
+def _reaches_inner_edge(outline: np.ndarray, box, shape: tuple[int, int], margin: int = 2) -> bool:
+    """Whether a crop's ``outline`` touches an edge of its ``box`` that is not the photo's."""
+    x0, y0, x1, y1 = box
+    rows, cols = shape
+    return bool((x0 > 0 and outline[:, :margin].any()) or (y0 > 0 and outline[:margin].any())
+                or (x1 < cols and outline[:, -margin:].any()) or (y1 < rows and outline[-margin:].any()))
 
 
 def _paint_out(work: np.ndarray, found: np.ndarray) -> np.ndarray:
