@@ -111,3 +111,13 @@ def test_bad_model_files_are_refused_by_name(tmp_path):
     description.write_text(json.dumps({**json.loads(description.read_text()), "format": "other"}))
     with pytest.raises(ValueError, match="person-net.json: not a photo2relief-person-net"):
         person_net.load(tmp_path / "person-net.safetensors")
+
+
+def test_training_leaves_torchs_thread_count_as_it_was(tmp_path):
+    data = tmp_path / "data"
+    data.mkdir()
+    _tiny_data(data, count=2)
+    before = torch.get_num_threads()
+    train(PersonNetConfig(data=str(data), out=str(tmp_path / "run"), steps=1, batch=1, val_every=2,
+                          threads=1 if before != 1 else 2))
+    assert torch.get_num_threads() == before

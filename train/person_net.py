@@ -127,8 +127,17 @@ def validate(network: PersonNet, arrays: dict[str, np.ndarray], config: PersonNe
 
 def train(config: PersonNetConfig, *, stop_at: int | None = None) -> Path | None:
     """Train (or resume) a run; returns the exported model, or None when ``stop_at`` (a step
-    count, for tests of resuming) ended it early after that step's checkpoint."""
+    count, for tests of resuming) ended it early after that step's checkpoint. Torch's
+    thread count is the config's during the run and restored after it."""
+    threads = torch.get_num_threads()
     torch.set_num_threads(config.threads)
+    try:
+        return _train(config, stop_at)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _train(config: PersonNetConfig, stop_at: int | None) -> Path | None:
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.json").write_text(json.dumps(asdict(config), indent=1))
