@@ -5,11 +5,13 @@ detectors mediapipe 0.10.21 and OpenCV ship: mediapipe's full-range face detecto
 faces, small ones too), OpenCV's HOG people detector (upright full bodies, weights built
 in), and the pose model's own person detector run on the whole photo, on three
 overlapping vertical windows (groups stand side by side; each window yields its most
-prominent person) and on a 3x2 grid of overlapping tiles (small persons: a street). Each candidate's crop goes through the pose model with segmentation; a
-candidate counts when at least two of its head and torso landmarks (nose, shoulders, hips)
-fall on its segmentation. The same person found twice (landmark boxes overlapping by
-half, or shared landmarks within a fifth of its size) is kept once. The union of the segmentations is then split between the persons by
-nearest skeleton (their landmarks joined by mediapipe's bones), which separates touching
+prominent person) and on a 3x2 grid of overlapping tiles (small persons: a street).
+Each candidate's crop goes through the pose model with segmentation; a candidate counts
+when at least two of its head and torso landmarks (nose, shoulders, hips) fall on its
+segmentation, and a tile's candidate only when its outline stays off the tile's inner
+edges (else it is part of someone larger). The same person found twice (landmark boxes
+overlapping by half, or shared landmarks within a fifth of its size) is kept once. The
+union of the segmentations is then split between the persons by nearest skeleton (their landmarks joined by mediapipe's bones), which separates touching
 persons whose segmentations run into one another. Persons no detector found get one more
 chance: regions of mediapipe's selfie segmentation that no found person covers are searched
 again by the pose model with the found persons painted out, and what it still cannot place,

@@ -44,7 +44,6 @@ class PersonNetConfig:
     prior_drop: float = 0.1  # share of items with no detector input at all
     person_drop: float = 0.2  # chance that each detector person is left out (a detector miss)
     threads: int = 2
-    init_from: str | None = None  # a person-net model whose weights start the run (a second, warm-restarted run)
 
 
 def load_arrays(files: list[Path]) -> dict[str, np.ndarray]:
@@ -150,10 +149,6 @@ def _train(config: PersonNetConfig, stop_at: int | None) -> Path | None:
     print(f"{len(train_arrays['rgb'])} training and {len(val_arrays['rgb'])} validation photos", flush=True)
     torch.manual_seed(config.seed)
     network = PersonNet(WIDTHS)
-    if config.init_from:
-        from safetensors.torch import load_file
-
-        network.load_state_dict(load_file(str(Path(config.init_from).with_suffix(".safetensors"))))
     optimizer = torch.optim.AdamW(network.parameters(), lr=config.lr, weight_decay=1e-4)
     checkpoint = out / "checkpoint.safetensors"
     step = 0
@@ -203,7 +198,6 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=PersonNetConfig.batch)
     parser.add_argument("--lr", type=float, default=PersonNetConfig.lr)
     parser.add_argument("--seed", type=int, default=PersonNetConfig.seed)
-    parser.add_argument("--init-from", default=None, help="a person-net .safetensors to start from")
     args = parser.parse_args()
     print(train(PersonNetConfig(**vars(args))))
 
