@@ -27,13 +27,11 @@ import sys
 import time
 from pathlib import Path
 
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+import numpy as np
+import torch
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-
-from relief.networks import VARIANTS, build_network  # noqa: E402
-from relief.shards import list_shards, read_index  # noqa: E402
+from relief.networks import VARIANTS, build_network
+from relief.shards import list_shards, read_index
 
 BIN = Path(sys.executable).parent
 

@@ -1,10 +1,8 @@
 """A contact sheet of the automatic person masks on photos: each person tinted in its own
-colour, one column per method (detection first, the previous iterative pose method, and
-with ``--person-net`` the detectors refined by a person network). Prints the persons each
-finds and its seconds per photo.
+colour, one column per method (detection first and the previous iterative pose method).
+Prints the persons each finds and its seconds per photo.
 
     python benchmarks/mask_sheet.py examples/photos [MORE PHOTOS OR FOLDERS] --out docs/images/masks-examples.png
-                                    [--person-net runs/person-net/person-net.safetensors]
 """
 
 from __future__ import annotations
@@ -14,13 +12,12 @@ import sys
 import time
 from pathlib import Path
 
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-from relief.persons import IterativePoseSegmenter, PersonSegmenter  # noqa: E402
-from relief.photos import read_photo  # noqa: E402
-from relief.sheets import contact_sheet  # noqa: E402
+from old_masks import IterativePoseSegmenter
+from relief.persons import PersonSegmenter
+from relief.photos import read_photo
+from relief.sheets import contact_sheet
 
 COLOURS = np.array([(230, 25, 75), (60, 180, 75), (255, 225, 25), (0, 130, 200), (245, 130, 48), (145, 30, 180),
                     (70, 240, 240), (240, 50, 230), (210, 245, 60), (250, 190, 212), (0, 128, 128), (170, 110, 40)])
@@ -40,15 +37,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("photos", nargs="+", type=Path)
     parser.add_argument("--out", type=Path, required=True)
-    parser.add_argument("--person-net", type=Path, default=None, help="a person network to show as well")
     parser.add_argument("--cell", type=int, default=320, help="the tile's long side, pixels")
     args = parser.parse_args()
     files = []
     for path in args.photos:
         files += sorted(p for p in path.iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg")) if path.is_dir() else [path]
     methods = [("detection first", PersonSegmenter()), ("previous: iterative pose", IterativePoseSegmenter())]
-    if args.person_net is not None:
-        methods.append(("with the person network", PersonSegmenter(network=args.person_net)))
     rows, labels = [], []
     for file in files:
         rgb = read_photo(file).rgb

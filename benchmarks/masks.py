@@ -18,14 +18,14 @@ and mean IoU 0.90 on set 1, 85% found on set 2, at most 0.5 s per photo. The pre
 method (IterativePoseSegmenter) runs beside the new one in the same run.
 
 3. Held-out lights (``--heldout``, default data/v2-heldout): every view of other scenes
-   rendered under the validation lights only, whose backgrounds (HDRIs) neither the
-   training data of the person network nor sets 1 and 2 show.
+   rendered under the validation lights only, whose backgrounds (HDRIs) sets 1 and 2 do
+   not show.
 
-Sets 1 and 2 come from the first 80 shards; the person network trains on the later ones
-(``python -m train.person_data --first 80``), scored with ``--person-net``.
+Sets 1 and 2 come from the first 80 shards. (A person network of our own, trained on the
+later ones and scored here once, lost to the detectors alone: docs/training.md.)
 
     python benchmarks/masks.py [--data DIR] [--scenes 80] [--photos 240] [--crowded 60] [--seed 0]
-                               [--heldout DIR] [--person-net runs/person-net/person-net.safetensors]
+                               [--heldout DIR]
 """
 
 from __future__ import annotations
@@ -36,14 +36,13 @@ import sys
 import time
 from pathlib import Path
 
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+import numpy as np
+from PIL import Image
 
-import numpy as np  # noqa: E402
-from PIL import Image  # noqa: E402
-
-from relief.persons import IterativePoseSegmenter, PersonSegmenter  # noqa: E402
-from relief.shards import iter_samples, list_shards  # noqa: E402
-from train.crowds import MIN_SHARE, composite, cutouts_and_backgrounds  # noqa: E402
+from old_masks import IterativePoseSegmenter
+from relief.persons import PersonSegmenter
+from relief.shards import iter_samples, list_shards
+from train.crowds import MIN_SHARE, composite, cutouts_and_backgrounds
 
 ROOT = Path(__file__).resolve().parents[1]
 SIDE = 1024
@@ -135,10 +134,6 @@ def main() -> None:
                         help="use the first N shards only, so that a growing dataset gives the same photos")
     parser.add_argument("--heldout", type=Path, default=ROOT / "data" / "v2-heldout",
                         help="a shard folder of other scenes under the validation lights (every view is scored)")
-    parser.add_argument("--person-net", type=Path, default=None,
-                        help="also score the detectors refined by this person network (python -m train.person_net)")
-    parser.add_argument("--network-sides", type=int, nargs="+", default=[256],
-                        help="the person network's long side(s) to score, pixels")
     args = parser.parse_args()
     shards = list_shards(args.data)[:args.scenes]
     rendered = rendered_set(shards, args.photos)
@@ -154,13 +149,8 @@ def main() -> None:
     print(f"machine: {os.cpu_count()} cores; {len(rendered)} rendered photos from {len(shards)} shards of {args.data} ({framings}), "
           f"{len(crowded)} crowded composites; all at {SIDE} px")
     goals = {"rendered": "goal: found >= 95%, IoU >= 0.90", "crowded": "goal: found >= 85%",
-             "held-out lights": "no goal: backgrounds the person network never saw"}
-    methods = [("new (detection first)", PersonSegmenter)]
-    if args.person_net is not None:
-        methods += [(f"detection first + person network at {side} px",
-                     lambda side=side: PersonSegmenter(network=args.person_net, network_side=side))
-                    for side in args.network_sides]
-    methods += [("old (iterative pose)", IterativePoseSegmenter)]
+             "held-out lights": "no goal: backgrounds sets 1 and 2 never show"}
+    methods = [("new (detection first)", PersonSegmenter), ("old (iterative pose)", IterativePoseSegmenter)]
     for name, make in methods:
         method = make()
         for label, photos in sets:

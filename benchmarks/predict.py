@@ -29,17 +29,13 @@ import tempfile
 import time
 from pathlib import Path
 
-# Run as a script, this file's folder leads sys.path and its neighbour datagen.py would
-# shadow the datagen package; drop that entry before importing anything.
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+import numpy as np
+from PIL import Image
 
-import numpy as np  # noqa: E402
-from PIL import Image  # noqa: E402
-
-from relief.export import ExportOptions  # noqa: E402
-from relief.persons import PersonSegmenter  # noqa: E402
-from relief.cli.predict import PhotoRunner  # noqa: E402
-from relief.predict import PredictConfig  # noqa: E402
+from relief.export import ExportOptions
+from relief.persons import PersonSegmenter
+from relief.pipeline import PhotoRunner
+from relief.predict import PredictConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 

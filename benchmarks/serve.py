@@ -5,7 +5,7 @@ chromium and chromium-driver): a warm-up photo first (the networks and the mask 
 on the first one), then examples/photos/grace_hopper.jpg resized to 1024 px on its long side,
 three times; the median time from choosing the file to the mesh on the canvas. Beside it, in
 the same run, relief-predict's own time for that photo in the same process family
-(``PhotoRunner.run`` with the server's formats) as the reference.
+(``relief.pipeline.PhotoRunner.run`` with the server's formats) as the reference.
 
     python benchmarks/serve.py
 """
@@ -17,19 +17,19 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
-
-from PIL import Image  # noqa: E402
+from PIL import Image
 
 ROOT = Path(__file__).resolve().parents[1]
+# The browser harness is the web app's test's (tests/browser.py).
+sys.path.insert(0, str(ROOT / "tests"))
 
 
 def main() -> None:
-    from relief.cli.predict import PhotoRunner
+    from browser import headless_chromium, open_page, start_server, upload_and_wait
     from relief.export import ExportOptions
+    from relief.pipeline import PhotoRunner
     from relief.predict import PredictConfig
     from relief.serve.app import SERVED_FORMATS
-    from relief.serve.drive import headless_chromium, open_page, start_server, upload_and_wait
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)

@@ -1,6 +1,6 @@
 """One scene from its number to its shard samples: sample, pose, frame, render.
 
-:class:`SceneFactory` is what ``datagen build`` and ``benchmarks/datagen.py`` both run, so the
+:class:`SceneFactory` is what ``datagen build`` and ``benchmarks/datagen_cost.py`` both run, so the
 benchmark measures the build's own code. It loads the body model and Blender once.
 """
 

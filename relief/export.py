@@ -5,7 +5,6 @@ Shared by ``relief-from-depth`` and ``relief-predict`` so both give the same fil
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -16,10 +15,13 @@ from relief.atomic import write_bytes_atomic
 from relief.core import scale_relief, shade
 from relief.io import write_grey_png, write_height_exr, write_height_png16
 from relief.mesh import DEFAULT_MAX_ERROR_MM, MESH_FORMATS, export_mesh, relief_solid, solid_size
+from relief.settings import SettingError, check, setting, settings
 
 IMAGE_FORMATS = ("exr", "png", "preview")
 # The smallest triangle budget a mesh can keep: a solid needs its sides and bottom too.
 MIN_TRIANGLES = 1000
+# The largest: about 2 GB of STL, far past what a slicer or a mill's software opens.
+MAX_TRIANGLES = 50_000_000
 # Physical sizes above this (mm) are taken for a typo.
 MAX_SIZE_MM = 10_000.0
 ALL_FORMATS = IMAGE_FORMATS + MESH_FORMATS
@@ -28,7 +30,7 @@ DEFAULT_FORMATS = ("exr", "png", "preview", "stl")
 
 @dataclass(frozen=True)
 class ExportOptions:
-    """How a relief becomes files.
+    """How a relief becomes files; each field describes itself (:mod:`relief.settings`).
 
     Attributes:
         formats: any of ``exr`` (float32 heights in mm), ``png`` (16-bit heights, 0 to the
@@ -45,47 +47,45 @@ class ExportOptions:
         light_azimuth_deg / light_elevation_deg: preview light, see :func:`relief.core.shade`.
     """
 
-    formats: tuple[str, ...] = DEFAULT_FORMATS
-    long_side_mm: float | None = 150.0
-    width_mm: float | None = None
-    relief_depth_mm: float = 5.0
-    base_mm: float = 3.0
-    polarity: str = "emboss"
-    max_triangles: int | None = 2_000_000
-    mesh_method: str = "adaptive"
-    mesh_error_mm: float = DEFAULT_MAX_ERROR_MM
-    light_azimuth_deg: float = 315.0
-    light_elevation_deg: float = 30.0
+    formats: tuple[str, ...] = setting(DEFAULT_FORMATS, kind="formats", choices=ALL_FORMATS, web=False,
+                                       help="Which files to write.")
+    long_side_mm: float | None = setting(150.0, kind="float", flag="--size-mm", label="Size (long side)", unit="mm",
+                                         low=0, low_open=True, high=MAX_SIZE_MM, optional=True,
+                                         help="Long side of the relief.")
+    width_mm: float | None = setting(None, kind="float", label="Width", unit="mm", low=0, low_open=True,
+                                     high=MAX_SIZE_MM, optional=True, instead_of="long_side_mm",
+                                     help="Width of the relief (instead of the long side).")
+    relief_depth_mm: float = setting(5.0, kind="float", flag="--depth-mm", label="Relief depth", unit="mm", low=0,
+                                     low_open=True, high=MAX_SIZE_MM, help="Relief depth.")
+    base_mm: float = setting(3.0, kind="float", label="Base", unit="mm", low=0, high=MAX_SIZE_MM,
+                             help="Base thickness under the lowest point.")
+    polarity: str = setting("emboss", kind="choice", choices=("emboss", "engrave"),
+                            help="emboss: the people stand out of the plate; engrave: they are sunk into it.")
+    max_triangles: int | None = setting(2_000_000, kind="int", label="Triangle budget", low=MIN_TRIANGLES,
+                                        high=MAX_TRIANGLES, optional=True, zero_is_none=True,
+                                        help="Triangle budget per mesh; 0 for one vertex per pixel whatever the size.")
+    mesh_method: str = setting("adaptive", kind="choice", choices=("adaptive", "grid"), label="Mesh",
+                               help="adaptive: fine triangles where the relief bends, a few large ones on the flat "
+                                    "background (within the mesh error); grid: a regular grid as fine as the "
+                                    "triangle budget allows.")
+    mesh_error_mm: float = setting(DEFAULT_MAX_ERROR_MM, kind="float", label="Mesh error", unit="mm", low=0,
+                                   low_open=True, high=MAX_SIZE_MM,
+                                   help="The adaptive mesh's largest vertical distance from the height map.")
+    light_azimuth_deg: float = setting(315.0, kind="float", flag="--light-azimuth", label="Preview light from",
+                                       unit="degrees", help="Where the preview's light comes from: clockwise from the "
+                                                            "picture's top (315: the upper left).")
+    light_elevation_deg: float = setting(30.0, kind="float", flag="--light-elevation", label="Preview light height",
+                                         unit="degrees", low=0, low_open=True, high=90,
+                                         help="Preview light height above the picture's plane.")
 
     def __post_init__(self):
-        unknown = sorted(set(self.formats) - set(ALL_FORMATS))
-        if unknown:
-            raise ValueError(f"--formats: unknown output format(s) {', '.join(unknown)}; choose from {', '.join(ALL_FORMATS)}")
-        if not self.formats:
-            raise ValueError(f"--formats names no format; choose from {', '.join(ALL_FORMATS)}")
-        if self.polarity not in ("emboss", "engrave"):
-            raise ValueError(f"polarity must be emboss or engrave, got {self.polarity!r}")
+        check(self)
+        described = {s.name: s for s in settings(self)}
         if (self.long_side_mm is None) == (self.width_mm is None):
-            raise ValueError("give exactly one of --size-mm and --width-mm")
-        for name, value in (("--size-mm", self.long_side_mm), ("--width-mm", self.width_mm)):
-            if value is not None and not (math.isfinite(value) and 0 < value <= MAX_SIZE_MM):
-                raise ValueError(f"{name} must be above 0 and at most {MAX_SIZE_MM:g} mm, got {value}")
-        if not (math.isfinite(self.relief_depth_mm) and 0 < self.relief_depth_mm <= MAX_SIZE_MM):
-            raise ValueError(f"--depth-mm must be above 0 and at most {MAX_SIZE_MM:g} mm, got {self.relief_depth_mm}")
-        if not (math.isfinite(self.base_mm) and 0 <= self.base_mm <= MAX_SIZE_MM):
-            raise ValueError(f"--base-mm must be at least 0 and at most {MAX_SIZE_MM:g} mm, got {self.base_mm}")
-        if self.max_triangles is not None and self.max_triangles < MIN_TRIANGLES:
-            raise ValueError(f"--max-triangles must be at least {MIN_TRIANGLES} (or 0 for one vertex per pixel), "
-                             f"got {self.max_triangles}")
-        if self.mesh_method not in ("grid", "adaptive"):
-            raise ValueError(f"mesh method must be grid or adaptive, got {self.mesh_method!r}")
-        if not (math.isfinite(self.mesh_error_mm) and 0 < self.mesh_error_mm <= self.relief_depth_mm):
-            raise ValueError(f"--mesh-error-mm must be above 0 and at most --depth-mm ({self.relief_depth_mm:g}), "
-                             f"got {self.mesh_error_mm}")
-        if not math.isfinite(self.light_azimuth_deg):
-            raise ValueError(f"--light-azimuth must be a finite angle, got {self.light_azimuth_deg}")
-        if not (math.isfinite(self.light_elevation_deg) and 0 < self.light_elevation_deg <= 90):
-            raise ValueError(f"--light-elevation must be above 0 and at most 90 degrees, got {self.light_elevation_deg}")
+            raise SettingError(described["long_side_mm"], "or the width must be given: exactly one of them")
+        if self.mesh_error_mm > self.relief_depth_mm:
+            raise SettingError(described["mesh_error_mm"], "must be at most the relief depth "
+                               f"({self.relief_depth_mm:g} mm)", self.mesh_error_mm)
 
 
 @dataclass

@@ -14,10 +14,10 @@ import numpy as np
 
 from relief.atomic import atomic_path
 from relief.io import InputError, read_mask
+from relief.labels import regions
 
 MASK_SUFFIX = ".mask.png"
 INSTANCES_SUFFIX = ".instances.png"
-MAX_INSTANCES = 255
 
 
 def sidecar_mask_path(photo: Path, mask_dir: Path | None) -> Path | None:
@@ -54,30 +54,6 @@ def choose_mask(photo_path: Path, rgb: np.ndarray, alpha: np.ndarray | None, *, 
     if persons == 0:
         raise InputError(f"{photo_path}: no person found; give a mask as {photo_path.stem}{MASK_SUFFIX} or use --mask-dir")
     return instances, f"automatic ({persons} person{'s' if persons > 1 else ''})"
-
-
-def regions(mask: np.ndarray) -> np.ndarray:
-    """A binary mask's connected regions as instance ids, left to right (at most 255)."""
-    from scipy.ndimage import label
-
-    labels, count = label(mask)
-    if count == 0:
-        return labels.astype(np.uint8)
-    centres = [np.nonzero(labels == k)[1].mean() for k in range(1, count + 1)]
-    order = np.zeros(count + 1, np.int64)
-    for new, old in enumerate(np.argsort(centres), start=1):
-        order[old + 1] = min(new, MAX_INSTANCES)
-    return order[labels].astype(np.uint8)
-
-
-def keep_persons(instances: np.ndarray, wanted: tuple[int, ...], photo_path: Path) -> np.ndarray:
-    """Only the persons ``wanted`` (their ids); InputError naming the photo if one is not there."""
-    found = int(instances.max())
-    missing = [k for k in wanted if not (instances == k).any()]
-    if missing:
-        raise InputError(f"{photo_path}: no person {', '.join(map(str, missing))} (found {found}: ids 1-{found}, left to "
-                         f"right, see its {INSTANCES_SUFFIX}); choose from those with --persons")
-    return np.where(np.isin(instances, wanted), instances, 0).astype(np.uint8)
 
 
 def write_instances_png(path: str | Path, instances: np.ndarray) -> None:

@@ -172,9 +172,12 @@ def _threemf(mesh: trimesh.Trimesh) -> bytes:
     buffer = io.BytesIO()
     # Level 1: most of deflate's size gain on this repetitive XML for a fraction of its time.
     with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as package:
-        package.writestr("[Content_Types].xml", _3MF_CONTENT_TYPES)
-        package.writestr("_rels/.rels", _3MF_RELS)
-        package.writestr("3D/3dmodel.model", model)
+        # A fixed date on every entry (the zip format's earliest), so that the same mesh
+        # gives the same file bytes whenever it is written.
+        for name, data in (("[Content_Types].xml", _3MF_CONTENT_TYPES), ("_rels/.rels", _3MF_RELS),
+                           ("3D/3dmodel.model", model)):
+            package.writestr(zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0)), data,
+                             compress_type=zipfile.ZIP_DEFLATED, compresslevel=1)
     return buffer.getvalue()
 
 

@@ -1,80 +1,48 @@
 """Automatic person instance masks: every person in a photo, each with its own id.
 
-:class:`PersonSegmenter` (the default) finds person candidates first, with the offline
-detectors mediapipe 0.10.21 and OpenCV ship: mediapipe's full-range face detector (many
-faces, small ones too), OpenCV's HOG people detector (upright full bodies, weights built
-in), and the pose model's own person detector run on the whole photo, on three
-overlapping vertical windows (groups stand side by side; each window yields its most
-prominent person) and on a 3x2 grid of overlapping tiles (small persons: a street).
-Each candidate's crop goes through the pose model with segmentation; a candidate counts
-when at least two of its head and torso landmarks (nose, shoulders, hips) fall on its
-segmentation, and a tile's candidate only when its outline stays off the tile's inner
-edges (else it is part of someone larger). The same person found twice (landmark boxes
-overlapping by half, or shared landmarks within a fifth of its size) is kept once. The
-union of the segmentations is then split between the persons by nearest skeleton (their landmarks joined by mediapipe's bones), which separates touching
+:class:`PersonSegmenter` finds person candidates first (:mod:`relief.detectors`: faces,
+windows, tiles, HOG bodies) and gives each candidate's crop to the pose model with
+segmentation; a candidate counts when at least two of its head and torso landmarks (nose,
+shoulders, hips) fall on its segmentation, and a tile's candidate only when its outline
+stays off the tile's inner edges (else it is part of someone larger). The same person
+found twice (landmark boxes overlapping by half, or shared landmarks within a fifth of its
+size) is kept once. The union of the segmentations is then split between the persons by
+nearest skeleton (their landmarks joined by mediapipe's bones), which separates touching
 persons whose segmentations run into one another. Persons no detector found get one more
-chance: regions of mediapipe's selfie segmentation that no found person covers are searched
-again by the pose model with the found persons painted out, and what it still cannot place,
-if large and sure (a close-up seen from the side or the back, a body cut by the frame),
-becomes a person of its own.
+chance: regions of mediapipe's selfie segmentation that no found person covers are
+searched again by the pose model with the found persons painted out, and what it still
+cannot place, if large and sure (a close-up seen from the side or the back, a body cut by
+the frame), becomes a person of its own.
 
-Optionally (``network=``), a person network of our own (:mod:`relief.person_net`, trained
-on the rendered data's exact instance masks) redraws the persons from the photo and what
-the detectors found. It is off by default: the one trained here lost to the detectors
-alone on rendered photos and was worse on real ones (docs/benchmarks.md).
+Measured in ``benchmarks/masks.py`` against the previous method (now
+``benchmarks/old_masks.py``) and a person network of our own that lost to the detectors
+(docs/benchmarks.md, docs/training.md).
 
-Measured against the previous method and these choices in ``benchmarks/masks.py``
-(results in docs/benchmarks.md).
-
-:class:`IterativePoseSegmenter` is the previous method (pose on the whole photo, repeated
-with found persons painted out), kept for that comparison.
-
-Both return an ``(H, W)`` uint8 instance mask: 0 background, k for person k (numbered
-left to right by their centres).
+It returns an ``(H, W)`` uint8 instance mask: 0 background, k for person k, numbered left
+to right (:func:`relief.labels.renumber`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from relief.logs import third_party_quiet
+from relief.core.resample import detector_copy, detector_map
+from relief.detectors import Detectors, clip_box
+from relief.labels import renumber
 
 DETECTION_SIDE = 768  # photos are searched at about this long side
-HOG_SIDE = 480  # HOG runs on a smaller copy (its cost grows with the pixels); the tiles find the small persons
-TILES = (3, 2)  # columns, rows of overlapping tiles, each searched for its most prominent person
-TILE_OVERLAP = 0.25  # each tile reaches this share of a tile into its neighbours
 CROP_SIDE = 384  # each candidate crop is segmented at about this long side
 MAX_PERSONS = 12
 MIN_PERSON_SHARE = 0.0004  # outlines smaller than this share of the photo are dropped
 KEY_LANDMARKS = (0, 11, 12, 23, 24)  # mediapipe pose: nose, shoulders, hips
 MIN_CONFIDENCE = 0.7  # mean segmentation probability over a person's outline
 SAME_PERSON_IOU = 0.5  # two landmark boxes overlapping this much are one person found twice
-FACE_CONFIDENCE = 0.5
-HOG_MIN_WEIGHT = 0.5
 CLOSE_UP_SHARE = 0.03  # a selfie-segmentation region this large and this sure is a person
 CLOSE_UP_CONFIDENCE = 0.8
 SEARCH_REGIONS = 4  # unexplained segmentation regions searched again, largest first
 SEARCH_MIN_SHARE = 0.002
-
-
-@dataclass(frozen=True)
-class Candidate:
-    """A region of the photo that may hold a person: ``(x0, y0, x1, y1)`` in pixels."""
-
-    box: tuple[int, int, int, int]
-    source: str
-
-
-def _load_mediapipe():
-    try:
-        import mediapipe as mp
-    except ImportError as error:
-        raise RuntimeError("automatic masks need mediapipe 0.10.21; run `make example` or install it with "
-                           "`pip install --no-deps mediapipe==0.10.21` and the masks extra") from error
-    return mp
 
 
 @dataclass
@@ -111,58 +79,37 @@ class Person:
 class PersonSegmenter:
     """Detection-first instance masks (see the module doc); models load once."""
 
-    def __init__(self, *, verbose: bool = False, network: str | Path | None = None, network_side: int = 256):
-        """``network``: a person network's model file (:mod:`relief.person_net`) to redraw
-        the detectors' persons with, or None (the default: the one trained here lost to the
-        detectors alone, see docs/benchmarks.md); ``network_side``: its long side, pixels."""
-        import cv2
-
-        mp = _load_mediapipe()
-        self._verbose = verbose
-        self._bones = sorted(mp.solutions.pose.POSE_CONNECTIONS)
-        with third_party_quiet(verbose):
-            self._pose = mp.solutions.pose.Pose(static_image_mode=True, model_complexity=1, enable_segmentation=True)
-            self._faces = mp.solutions.face_detection.FaceDetection(model_selection=1,
-                                                                    min_detection_confidence=FACE_CONFIDENCE)
-            self._selfie = mp.solutions.selfie_segmentation.SelfieSegmentation(model_selection=0)
-        self._hog = cv2.HOGDescriptor()
-        self._hog.setSVMDetector(cv2.HOGDescriptor_getDefaultPeopleDetector())
-        self._network, self._network_side = None, network_side
-        if network is not None:
-            from relief import person_net
-
-            self._network = person_net.load(network)[0]
+    def __init__(self, *, verbose: bool = False):
+        self._detectors = Detectors(verbose=verbose)
 
     def instances(self, rgb: np.ndarray) -> np.ndarray:
         """``(H, W, 3)`` float RGB in [0, 1] -> ``(H, W)`` uint8 instance mask."""
-        labels, probability = self.detect(rgb)
-        if self._network is not None:
-            from relief import person_net
-
-            labels = person_net.instances(self._network, rgb, probability, labels, self._network_side)
-        return _number(labels, rgb.shape[:2])
+        labels, _ = self.detect(rgb)
+        numbered = renumber(labels, min_share=MIN_PERSON_SHARE)
+        rows, cols = rgb.shape[:2]
+        return numbered if numbered.shape == (rows, cols) else detector_map(numbered, (cols, rows), nearest=True)
 
     def detect(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The detectors' persons on the working copy (long side ``DETECTION_SIDE``): instance
         ids ``(h, w)`` uint8 (not yet numbered or cleaned of fragments) and the person
         probability ``(h, w)`` float32 in [0, 1] they rest on."""
-        work, _ = _working_copy(rgb, DETECTION_SIDE)
+        work, _ = detector_copy(rgb, DETECTION_SIDE)
         persons: list[Person] = []
-        for candidate in self._candidates(work):
+        for candidate in self._detectors.candidates(work):
             self._add(persons, self._person_in(work, candidate.box, whole=candidate.source == "tile"))
-        with third_party_quiet(self._verbose):
-            selfie = self._selfie.process(work).segmentation_mask
+        selfie = self._detectors.selfie(work)
         rows, cols = work.shape[:2]
-        labels = _partition(persons, self._bones, (rows, cols))
+        bones = self._detectors.bones
+        labels = _partition(persons, bones, (rows, cols))
         # Regions the selfie segmentation marks that no found person covers: each searched
         # again by the pose model, with the found persons painted out.
         if selfie is not None:
             for box in _unexplained_boxes(selfie, labels)[:SEARCH_REGIONS]:
                 found = labels > 0
                 before = len(persons)
-                self._add(persons, self._person_in(_paint_out(work, found), box, free=~found))
+                self._add(persons, self._person_in(paint_out(work, found), box, free=~found))
                 if len(persons) > before:
-                    labels = _partition(persons, self._bones, (rows, cols))
+                    labels = _partition(persons, bones, (rows, cols))
         probability = np.max([person.probability for person in persons], axis=0) if persons \
             else np.zeros((rows, cols), np.float32)
         if selfie is not None:
@@ -193,37 +140,6 @@ class PersonSegmenter:
         labels = self.instances(rgb)
         return labels > 0, int(labels.max())
 
-    def _candidates(self, work: np.ndarray) -> list[Candidate]:
-        rows, cols = work.shape[:2]
-        candidates = [Candidate((0, 0, cols, rows), "whole photo")]
-        with third_party_quiet(self._verbose):
-            faces = self._faces.process(work)
-        for detection in faces.detections or []:
-            box = detection.location_data.relative_bounding_box
-            x, y, w, h = box.xmin * cols, box.ymin * rows, box.width * cols, box.height * rows
-            # A body below a face: about 3 face widths across and 8 face heights down.
-            candidates.append(Candidate(_clip((x - 1.6 * w, y - 0.8 * h, x + 2.6 * w, y + 8.0 * h), cols, rows), "face"))
-        # Overlapping windows, each the pose model's search for its most prominent person:
-        # groups stand side by side.
-        for left in (0.0, 0.3, 0.6):
-            candidates.append(Candidate(_clip((left * cols, 0, (left + 0.4) * cols, rows), cols, rows), "window"))
-        # Tiles: a person a tenth of the photo tall is too small for the pose model's
-        # detector in the whole photo or a window, but not in a tile (streets, wide groups).
-        width, height = cols / TILES[0], rows / TILES[1]
-        for i in range(TILES[0]):
-            for j in range(TILES[1]):
-                box = ((i - TILE_OVERLAP) * width, (j - TILE_OVERLAP) * height,
-                       (i + 1 + TILE_OVERLAP) * width, (j + 1 + TILE_OVERLAP) * height)
-                candidates.append(Candidate(_clip(box, cols, rows), "tile"))
-        small, factor = _working_copy(work.astype(np.float32) / 255.0, HOG_SIDE)
-        boxes, weights = self._hog.detectMultiScale(small, winStride=(8, 8), padding=(8, 8), scale=1.05)
-        for (x, y, w, h), weight in zip(boxes, np.ravel(weights)):
-            if weight < HOG_MIN_WEIGHT:
-                continue
-            x, y, w, h = (v / factor for v in (x, y, w, h))
-            candidates.append(Candidate(_clip((x - 0.25 * w, y - 0.1 * h, x + 1.25 * w, y + 1.1 * h), cols, rows), "hog"))
-        return candidates
-
     def _person_in(self, work: np.ndarray, box, free: np.ndarray | None = None, whole: bool = False) -> Person | None:
         """The person the pose model finds in ``box`` of the working copy, or None. With
         ``whole``, a person whose outline reaches an edge of the box inside the photo is
@@ -232,13 +148,12 @@ class PersonSegmenter:
         crop = work[y0:y1, x0:x1]
         if min(crop.shape[:2]) < 16:
             return None
-        crop_scaled, _ = _working_copy(crop.astype(np.float32) / 255.0, CROP_SIDE)
-        with third_party_quiet(self._verbose):
-            result = self._pose.process(np.ascontiguousarray(crop_scaled))
+        crop_scaled, _ = detector_copy(crop.astype(np.float32) / 255.0, CROP_SIDE)
+        result = self._detectors.pose(crop_scaled)
         if result.pose_landmarks is None or result.segmentation_mask is None:
             return None
         rows, cols = crop.shape[:2]
-        probability = _resize(result.segmentation_mask.astype(np.float32), cols, rows)
+        probability = detector_map(result.segmentation_mask.astype(np.float32), (cols, rows))
         if free is not None:
             probability = np.where(free[y0:y1, x0:x1], probability, 0.0)
         if whole and _reaches_inner_edge(probability > 0.5, box, work.shape[:2]):
@@ -276,92 +191,6 @@ class PersonSegmenter:
             persons.append(person)
 
 
-class IterativePoseSegmenter:
-    """The previous automatic mask: the pose model on the whole photo, repeated with each
-    found person painted out, up to four persons."""
-
-    def __init__(self, *, verbose: bool = False):
-        mp = _load_mediapipe()
-        self._verbose = verbose
-        with third_party_quiet(verbose):
-            self._pose = mp.solutions.pose.Pose(static_image_mode=True, model_complexity=1, enable_segmentation=True)
-
-    def instances(self, rgb: np.ndarray) -> np.ndarray:
-        work, _ = _working_copy(rgb, 640)
-        found = np.zeros(work.shape[:2], bool)
-        outlines, largest = [], 0.0
-        for _ in range(4):
-            with third_party_quiet(self._verbose):
-                result = self._pose.process(work)
-            if result.pose_landmarks is None or result.segmentation_mask is None:
-                break
-            person = _anchored(result.segmentation_mask > 0.5, result.pose_landmarks, ~found)
-            if person is None:
-                break
-            share = person.mean()
-            if share < max(0.002, 0.2 * largest) or result.segmentation_mask[person].mean() < 0.8:
-                break
-            largest = max(largest, share)
-            found |= person
-            outlines.append(np.where(person, result.segmentation_mask, 0.0).astype(np.float32))
-            work = _paint_out(work, found)
-        return _assemble(outlines, rgb.shape[:2])
-
-    def segment(self, rgb: np.ndarray) -> tuple[np.ndarray, int]:
-        labels = self.instances(rgb)
-        return labels > 0, int(labels.max())
-
-
-def _working_copy(rgb: np.ndarray, side: int) -> tuple[np.ndarray, float]:
-    """``rgb`` (float in [0, 1]) as uint8 with its long side ``side``, and the scale factor."""
-    rows, cols = rgb.shape[:2]
-    factor = side / max(rows, cols)
-    size = (max(1, round(cols * factor)), max(1, round(rows * factor)))
-    image = np.clip(np.rint(rgb * 255), 0, 255).astype(np.uint8)
-    if size != (cols, rows):
-        import cv2
-
-        image = cv2.resize(image, size, interpolation=cv2.INTER_AREA if factor < 1 else cv2.INTER_LINEAR)
-    return np.ascontiguousarray(image), factor
-
-
-def _resize(values: np.ndarray, cols: int, rows: int) -> np.ndarray:
-    import cv2
-
-    return cv2.resize(values, (cols, rows), interpolation=cv2.INTER_LINEAR)
-
-
-def _clip(box, cols: int, rows: int) -> tuple[int, int, int, int]:
-    x0, y0, x1, y1 = box
-    return (int(max(0, x0)), int(max(0, y0)), int(min(cols, x1)), int(min(rows, y1)))
-
-
-def _anchored(segmentation: np.ndarray, landmarks, free: np.ndarray | None) -> np.ndarray | None:
-    """The connected parts of a segmentation that hold the pose's visible landmarks, or None
-    when fewer than two of its head and torso landmarks (nose, shoulders, hips) fall on it.
-
-    The segmentation model also marks person-like clutter (flags, posters) and neighbours;
-    the skeleton says which region is the person it found.
-    """
-    from scipy.ndimage import label
-
-    if free is not None:
-        segmentation = segmentation & free
-    regions, _ = label(segmentation)
-    rows, cols = segmentation.shape
-    keep, anchored = set(), 0
-    for index, point in enumerate(landmarks.landmark):
-        if point.visibility < 0.5 or not (0 <= point.x < 1 and 0 <= point.y < 1):
-            continue
-        region = regions[int(point.y * rows), int(point.x * cols)]
-        if region:
-            keep.add(int(region))
-            anchored += index in KEY_LANDMARKS
-    if anchored < 2:
-        return None
-    return np.isin(regions, list(keep))
-
-
 def _reaches_inner_edge(outline: np.ndarray, box, shape: tuple[int, int], margin: int = 2) -> bool:
     """Whether a crop's ``outline`` touches an edge of its ``box`` that is not the photo's."""
     x0, y0, x1, y1 = box
@@ -370,7 +199,7 @@ def _reaches_inner_edge(outline: np.ndarray, box, shape: tuple[int, int], margin
                 or (x1 < cols and outline[:, -margin:].any()) or (y1 < rows and outline[-margin:].any()))
 
 
-def _paint_out(work: np.ndarray, found: np.ndarray) -> np.ndarray:
+def paint_out(work: np.ndarray, found: np.ndarray) -> np.ndarray:
     """A copy of the photo with the found persons (and a margin) filled with the background's
     median colour, so that the pose model looks for someone else."""
     from scipy.ndimage import binary_dilation
@@ -401,7 +230,7 @@ def _unexplained_boxes(probability: np.ndarray, labels: np.ndarray) -> list[tupl
             continue
         y, x = found
         h, w = y.stop - y.start, x.stop - x.start
-        boxes.append((size, _clip((x.start - 0.4 * w, y.start - 0.2 * h, x.stop + 0.4 * w, y.stop + 0.2 * h), cols, rows)))
+        boxes.append((size, clip_box((x.start - 0.4 * w, y.start - 0.2 * h, x.stop + 0.4 * w, y.stop + 0.2 * h), cols, rows)))
     return [box for _, box in sorted(boxes, reverse=True)]
 
 
@@ -436,43 +265,6 @@ def _partition(persons: list[Person], bones, shape: tuple[int, int]) -> np.ndarr
     chosen = np.where(inside, distance, np.inf).argmin(axis=0)
     labels = np.where(inside.any(axis=0), chosen + 1, 0).astype(np.uint8)
     # Ids were decided at a quarter size; the outline comes from the full-size segmentations.
-    full = cv2.resize(labels, (cols, rows), interpolation=cv2.INTER_NEAREST)
+    full = detector_map(labels, (cols, rows), nearest=True)
     union = np.max([person.probability for person in persons], axis=0) > 0.5
     return np.where(union, full, 0).astype(np.uint8)
-
-
-def _number(labels: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    """Ids 1..n left to right by the persons' centres, small fragments dropped, at ``shape``."""
-    import cv2
-
-    present = [k for k in range(1, int(labels.max()) + 1) if (labels == k).mean() >= MIN_PERSON_SHARE]
-    centres = {k: np.nonzero(labels == k)[1].mean() for k in present}
-    numbered = np.zeros(labels.shape, np.uint8)
-    for new, old in enumerate(sorted(present, key=centres.get), start=1):
-        numbered[labels == old] = new
-    rows, cols = shape
-    if numbered.shape != (rows, cols):
-        numbered = cv2.resize(numbered, (cols, rows), interpolation=cv2.INTER_NEAREST)
-    return numbered
-
-
-def _assemble(outlines: list[np.ndarray], shape: tuple[int, int]) -> np.ndarray:
-    """Instance ids at ``shape`` from per-person probability maps: each pixel goes to the
-    surest person above 0.5; ids are numbered left to right by the persons' centres."""
-    rows, cols = shape
-    if not outlines:
-        return np.zeros(shape, np.uint8)
-    stack = np.stack(outlines)
-    best = stack.argmax(axis=0)
-    labels = np.where(stack.max(axis=0) > 0.5, best + 1, 0)
-    present = [k for k in range(1, len(outlines) + 1) if (labels == k).any()]
-    centres = {k: np.argwhere(labels == k)[:, 1].mean() for k in present}
-    order = {k: i + 1 for i, k in enumerate(sorted(present, key=centres.get))}
-    relabelled = np.zeros(labels.shape, np.uint8)
-    for old, new in order.items():
-        relabelled[labels == old] = new
-    if relabelled.shape != (rows, cols):
-        import cv2
-
-        relabelled = cv2.resize(relabelled, (cols, rows), interpolation=cv2.INTER_NEAREST)
-    return relabelled

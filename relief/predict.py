@@ -18,8 +18,9 @@ import numpy as np
 
 from relief.core import dome_height, fuse_scales, resize_image, stand_on_background, upsample_height
 from relief.export import ExportOptions
-from relief.model import DEFAULT_MODEL_DIR, ModelError, load_model, style_path
+from relief.model import DEFAULT_MODEL_DIR, STYLES, ModelError, load_model, style_path
 from relief.networks import needs_dome, network_input
+from relief.settings import check, setting
 
 # The fixed rule, for models that do not record their data's person sizes: SNet at 1.5x the
 # resolution it was trained at.
@@ -32,6 +33,8 @@ MAX_STRUCTURE_SIDE = 1024
 class PredictConfig:
     """Every setting of one ``relief-predict`` run; saved as ``relief-predict.json``.
 
+    Each field but ``device`` and ``export`` describes itself (:mod:`relief.settings`).
+
     Attributes:
         style: ``l2``, ``l1`` or ``normal``: which SNet of the model folder.
         model: an SNet model file instead of the shipped one for ``style``.
@@ -40,22 +43,35 @@ class PredictConfig:
             photo (:func:`structure_side`).
         detail_weight: how much of DNet's detail the fusion adds.
         mask_dir: a folder of masks kept apart from the photos.
-        device: ``cpu`` or ``cuda``.
-        export: the output formats and physical size.
         persons: keep only these person ids of the instance mask (None: everyone).
         mask_only: write the masks and stop (no network runs).
+        device: ``cpu`` or ``cuda``.
+        export: the output formats and physical size.
     """
 
-    style: str = "l2"
-    model: str | None = None
-    detail_model: str | None = None
-    structure_size: int | None = None
-    detail_weight: float = 1.0
-    mask_dir: str | None = None
+    style: str = setting("l2", kind="choice", choices=STYLES, help="Which structure model: L2, L1 or normal loss.")
+    model: str | None = setting(None, kind="path", optional=True, web=False,
+                                help="Another SNet model file (.safetensors with its .json beside it).")
+    detail_model: str | None = setting(None, kind="path", optional=True, web=False, help="Another DNet model file.")
+    structure_size: int | None = setting(None, kind="int", unit="px", low=32, high=4096, optional=True, web=False,
+                                         default_text="1.5x the model's training size, more for persons smaller than "
+                                                      "its training persons, at most 1024",
+                                         help="SNet's long side (a smaller photo runs at its own size).")
+    detail_weight: float = setting(1.0, kind="float", low=0, high=4, web=False,
+                                   help="How much detail DNet adds above the structure resolution.")
+    mask_dir: str | None = setting(None, kind="path", folder=True, optional=True, web=False,
+                                   help="Folder of masks named <stem>.mask.png or <stem>.png.")
+    persons: tuple[int, ...] | None = setting(None, kind="ids", low=1, high=255, optional=True, web=False,
+                                              help="Keep only these persons, by the ids of <stem>.instances.png "
+                                                   "(1 = leftmost), e.g. 1,3.")
+    mask_only: bool = setting(False, kind="flag", web=False,
+                              help="Write the masks (<stem>.mask.png, <stem>.instances.png) and the JSON, no relief: "
+                                   "to correct a mask and rerun with it as a sidecar.")
     device: str = "cpu"
     export: ExportOptions = field(default_factory=ExportOptions)
-    persons: tuple[int, ...] | None = None
-    mask_only: bool = False
+
+    def __post_init__(self):
+        check(self)
 
 
 @dataclass

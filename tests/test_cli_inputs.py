@@ -65,7 +65,7 @@ def test_bad_export_options_are_usage_errors_before_any_work(command, flags, nee
 @pytest.mark.parametrize("flags, needle", [
     (["--structure-size", "0"], "--structure-size"),
     (["--structure-size", "-5"], "--structure-size"),
-    (["--detail-weight", "nan"], "--detail-weight must be between"),
+    (["--detail-weight", "nan"], "--detail-weight must be at least 0 and at most 4"),
     (["--detail-model", "missing.safetensors"], "does not exist"),
     (["--mask-dir", "no-such-folder"], "does not exist"),
 ])

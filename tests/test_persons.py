@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from relief.masks import regions
+from relief.labels import regions
 
 pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parents[1]
@@ -81,7 +81,7 @@ def test_persons_keeps_only_the_chosen_ones(group_photo, tmp_path):
     missing = _predict(group_photo, "--out", tmp_path / "none", "--persons", "9", "--formats", "exr")
     assert missing.returncode == 1 and "no person 9 (found" in missing.stderr
     bad = _predict(group_photo, "--out", tmp_path / "bad", "--persons", "one")
-    assert bad.returncode == 2 and "--persons must be person ids" in bad.stderr
+    assert bad.returncode == 2 and "--persons must be ids" in bad.stderr
 
 
 def test_a_photo_without_a_person_is_refused_in_one_line(tmp_path):

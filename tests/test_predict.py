@@ -182,7 +182,10 @@ def test_the_shipped_models_relief_is_unchanged(tmp_path):
     assert report["used_detail"] and report["structure_size"] == [384, 288]
     ours = read_exr(tmp_path / "three-persons.relief.exr")[0]["Y"]
     expected = read_exr(SHIPPED / "three-persons.expected.exr")[0]["Y"]
-    assert np.abs(ours - expected).max() <= 1e-6 * (expected.max() - expected.min())
+    # 1e-5 of the depth (50 nm of 5 mm): torch's CPU kernels round the last float32 bits
+    # differently on the processors this project runs on (6.6e-6 of the depth on an AMD EPYC
+    # against the machine that wrote the file); any real change is far larger.
+    assert np.abs(ours - expected).max() <= 1e-5 * (expected.max() - expected.min())
 
 
 def test_the_structure_size_enlarges_small_persons_to_their_training_size():

@@ -29,7 +29,7 @@ BIN = Path(sys.executable).parent
 
 @pytest.fixture(scope="module")
 def server():
-    from relief.serve.drive import start_server
+    from browser import start_server
 
     process, url = start_server()
     yield url, process
@@ -39,7 +39,7 @@ def server():
 
 @pytest.fixture(scope="module")
 def browser():
-    from relief.serve.drive import browser_available, headless_chromium
+    from browser import browser_available, headless_chromium
 
     if not browser_available():
         pytest.skip("needs Debian's chromium and chromium-driver (apt-get install chromium chromium-driver)")
@@ -55,7 +55,7 @@ def _wait(browser, condition, seconds=120):
 
 
 def test_a_photo_becomes_a_relief_in_3d(server, browser, tmp_path):
-    from relief.serve.drive import open_page, upload_and_wait
+    from browser import open_page, upload_and_wait
 
     url, process = server
     open_page(browser, url)
@@ -97,7 +97,7 @@ def test_a_corrupt_upload_shows_its_message_and_the_server_goes_on(server, brows
     url, process = server
     broken = tmp_path / "broken.jpg"
     broken.write_bytes(PHOTO.read_bytes()[:300])
-    from relief.serve.drive import open_page, upload_and_wait
+    from browser import open_page, upload_and_wait
 
     open_page(browser, url)
     assert upload_and_wait(browser, broken) == "failed"
@@ -105,7 +105,9 @@ def test_a_corrupt_upload_shows_its_message_and_the_server_goes_on(server, brows
     assert message.startswith("broken.jpg: ") and "check that the file is complete" in message, message
     assert process.poll() is None
     defaults = json.loads(urllib.request.urlopen(f"{url}/api/defaults").read())
-    assert defaults["options"]["mesh_method"] == "adaptive"
+    described = {setting["name"]: setting for setting in defaults["settings"]}
+    assert described["mesh_method"]["default"] == "adaptive" and described["style"]["choices"] == ["l2", "l1", "normal"]
+    assert "formats" not in described  # the server writes its own formats
 
 
 def test_uploads_are_checked_before_they_are_kept(server):
@@ -165,7 +167,7 @@ def test_photos_queue_and_mesh_settings_reexport_without_the_networks(server):
                                  data=json.dumps({"relief_depth_mm": -1}).encode(), headers={"Content-Type": "application/json"})
     with pytest.raises(urllib.error.HTTPError) as refused:
         urllib.request.urlopen(bad)
-    assert refused.value.code == 400 and "--depth-mm must be above 0" in json.loads(refused.value.read())["error"]
+    assert refused.value.code == 400 and "Relief depth must be above 0" in json.loads(refused.value.read())["error"]
 
 
 def test_an_uploaded_mask_is_used_as_the_photos_sidecar(server, tmp_path):

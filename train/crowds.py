@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from relief.labels import renumber
 from relief.shards import iter_samples
 
 MIN_SHARE = 0.0005  # a person counts when this share of the photo shows it (40x13 px at 1024 px)
@@ -55,16 +56,8 @@ def composite(backgrounds: list, cutouts: list, rng: np.random.Generator, side: 
         top = int(rng.integers(max(1, side - height - int(0.1 * side)), side - height + 1))
         left = int(rng.integers(-width // 4, side - 3 * width // 4))
         _paste(rgb, ids, pixels, person, top, left, int(ids.max()) + 1)
-        ids = renumber(ids)
+        ids = renumber(ids, min_share=MIN_SHARE)
     return rgb, ids
-
-
-def renumber(ids: np.ndarray) -> np.ndarray:
-    """Ids of the persons still visible (at ``MIN_SHARE``), 1..n."""
-    out = np.zeros_like(ids)
-    for new, k in enumerate([k for k in np.unique(ids)[1:] if (ids == k).mean() >= MIN_SHARE], start=1):
-        out[ids == k] = new
-    return out
 
 
 def _paste(rgb, ids, pixels, person, top, left, new_id) -> None:

@@ -7,72 +7,124 @@ with one line naming the option and the fix.
 
 from __future__ import annotations
 
-import glob
 import json
 import math
 import os
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import click
 
 from relief import __version__
 from relief.atomic import PARTIAL_MARK, partial_writer_alive, write_bytes_atomic
-from relief.export import ALL_FORMATS, DEFAULT_FORMATS, MIN_TRIANGLES, ExportOptions
+from relief.export import ExportOptions
 from relief.logs import third_party_quiet  # noqa: F401 - re-exported for the commands
+from relief.settings import Setting, SettingError, from_text, settings
 
 CONTEXT = {"help_option_names": ["-h", "--help"], "show_default": True}
-DEFAULTS = ExportOptions()
+
+
+def setting_options(cls, *, skip: tuple[str, ...] = ()):
+    """A decorator adding one click option per described field of ``cls`` (:mod:`relief.settings`).
+
+    Each option's destination is the field's name; types and choices come from the
+    setting, limits are checked by :func:`settings_from_cli`. A setting whose default
+    depends on another one given (``instead_of``) defaults to None here and is decided
+    there.
+    """
+    def decorate(command):
+        for described in reversed([s for s in settings(cls) if s.name not in skip]):
+            command = _option(described, grouped=_grouped(cls))(command)
+        return command
+
+    return decorate
+
+
+def _grouped(cls) -> set[str]:
+    """The fields that replace or are replaced by another (their CLI default is None)."""
+    return {name for s in settings(cls) if s.instead_of for name in (s.name, s.instead_of)}
+
+
+def _option(described: Setting, *, grouped: set[str]):
+    text = described.help
+    note = described.limits_text() or described.unit
+    if note:
+        text = f"{text[:-1]} ({note})." if text.endswith(".") else f"{text} ({note})"
+    default = described.default
+    if described.name in grouped or described.default_text:
+        if default is not None:
+            text += f" [default: {default:g}]" if isinstance(default, float) else f" [default: {default}]"
+        elif described.default_text:
+            text += f" [default: {described.default_text}]"
+        default = None
+    kind = described.kind
+    names = [described.flag, described.name]
+    if kind == "flag":
+        return click.option(*names, is_flag=True, default=bool(default), help=text)
+    if kind == "choice":
+        return click.option(*names, type=click.Choice(described.choices), default=default, help=text)
+    if kind == "formats":
+        return click.option(*names, default=",".join(default), help=f"{text} Comma-separated, from "
+                            f"{','.join(described.choices)}.")
+    if kind == "ids":
+        return click.option(*names, metavar="IDS", default=None, help=text)
+    if kind == "path":
+        return click.option(*names, default=default, help=text, type=click.Path(
+            exists=True, file_okay=not described.folder, dir_okay=described.folder, path_type=Path))
+    if described.zero_is_none and default is None and described.name not in grouped:
+        default = 0
+    return click.option(*names, type=float if kind == "float" else int, default=default, help=text)
+
+
+def settings_from_cli(cls, params: dict, **fixed):
+    """An instance of ``cls`` from the parsed options of :func:`setting_options` (removed
+    from ``params``) and ``fixed`` values; a usage error naming the flag for a bad value."""
+    described = settings(cls)
+    flags = {s.name: s.flag for s in described}
+    values = {}
+    for s in described:
+        if s.name not in params:
+            continue
+        value = params.pop(s.name)
+        if s.kind in ("formats", "ids") and value is not None:
+            try:
+                value = from_text(s, value)
+            except SettingError as error:
+                raise click.UsageError(error.worded(s.flag)) from None
+        elif s.kind == "path" and value is not None:
+            value = str(value)
+        elif s.zero_is_none and value == 0:
+            value = None
+        values[s.name] = value
+    for s in described:
+        if not s.instead_of or s.name not in values:
+            continue
+        mine, other = values[s.name], values.get(s.instead_of)
+        if mine is not None and other is not None:
+            raise click.UsageError(f"give {flags[s.instead_of]} or {s.flag}, not both")
+        if mine is None and other is None:
+            values[s.instead_of] = next(o.default for o in described if o.name == s.instead_of)
+        elif mine is not None:
+            values[s.instead_of] = None
+    try:
+        return cls(**values, **fixed)
+    except SettingError as error:
+        raise click.UsageError(error.worded(flags.get(error.setting.name, error.setting.name))) from None
 
 
 def export_options(command):
-    """The export options of relief-predict and relief-from-depth, defaults from :class:`ExportOptions`."""
-    options = [
-        click.option("--formats", default=",".join(DEFAULT_FORMATS), help=f"Comma-separated, from {','.join(ALL_FORMATS)}."),
-        click.option("--size-mm", "long_side_mm", type=float, help=f"Long side of the relief, mm [default: {DEFAULTS.long_side_mm:g}]."),
-        click.option("--width-mm", type=float, help="Width of the relief, mm (instead of --size-mm)."),
-        click.option("--depth-mm", "relief_depth_mm", type=float, default=DEFAULTS.relief_depth_mm, help="Relief depth, mm."),
-        click.option("--base-mm", type=float, default=DEFAULTS.base_mm, help="Base thickness under the lowest point, mm."),
-        click.option("--polarity", type=click.Choice(["emboss", "engrave"]), default=DEFAULTS.polarity,
-                     help="emboss: the people stand out of the plate; engrave: they are sunk into it."),
-        click.option("--max-triangles", type=int, default=DEFAULTS.max_triangles,
-                     help=f"Triangle budget per mesh (at least {MIN_TRIANGLES}); 0 for one vertex per pixel whatever the size."),
-        click.option("--mesh-method", type=click.Choice(["adaptive", "grid"]), default=DEFAULTS.mesh_method,
-                     help="adaptive: fine triangles where the relief bends, a few large ones on the flat background "
-                          "(within --mesh-error-mm); grid: a regular grid as fine as --max-triangles allows."),
-        click.option("--mesh-error-mm", type=float, default=DEFAULTS.mesh_error_mm,
-                     help="The adaptive mesh's largest vertical distance from the height map, mm."),
-        click.option("--light-azimuth", type=float, default=DEFAULTS.light_azimuth_deg,
-                     help="Where the preview's light comes from: degrees clockwise from the picture's top (315: the upper left)."),
-        click.option("--light-elevation", type=float, default=DEFAULTS.light_elevation_deg,
-                     help="Preview light height above the picture's plane, degrees (0-90)."),
-    ]
-    for option in reversed(options):
-        command = option(command)
-    return command
+    """The export options of relief-predict and relief-from-depth (:class:`ExportOptions`'s fields)."""
+    return setting_options(ExportOptions)(command)
 
 
 def export_from(params: dict, *, always: tuple[str, ...] = ()) -> ExportOptions:
-    """The :class:`ExportOptions` of the parsed export options; a usage error for a bad value."""
-    long_side, width = params.pop("long_side_mm"), params.pop("width_mm")
-    if long_side is not None and width is not None:
-        raise click.UsageError("give --size-mm or --width-mm, not both")
-    if long_side is None and width is None:
-        long_side = DEFAULTS.long_side_mm
-    named = {f.strip().lower() for f in params.pop("formats").split(",") if f.strip()}
-    if not named:
-        raise click.UsageError(f"--formats names no format; choose from {', '.join(ALL_FORMATS)}")
-    formats = named | set(always)
-    budget = params.pop("max_triangles")
-    try:
-        return ExportOptions(formats=tuple(sorted(formats)), long_side_mm=long_side, width_mm=width,
-                             relief_depth_mm=params.pop("relief_depth_mm"), base_mm=params.pop("base_mm"),
-                             polarity=params.pop("polarity"), max_triangles=budget or None,
-                             mesh_method=params.pop("mesh_method"), mesh_error_mm=params.pop("mesh_error_mm"),
-                             light_azimuth_deg=params.pop("light_azimuth"),
-                             light_elevation_deg=params.pop("light_elevation"))
-    except ValueError as error:
-        raise click.UsageError(str(error)) from None
+    """The :class:`ExportOptions` of the parsed export options (``always``: formats always
+    written); a usage error for a bad value."""
+    options = settings_from_cli(ExportOptions, params)
+    if always:
+        options = replace(options, formats=tuple(sorted(set(options.formats) | set(always))))
+    return options
 
 
 def positive(name: str, value: float | None, *, allow_none: bool = True) -> float | None:
@@ -120,7 +172,7 @@ def out_option(help: str, *, dest: str = "out_dir", default: str | None = None, 
                         callback=to_path, help=help)
 
 
-def prepare_out(out_dir: Path, inputs: list[Path] = ()) -> list[str]:
+def prepare_out(out_dir: Path) -> list[str]:
     """Create the output folder and check it can be written, before any work.
 
     Removes temporary files that killed runs left (``.<name>.partial-<pid>...``, pid gone)
@@ -140,14 +192,6 @@ def prepare_out(out_dir: Path, inputs: list[Path] = ()) -> list[str]:
             leftover.unlink(missing_ok=True)
             removed.append(leftover.name)
     return removed
-
-
-def remove_outputs(out_dir: Path, stem: str) -> None:
-    """Delete what a failed photo left, so that an output either is complete or is not there."""
-    for path in out_dir.glob(f"{glob.escape(stem)}.*"):
-        if path.is_file() and path.name[len(stem):].startswith((".relief.", ".preview.", ".mask.", ".json", ".stl", ".obj",
-                                                                 ".ply", ".3mf", ".instances.")):
-            path.unlink(missing_ok=True)
 
 
 def write_report(out_dir: Path, command: str, payload: dict) -> Path:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import sys
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import click
@@ -20,11 +20,13 @@ from tqdm import tqdm
 from relief import __version__
 from relief.atomic import write_bytes_atomic
 from relief.core import depth_to_height, relief_from_height
-from relief.cli.common import (CONTEXT, export_from, export_options, out_option, positive, prepare_out, remove_outputs,
-                               show_progress, verbosity_options, write_report)
+from relief.cli.common import (CONTEXT, export_from, export_options, out_option, prepare_out, setting_options,
+                               settings_from_cli, show_progress, verbosity_options, write_report)
 from relief.export import ExportOptions, export_relief
 from relief.io import InputError, read_height_map, read_mask
 from relief.masks import MASK_SUFFIX, sidecar_mask_path
+from relief.outputs import remove_outputs
+from relief.settings import check, setting
 
 # Without a known pixel size, the map's value range is assumed to span this share of the
 # image's long side: a bust or figure about as deep as a quarter of the picture is wide.
@@ -45,10 +47,16 @@ class FromDepthConfig:
         export: how the reliefs are written.
     """
 
-    kind: str = "depth"
-    pixel_size: float | None = None
-    alpha: float = 4.0
+    kind: str = setting("depth", kind="choice", choices=("depth", "height"),
+                        help="depth: larger is farther; height: larger is nearer.")
+    pixel_size: float | None = setting(None, kind="float", low=0, low_open=True, optional=True,
+                                       default_text="the EXR pixel_size attribute, else estimated",
+                                       help="Length of one pixel in the map's value units.")
+    alpha: float = setting(4.0, kind="float", low=0, low_open=True, help="Gradient compression strength of Phi1.")
     export: ExportOptions = field(default_factory=ExportOptions)
+
+    def __post_init__(self):
+        check(self)
 
 
 def relief_for_file(path: Path, config: FromDepthConfig, *, mask_path: Path | None = None) -> tuple[np.ndarray, dict]:
@@ -140,19 +148,15 @@ def run(inputs: list[Path], out_dir: Path, config: FromDepthConfig, *, mask_path
 @out_option("Output folder.")
 @click.option("--mask", "mask_path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help=f"Subject mask for a single input (non-zero = subject). Otherwise <stem>{MASK_SUFFIX} beside each input is used if present.")
-@click.option("--kind", type=click.Choice(["depth", "height"]), default="depth", help="depth: larger is farther; height: larger is nearer.")
-@click.option("--pixel-size", type=float, help="Length of one pixel in the map's value units (default: EXR pixel_size attribute, else estimated).")
-@click.option("--alpha", type=float, default=FromDepthConfig.alpha, help="Gradient compression strength of Phi1.")
+@setting_options(FromDepthConfig)
 @export_options
 @verbosity_options
-def main(inputs, out_dir, mask_path, kind, pixel_size, alpha, quiet, verbose, **export_params):
+def main(inputs, out_dir, mask_path, quiet, verbose, **params):
     """Turn depth or height maps (EXR, 16-bit PNG, TIFF, NPY) into bas-reliefs."""
     if mask_path is not None and len(inputs) > 1:
         raise click.UsageError(f"--mask applies to one input, got {len(inputs)}; name masks <stem>{MASK_SUFFIX} instead")
-    export = export_from(export_params)
-    positive("--pixel-size", pixel_size)
-    positive("--alpha", alpha, allow_none=False)
-    config = replace(FromDepthConfig(), kind=kind, pixel_size=pixel_size, alpha=alpha, export=export)
+    export = export_from(params)
+    config = settings_from_cli(FromDepthConfig, params, export=export)
     prepare_out(out_dir)
     failed = run(list(inputs), out_dir, config, mask_path=mask_path, quiet=quiet)
     sys.exit(1 if failed else 0)

@@ -1,4 +1,5 @@
-"""Resampling float images: the one resize the project uses (Pillow's float mode, per channel)."""
+"""Resampling images: :func:`resize_image` (Pillow's float mode, per channel) and one function
+per purpose built on it or on OpenCV (see below)."""
 
 from __future__ import annotations
 
@@ -35,3 +36,86 @@ def resize_image(image: np.ndarray, size: tuple[int, int], *, method: str = "bil
         return np.stack([resize_image(image[..., c], size, method=method) for c in range(image.shape[2])], axis=-1)
     resized = Image.fromarray(image.astype(np.float32), mode="F").resize((width, height), _METHODS[method])
     return np.asarray(resized, dtype=np.float32)
+
+
+# One function per purpose. Prediction, training and the benchmarks prepare images only
+# through these, so a photo reaches a network, a detector or a mesh the same way everywhere.
+
+def photo_to_float(pixels: np.ndarray) -> np.ndarray:
+    """8-bit ``(H, W, 3)`` pixels -> float32 sRGB in [0, 1] (a photo file's or a shard's).
+
+    >>> photo_to_float(np.array([[[0, 51, 255]]], dtype=np.uint8))
+    array([[[0. , 0.2, 1. ]]], dtype=float32)
+    """
+    pixels = np.asarray(pixels)
+    if pixels.dtype != np.uint8:
+        raise ValueError(f"expected 8-bit pixels, got {pixels.dtype}")
+    return pixels.astype(np.float32) / 255.0
+
+
+def network_inputs(rgb: np.ndarray, mask: np.ndarray, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """A photo and its mask at a network's resolution ``size`` = (width, height).
+
+    The photo is resampled with Lanczos (sharp, as a camera of that resolution would see
+    it) and clipped to [0, 1]; the mask bilinearly, then thresholded at a half. At the
+    photo's own size both come back unchanged (the photo as float32), as in training,
+    where crops are taken at the shards' resolution.
+
+    Args:
+        rgb: ``(H, W, 3)`` float sRGB in [0, 1].
+        mask: ``(H, W)`` bool.
+
+    Returns:
+        ``(h, w, 3)`` float32 and ``(h, w)`` bool.
+
+    >>> rgb, mask = network_inputs(np.ones((4, 6, 3)), np.ones((4, 6), bool), (3, 2))
+    >>> rgb.shape, mask.shape, bool(mask.all())
+    ((2, 3, 3), (2, 3), True)
+    """
+    rgb_small = np.clip(resize_image(rgb, size, method="lanczos"), 0.0, 1.0)
+    mask_small = resize_image(np.asarray(mask).astype(np.float32), size, method="bilinear") > 0.5
+    return rgb_small, mask_small
+
+
+def shrink_area(values: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """Values averaged over the pixels each output pixel covers (box filter) -> float32.
+
+    For shrinking without aliasing where every input pixel should count equally: a very
+    large photo's working copy, a height map coarsened for a mesh.
+
+    >>> shrink_area(np.array([[0.0, 2.0, 4.0, 6.0]]), (2, 1))
+    array([[1., 5.]], dtype=float32)
+    """
+    return resize_image(values, size, method="box")
+
+
+def detector_copy(rgb: np.ndarray, side: int) -> tuple[np.ndarray, float]:
+    """A photo as the person detectors take it: 8-bit, its long side ``side`` pixels.
+
+    OpenCV's area filter when shrinking and bilinear when enlarging, on the 8-bit pixels
+    (the detectors were trained on 8-bit photos).
+
+    Args:
+        rgb: ``(H, W, 3)`` float in [0, 1].
+        side: the long side of the copy, pixels.
+
+    Returns:
+        ``(h, w, 3)`` uint8, C-contiguous, and the scale factor ``side / max(H, W)``.
+    """
+    rows, cols = rgb.shape[:2]
+    factor = side / max(rows, cols)
+    size = (max(1, round(cols * factor)), max(1, round(rows * factor)))
+    image = np.clip(np.rint(rgb * 255), 0, 255).astype(np.uint8)
+    if size != (cols, rows):
+        import cv2
+
+        image = cv2.resize(image, size, interpolation=cv2.INTER_AREA if factor < 1 else cv2.INTER_LINEAR)
+    return np.ascontiguousarray(image), factor
+
+
+def detector_map(values: np.ndarray, size: tuple[int, int], *, nearest: bool = False) -> np.ndarray:
+    """A detector's ``(h, w)`` output (a probability, or with ``nearest`` integer ids) at
+    ``size`` = (width, height): bilinear for probabilities, nearest for ids (OpenCV)."""
+    import cv2
+
+    return cv2.resize(values, tuple(int(v) for v in size), interpolation=cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR)

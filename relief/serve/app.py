@@ -1,7 +1,10 @@
 """``relief-serve``: a local web app to make a relief from a photo, see it in 3D and download it.
 
-A small ASGI app (Starlette, served by uvicorn) on the same predictor as ``relief-predict``
-(:class:`relief.cli.predict.PhotoRunner`; the networks load once per server and style).
+A small ASGI app (Starlette, served by uvicorn): the web face of :mod:`relief.pipeline`,
+beside ``relief-predict`` (:class:`relief.pipeline.PhotoRunner`; the networks load once
+per server and style). Its settings are the described fields of :class:`ExportOptions`
+and :class:`PredictConfig` (:mod:`relief.settings`): ``/api/defaults`` lists them and the
+page builds its form from that list; requests are parsed with the same checks.
 The page (``static/``) uses three.js 0.187.0 from the npm registry, vendored under
 ``static/vendor/three`` (MIT licence, checksums in ``SHA256SUMS``), so it works with the
 network unplugged.
@@ -21,27 +24,28 @@ import re
 import tempfile
 import threading
 import uuid
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import click
 import numpy as np
 
-from relief import __version__
-from relief.atomic import write_bytes_atomic
-from relief.export import ALL_FORMATS, MAX_SIZE_MM, MIN_TRIANGLES, ExportOptions
+from relief.export import ExportOptions
 from relief.io import InputError
 from relief.logs import quiet_process
 from relief.masks import MASK_SUFFIX
-from relief.model import STYLES, ModelError
+from relief.model import ModelError
 from relief.photos import PHOTO_SUFFIXES
+from relief.pipeline import PhotoResult, PhotoRunner
 from relief.predict import PredictConfig
+from relief.settings import SettingError, describe, from_text, parse, settings
 
 STATIC = Path(__file__).parent / "static"
 MAX_UPLOAD_BYTES = 64 * 1024 * 1024
 # The page's downloads; every file a job writes is one of these.
 SERVED_FORMATS = ("exr", "png", "preview", "stl", "3mf")
-MESH_SETTINGS = ("long_side_mm", "width_mm", "relief_depth_mm", "base_mm", "polarity", "max_triangles")
+# The settings a request may carry: the web-shown ones of both dataclasses, and persons.
+PERSONS = next(s for s in settings(PredictConfig) if s.name == "persons")
 
 
 @dataclass
@@ -58,7 +62,7 @@ class Job:
     message: str = ""
     report: dict = field(default_factory=dict)
     relief: np.ndarray | None = None
-    result: object = None
+    result: PhotoResult | None = None
 
     def as_dict(self, position: int | None) -> dict:
         files = {}
@@ -97,9 +101,7 @@ class Worker:
         with self._lock:
             return self._waiting.index(job_id) + 1 if job_id in self._waiting else None
 
-    def runner(self, style: str):
-        from relief.cli.predict import PhotoRunner
-
+    def runner(self, style: str) -> PhotoRunner:
         if style not in self._runners:
             config = PredictConfig(style=style, export=ExportOptions(formats=SERVED_FORMATS))
             self._runners[style] = PhotoRunner(config, verbose=self.verbose)
@@ -117,10 +119,11 @@ class Worker:
                 if task == "predict":
                     job.result, job.relief = runner.relief(job.photo, job.folder, persons=job.persons)
                 runner.export(job.result, job.relief, job.folder, job.photo.stem, job.options)
-                job.report = {**asdict(job.result), "model": runner.model_id, "version": __version__}
-                write_bytes_atomic(job.folder / f"{job.photo.stem}.json",
-                                   json.dumps(job.report, indent=2, default=str).encode())
+                runner.write_report(job.result, job.folder)
+                job.report = runner.report(job.result)
                 job.status, job.message = "done", ""
+            except SettingError as error:
+                job.status, job.message = "failed", f"{job.photo.name}: {error.worded(error.setting.title)}"
             except (InputError, ValueError, ModelError, RuntimeError) as error:
                 text = str(error)
                 job.status, job.message = "failed", text if text.startswith(str(job.photo)) else f"{job.photo.name}: {text}"
@@ -130,47 +133,16 @@ class Worker:
                 job.message = f"{job.photo.name}: cannot write the outputs ({error.strerror or error}); free disk space"
 
 
-def export_options(values: dict, base: ExportOptions | None = None) -> ExportOptions:
-    """The export options of a request (the CLI's names and limits); ValueError for a bad one."""
-    base = base or ExportOptions(formats=SERVED_FORMATS)
-    changes = {}
-    for name in MESH_SETTINGS:
-        if name not in values:
-            continue
-        value = values[name]
-        if value in (None, ""):
-            if name == "width_mm":
-                changes[name] = None
-            continue
-        if name == "polarity":
-            changes[name] = str(value)
-        elif name == "max_triangles":
-            try:
-                changes[name] = int(value) or None
-            except (TypeError, ValueError):
-                raise ValueError(f"--max-triangles must be a whole number, got {value!r}") from None
-        else:
-            try:
-                changes[name] = float(value)
-            except (TypeError, ValueError):
-                raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if changes.get("width_mm") is not None:
-        changes["long_side_mm"] = None
-    elif "long_side_mm" in changes:
-        changes["width_mm"] = None
-    return replace(base, **changes)
-
-
-def parse_persons(text: str | None) -> tuple[int, ...] | None:
-    if not text:
-        return None
-    try:
-        ids = tuple(sorted({int(item) for item in str(text).split(",") if item.strip()}))
-    except ValueError:
-        raise ValueError(f"persons must be ids such as 1,3, got {text!r}") from None
-    if ids and (min(ids) < 1 or max(ids) > 255):
-        raise ValueError(f"persons must be ids from 1 to 255, got {text!r}")
-    return ids or None
+def request_settings(values: dict, options: ExportOptions | None = None
+                     ) -> tuple[str | None, tuple[int, ...] | None, ExportOptions]:
+    """The style, persons and export options of a request's values (text, as a form sends
+    them), over ``options`` (default: the server's); :class:`SettingError` for a bad one."""
+    options = parse(ExportOptions, values, options or ExportOptions(formats=SERVED_FORMATS))
+    config = parse(PredictConfig, values)
+    persons = from_text(PERSONS, values.get("persons"))
+    if persons is not None:
+        PredictConfig(persons=persons)  # checked as the CLI checks it
+    return config.style, persons, options
 
 
 def safe_name(filename: str) -> str:
@@ -183,47 +155,52 @@ def safe_name(filename: str) -> str:
     return stem + suffix
 
 
-def create_app(root: Path, *, verbose: bool = False):
-    from starlette.applications import Starlette
-    from starlette.requests import Request
-    from starlette.responses import FileResponse, JSONResponse
-    from starlette.routing import Mount, Route
-    from starlette.staticfiles import StaticFiles
+class App:
+    """The routes of the web app over one :class:`Worker` (see the module doc)."""
 
-    worker = Worker(root, verbose=verbose)
+    def __init__(self, root: Path, *, verbose: bool = False):
+        self.root = root
+        self.worker = Worker(root, verbose=verbose)
 
+    @staticmethod
     def error(message: str, status: int = 400):
+        from starlette.responses import JSONResponse
+
         return JSONResponse({"error": message}, status_code=status)
 
-    async def index(request: Request):
+    @staticmethod
+    def answer(body: dict, status: int = 200):
+        from starlette.responses import JSONResponse
+
+        return JSONResponse(body, status_code=status)
+
+    async def index(self, request):
+        from starlette.responses import FileResponse
+
         return FileResponse(STATIC / "index.html")
 
-    async def defaults(request: Request):
-        options = ExportOptions()
-        return JSONResponse({"styles": list(STYLES), "options": asdict(options), "min_triangles": MIN_TRIANGLES,
-                             "max_size_mm": MAX_SIZE_MM, "formats": list(ALL_FORMATS),
-                             "max_upload_bytes": MAX_UPLOAD_BYTES})
+    async def defaults(self, request):
+        return self.answer({"settings": describe(PredictConfig) + describe(ExportOptions),
+                            "max_upload_bytes": MAX_UPLOAD_BYTES})
 
-    async def create_job(request: Request):
+    async def create_job(self, request):
         length = int(request.headers.get("content-length") or 0)
         if length > MAX_UPLOAD_BYTES:
-            return error(f"the upload is {length / 1e6:.0f} MB, more than {MAX_UPLOAD_BYTES / 1e6:.0f} MB; "
-                         "send a smaller photo", 413)
+            return self.error(f"the upload is {length / 1e6:.0f} MB, more than {MAX_UPLOAD_BYTES / 1e6:.0f} MB; "
+                              "send a smaller photo", 413)
         form = await request.form(max_files=2, max_fields=20, max_part_size=MAX_UPLOAD_BYTES)
         upload = form.get("photo")
         if upload is None or not hasattr(upload, "read"):
-            return error("no photo in the upload; choose a photo file")
+            return self.error("no photo in the upload; choose a photo file")
         try:
             name = safe_name(upload.filename)
-            style = str(form.get("style") or "l2")
-            if style not in STYLES:
-                raise ValueError(f"style must be one of {', '.join(STYLES)}, got {style!r}")
-            options = export_options(dict(form))
-            persons = parse_persons(form.get("persons"))
+            style, persons, options = request_settings(dict(form))
+        except SettingError as problem:
+            return self.error(problem.worded(problem.setting.title))
         except ValueError as problem:
-            return error(str(problem))
+            return self.error(str(problem))
         job_id = uuid.uuid4().hex[:12]
-        folder = root / job_id
+        folder = self.root / job_id
         folder.mkdir()
         photo = folder / name
         photo.write_bytes(await upload.read())
@@ -231,47 +208,62 @@ def create_app(root: Path, *, verbose: bool = False):
         if mask is not None and hasattr(mask, "read"):
             data = await mask.read()
             if not data.startswith(b"\x89PNG"):
-                return error(f"{Path(mask.filename or 'mask').name}: a mask must be a PNG (non-zero on the persons, "
-                             "the photo's size); save it as PNG")
-            # Beside the photo under the sidecar name, where relief-predict's mask rule finds it.
+                return self.error(f"{Path(mask.filename or 'mask').name}: a mask must be a PNG (non-zero on the "
+                                  "persons, the photo's size); save it as PNG")
+            # Beside the photo under the sidecar name, where the pipeline's mask rule finds it.
             (folder / f"{photo.stem}{MASK_SUFFIX}").write_bytes(data)
         job = Job(job_id, folder, photo, style, persons, options)
-        worker.submit(job)
-        return JSONResponse(job.as_dict(worker.position(job_id)), status_code=202)
+        self.worker.submit(job)
+        return self.answer(job.as_dict(self.worker.position(job_id)), 202)
 
-    async def show_job(request: Request):
-        job = worker.jobs.get(request.path_params["job"])
+    async def show_job(self, request):
+        job = self.worker.jobs.get(request.path_params["job"])
         if job is None:
-            return error("no such job", 404)
-        return JSONResponse(job.as_dict(worker.position(job.id)))
+            return self.error("no such job", 404)
+        return self.answer(job.as_dict(self.worker.position(job.id)))
 
-    async def export_job(request: Request):
-        job = worker.jobs.get(request.path_params["job"])
+    async def export_job(self, request):
+        job = self.worker.jobs.get(request.path_params["job"])
         if job is None:
-            return error("no such job", 404)
+            return self.error("no such job", 404)
         if job.relief is None:
-            return error("this photo has no relief to export; upload it again")
+            return self.error("this photo has no relief to export; upload it again")
         try:
-            job.options = export_options(await request.json(), job.options)
+            values = await request.json()
+            if not isinstance(values, dict):
+                raise ValueError("the settings must be a JSON object")
+            job.options = parse(ExportOptions, values, job.options)
+        except SettingError as problem:
+            return self.error(problem.worded(problem.setting.title))
         except (ValueError, json.JSONDecodeError) as problem:
-            return error(str(problem))
-        worker.submit(job, task="export")
-        return JSONResponse(job.as_dict(worker.position(job.id)), status_code=202)
+            return self.error(str(problem))
+        self.worker.submit(job, task="export")
+        return self.answer(job.as_dict(self.worker.position(job.id)), 202)
 
-    async def job_file(request: Request):
-        job = worker.jobs.get(request.path_params["job"])
+    async def job_file(self, request):
+        from starlette.responses import FileResponse
+
+        job = self.worker.jobs.get(request.path_params["job"])
         name = request.path_params["name"]
         if job is None or "/" in name or name.startswith(".") or not (job.folder / name).is_file():
-            return error("no such file", 404)
+            return self.error("no such file", 404)
         return FileResponse(job.folder / name, filename=name)
 
+
+def create_app(root: Path, *, verbose: bool = False):
+    """The Starlette app, its files under ``root``."""
+    from starlette.applications import Starlette
+    from starlette.routing import Mount, Route
+    from starlette.staticfiles import StaticFiles
+
+    app = App(root, verbose=verbose)
     routes = [
-        Route("/", index),
-        Route("/api/defaults", defaults),
-        Route("/api/jobs", create_job, methods=["POST"]),
-        Route("/api/jobs/{job}", show_job),
-        Route("/api/jobs/{job}/export", export_job, methods=["POST"]),
-        Route("/api/jobs/{job}/files/{name}", job_file),
+        Route("/", app.index),
+        Route("/api/defaults", app.defaults),
+        Route("/api/jobs", app.create_job, methods=["POST"]),
+        Route("/api/jobs/{job}", app.show_job),
+        Route("/api/jobs/{job}/export", app.export_job, methods=["POST"]),
+        Route("/api/jobs/{job}/files/{name}", app.job_file),
         Mount("/static", StaticFiles(directory=STATIC), name="static"),
     ]
     return Starlette(routes=routes)

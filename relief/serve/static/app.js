@@ -69,23 +69,42 @@ async function showMesh(url) {
 }
 
 // ---- settings ------------------------------------------------------------------------
+// The form is built from the server's description of its settings (/api/defaults): one
+// control per setting, with its default, limits, unit and help; nothing is written twice.
 async function loadDefaults() {
   defaults = await (await fetch("/api/defaults")).json();
-  for (const style of defaults.styles) $("style").add(new Option(style, style));
-  const o = defaults.options;
-  $("size").value = o.long_side_mm; $("size").max = defaults.max_size_mm;
-  $("relief_depth_mm").value = o.relief_depth_mm; $("relief_depth_mm").max = defaults.max_size_mm;
-  $("base_mm").value = o.base_mm; $("polarity").value = o.polarity;
-  $("max_triangles").value = o.max_triangles;
-  $("max_triangles").title = `at least ${defaults.min_triangles}, or 0 for one vertex per pixel`;
-  $("light").value = o.light_azimuth_deg;
+  const fields = defaults.settings.map((setting) => {
+    const label = document.createElement("label");
+    let control;
+    if (setting.kind === "choice") {
+      control = document.createElement("select");
+      for (const choice of setting.choices) control.add(new Option(choice, choice));
+      control.value = setting.default;
+    } else {
+      control = document.createElement("input");
+      control.type = "number";
+      control.step = setting.kind === "int" ? "1" : "any";
+      if (setting.low !== null && !setting.zero_is_none) control.min = setting.low;
+      if (setting.high !== null) control.max = setting.high;
+      control.value = setting.default ?? "";
+      if (setting.optional) control.placeholder = "not set";
+    }
+    control.id = setting.name;
+    control.dataset.setting = setting.kind;
+    label.title = [setting.help, setting.limits].filter(Boolean).join(" ");
+    label.append(`${setting.title} `, control, setting.unit && setting.unit !== "degrees" ? ` ${setting.unit}` : "");
+    return label;
+  });
+  $("setting-fields").replaceChildren(...fields);
+  const light = defaults.settings.find((s) => s.name === "light_azimuth_deg");
+  if (light) $("light").value = light.default;
 }
 
-function meshSettings() {
-  const settings = { relief_depth_mm: $("relief_depth_mm").value, base_mm: $("base_mm").value,
-                     polarity: $("polarity").value, max_triangles: $("max_triangles").value };
-  settings[$("size-kind").value] = $("size").value;
-  return settings;
+// The current value of every setting in the form, as text (the server checks them).
+function formSettings() {
+  const values = {};
+  for (const control of $("setting-fields").querySelectorAll("[data-setting]")) values[control.id] = control.value;
+  return values;
 }
 
 // ---- jobs ----------------------------------------------------------------------------
@@ -93,9 +112,8 @@ async function upload(file, persons, mask) {
   const form = new FormData();
   form.append("photo", file);
   if (mask) form.append("mask", mask);
-  form.append("style", $("style").value);
   if (persons) form.append("persons", persons);
-  for (const [key, value] of Object.entries(meshSettings())) form.append(key, value);
+  for (const [key, value] of Object.entries(formSettings())) form.append(key, value);
   const response = await fetch("/api/jobs", { method: "POST", body: form });
   const body = await response.json();
   if (!response.ok) { showError(`${file.name}: ${body.error}`); return; }
@@ -191,7 +209,7 @@ $("mask-file").addEventListener("change", () => {
 $("reexport").onclick = async () => {
   if (!current) return;
   const response = await fetch(`/api/jobs/${current}/export`, {
-    method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(meshSettings()) });
+    method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(formSettings()) });
   const body = await response.json();
   if (!response.ok) { showError(body.error); return; }
   poll(current);

@@ -9,7 +9,7 @@
   against the rate one training step consumes: the ratio must exceed 1 for the loader not
   to be the bottleneck.
 
-    python benchmarks/train.py [--data DIR]
+    python benchmarks/train_step.py [--data DIR]
 """
 
 from __future__ import annotations
@@ -21,17 +21,13 @@ import tempfile
 import time
 from pathlib import Path
 
-# Run as a script, this file's folder leads sys.path and its name would shadow the train
-# package; drop that entry before importing it.
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from torch.utils.data import DataLoader  # noqa: E402
-
-from relief.networks import build_network  # noqa: E402
-from train.data import Split, TrainStream  # noqa: E402
-from train.losses import LossParams, loss_l2  # noqa: E402
+from relief.networks import build_network
+from train.data import Split, TrainStream
+from train.losses import LossParams, loss_l2
 
 
 def median_time(fn, repeats=5) -> float:

@@ -15,7 +15,7 @@ Everything runs through :class:`datagen.factory.SceneFactory`, the build's own c
    memory after each, and its growth from scene 2 to scene 20 (goal: under 5%).
 4. Person-pixel share per framing over the views of part 1.
 
-    python benchmarks/datagen.py [--skip-quality] [--machines N]
+    python benchmarks/datagen_cost.py [--skip-quality] [--machines N]
 """
 
 from __future__ import annotations
@@ -28,19 +28,15 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-# Run as a script, this file's folder leads sys.path and its name would shadow the datagen
-# package; drop that entry before importing it.
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-from datagen.bodies import BodyModel, PlacementError, PoseError  # noqa: E402
-from datagen.build import rss_mb  # noqa: E402
-from datagen.config import BuildConfig, RenderSettings  # noqa: E402
-from datagen.factory import SceneFactory  # noqa: E402
-from datagen.lights import resolve_lights, verify_files  # noqa: E402
-from datagen.recipe import load_recipe  # noqa: E402
-from relief.manifest import load_manifest  # noqa: E402
+from datagen.bodies import BodyModel, PlacementError, PoseError
+from datagen.build import rss_mb
+from datagen.config import BuildConfig, RenderSettings
+from datagen.factory import SceneFactory
+from datagen.lights import resolve_lights, verify_files
+from datagen.recipe import load_recipe
+from relief.manifest import load_manifest
 
 
 def cpu_seconds() -> float:

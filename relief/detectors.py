@@ -1,0 +1,118 @@
+"""The offline person detectors and where they look: mediapipe 0.10.21 and OpenCV's HOG.
+
+:class:`Detectors` loads mediapipe's pose model (landmarks and a person segmentation for
+one person per call), its full-range face detector (many faces, small ones too), its
+selfie segmentation and OpenCV's HOG people detector (weights built into OpenCV), once.
+:meth:`Detectors.candidates` lists the regions of a photo worth giving to the pose model:
+the whole photo, a body's box below each face, three overlapping vertical windows (groups
+stand side by side; each window yields its most prominent person), a 3x2 grid of
+overlapping tiles (a person a tenth of the photo tall is too small for the pose model's
+own detector in the whole photo or a window) and HOG's upright bodies.
+
+How the candidates become persons is :mod:`relief.persons`'.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from relief.core.resample import detector_copy
+from relief.logs import third_party_quiet
+
+HOG_SIDE = 480  # HOG runs on a smaller copy (its cost grows with the pixels); the tiles find the small persons
+TILES = (3, 2)  # columns, rows of overlapping tiles, each searched for its most prominent person
+TILE_OVERLAP = 0.25  # each tile reaches this share of a tile into its neighbours
+FACE_CONFIDENCE = 0.5
+HOG_MIN_WEIGHT = 0.5
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A region of the photo that may hold a person: ``(x0, y0, x1, y1)`` in pixels."""
+
+    box: tuple[int, int, int, int]
+    source: str  # "whole photo", "face", "window", "tile" or "hog"
+
+
+def load_mediapipe():
+    """The mediapipe module; RuntimeError saying how to install it when it is missing."""
+    try:
+        import mediapipe as mp
+    except ImportError as error:
+        raise RuntimeError("automatic masks need mediapipe 0.10.21; run `make example` or install it with "
+                           "`pip install --no-deps mediapipe==0.10.21` and the masks extra") from error
+    return mp
+
+
+def clip_box(box, cols: int, rows: int) -> tuple[int, int, int, int]:
+    """``(x0, y0, x1, y1)`` cut to a ``cols`` x ``rows`` photo, as whole pixels.
+
+    >>> clip_box((-3.5, 2.2, 12.9, 40), 10, 20)
+    (0, 2, 10, 20)
+    """
+    x0, y0, x1, y1 = box
+    return (int(max(0, x0)), int(max(0, y0)), int(min(cols, x1)), int(min(rows, y1)))
+
+
+class Detectors:
+    """The loaded detectors (see the module doc); every call takes an 8-bit ``(h, w, 3)`` copy."""
+
+    def __init__(self, *, verbose: bool = False):
+        import cv2
+
+        mp = load_mediapipe()
+        self.verbose = verbose
+        self.bones = sorted(mp.solutions.pose.POSE_CONNECTIONS)
+        with third_party_quiet(verbose):
+            self._pose = mp.solutions.pose.Pose(static_image_mode=True, model_complexity=1, enable_segmentation=True)
+            self._faces = mp.solutions.face_detection.FaceDetection(model_selection=1,
+                                                                    min_detection_confidence=FACE_CONFIDENCE)
+            self._selfie = mp.solutions.selfie_segmentation.SelfieSegmentation(model_selection=0)
+        self._hog = cv2.HOGDescriptor()
+        self._hog.setSVMDetector(cv2.HOGDescriptor_getDefaultPeopleDetector())
+
+    def pose(self, image: np.ndarray):
+        """mediapipe's pose result (landmarks and segmentation) for the most prominent person."""
+        with third_party_quiet(self.verbose):
+            return self._pose.process(np.ascontiguousarray(image))
+
+    def selfie(self, image: np.ndarray) -> np.ndarray | None:
+        """The selfie segmentation's ``(h, w)`` person probability (None if it gives none)."""
+        with third_party_quiet(self.verbose):
+            return self._selfie.process(image).segmentation_mask
+
+    def candidates(self, work: np.ndarray) -> list[Candidate]:
+        """The regions of the 8-bit ``(h, w, 3)`` working copy to search, whole photo first."""
+        rows, cols = work.shape[:2]
+        candidates = [Candidate((0, 0, cols, rows), "whole photo")]
+        with third_party_quiet(self.verbose):
+            faces = self._faces.process(work)
+        for detection in faces.detections or []:
+            box = detection.location_data.relative_bounding_box
+            x, y, w, h = box.xmin * cols, box.ymin * rows, box.width * cols, box.height * rows
+            # A body below a face: about 3 face widths across and 8 face heights down.
+            candidates.append(Candidate(clip_box((x - 1.6 * w, y - 0.8 * h, x + 2.6 * w, y + 8.0 * h), cols, rows),
+                                        "face"))
+        for left in (0.0, 0.3, 0.6):
+            candidates.append(Candidate(clip_box((left * cols, 0, (left + 0.4) * cols, rows), cols, rows), "window"))
+        width, height = cols / TILES[0], rows / TILES[1]
+        for i in range(TILES[0]):
+            for j in range(TILES[1]):
+                box = ((i - TILE_OVERLAP) * width, (j - TILE_OVERLAP) * height,
+                       (i + 1 + TILE_OVERLAP) * width, (j + 1 + TILE_OVERLAP) * height)
+                candidates.append(Candidate(clip_box(box, cols, rows), "tile"))
+        return candidates + self._hog_bodies(work)
+
+    def _hog_bodies(self, work: np.ndarray) -> list[Candidate]:
+        rows, cols = work.shape[:2]
+        small, factor = detector_copy(work.astype(np.float32) / 255.0, HOG_SIDE)
+        boxes, weights = self._hog.detectMultiScale(small, winStride=(8, 8), padding=(8, 8), scale=1.05)
+        found = []
+        for (x, y, w, h), weight in zip(boxes, np.ravel(weights)):
+            if weight < HOG_MIN_WEIGHT:
+                continue
+            x, y, w, h = (v / factor for v in (x, y, w, h))
+            found.append(Candidate(clip_box((x - 0.25 * w, y - 0.1 * h, x + 1.25 * w, y + 1.1 * h), cols, rows), "hog"))
+        return found

@@ -1,0 +1,176 @@
+"""The photo job as a library: photos in, reliefs and their files out.
+
+:class:`PhotoRunner` does one photo: read it, take or find its person mask, keep the
+persons asked for, :func:`relief.predict.predict_relief`, and write the files
+(:func:`relief.export.export_relief`) with a JSON report. ``relief-predict`` and
+``relief-serve`` are two faces over it: the first runs it over a batch from the command
+line, the second from a web page's queue. Neither imports the other.
+
+Also here: which files a photo gives (their names), collecting the photos of a batch, and
+removing what a failed photo left.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from relief import __version__
+from relief.atomic import write_bytes_atomic
+from relief.export import ExportOptions, ExportReport, export_relief
+from relief.io import InputError, write_grey_png
+from relief.logs import third_party_quiet
+from relief.masks import INSTANCES_SUFFIX, MASK_SUFFIX, choose_mask, write_instances_png
+from relief.outputs import OUTPUT_ENDINGS, SHEET_NAME, remove_outputs  # noqa: F401 - the faces' names for them
+from relief.persons import PersonSegmenter
+from relief.photos import PHOTO_SUFFIXES, read_photo
+from relief.predict import PredictConfig, load_networks, predict_relief
+
+def collect_photos(inputs: list[Path]) -> tuple[list[Path], list[str]]:
+    """The photos named, and every photo in named folders (sorted), masks and our outputs excluded.
+
+    Returns the photos and one line per input that is refused before any work: a missing
+    path, a second photo with the stem of an earlier one (its outputs would overwrite them).
+    """
+    photos, problems, stems = [], [], {}
+    for item in inputs:
+        if item.is_dir():
+            found = sorted(p for p in item.iterdir() if p.suffix.lower() in PHOTO_SUFFIXES and p.is_file()
+                           and not p.name.endswith(OUTPUT_ENDINGS) and not p.name.startswith("."))
+            if not found:
+                problems.append(f"{item}: is a folder without photos ({', '.join(PHOTO_SUFFIXES)}); check the path")
+                continue
+        elif item.is_symlink() and not item.exists():
+            problems.append(f"{item}: is a broken link (its target is missing); fix or remove the link")
+            continue
+        elif not item.exists():
+            problems.append(f"{item}: no such file or folder; check the path")
+            continue
+        else:
+            found = [item]
+        for photo in found:
+            earlier = stems.get(photo.stem)
+            if earlier is not None and earlier.resolve() != photo.resolve():
+                problems.append(f"{photo}: has the same name as {earlier}, whose outputs it would overwrite; "
+                                "rename one of them")
+                continue
+            if earlier is None:
+                stems[photo.stem] = photo
+                photos.append(photo)
+    return photos, problems
+
+
+def keep_persons(instances: np.ndarray, wanted: tuple[int, ...], photo_path: Path) -> np.ndarray:
+    """Only the persons ``wanted`` (their ids); InputError naming the photo if one is not there."""
+    found = int(instances.max())
+    missing = [k for k in wanted if not (instances == k).any()]
+    if missing:
+        raise InputError(f"{photo_path}: no person {', '.join(map(str, missing))} (found {found}: ids 1-{found}, left to "
+                         f"right, see its {INSTANCES_SUFFIX}); choose from those with --persons")
+    return np.where(np.isin(instances, wanted), instances, 0).astype(np.uint8)
+
+
+@dataclass
+class PhotoResult:
+    """What became of one photo (its JSON report)."""
+
+    photo: str
+    mask_source: str = ""
+    size: tuple[int, int] = (0, 0)
+    structure_size: tuple[int, int] = (0, 0)
+    used_detail: bool = False
+    seconds: dict = field(default_factory=dict)
+    export: ExportReport | None = None
+    mask_file: str = ""
+    instances_file: str = ""
+    persons_found: int = 0
+    persons_kept: list[int] = field(default_factory=list)
+
+
+class PhotoRunner:
+    """The work on one photo file: read, mask, :func:`predict_relief`, write.
+
+    Loads the networks once (and the automatic segmenter on first need, its log lines
+    silenced unless ``verbose``).
+    """
+
+    def __init__(self, config: PredictConfig, *, verbose: bool = False):
+        self.config, self.verbose = config, verbose
+        # With mask_only no network runs, so none is loaded.
+        self.networks = None if config.mask_only else load_networks(
+            style=config.style, model=config.model, detail_model=config.detail_model, device=config.device)
+        self._segmenter = None
+
+    @property
+    def model_id(self) -> dict | None:
+        return None if self.networks is None else self.networks.model_id
+
+    def segmenter(self) -> PersonSegmenter:
+        if self._segmenter is None:
+            with third_party_quiet(self.verbose):
+                self._segmenter = PersonSegmenter(verbose=self.verbose)
+        return self._segmenter
+
+    def run(self, photo_path: Path, out_dir: Path) -> PhotoResult:
+        """Relief of one photo, written to ``out_dir`` with its report; InputError for a bad photo or mask."""
+        result, relief = self.relief(photo_path, out_dir)
+        if relief is not None:
+            self.export(result, relief, out_dir, photo_path.stem)
+        self.write_report(result, out_dir)
+        return result
+
+    def relief(self, photo_path: Path, out_dir: Path, *, persons: tuple[int, ...] | None = None
+               ) -> tuple[PhotoResult, np.ndarray | None]:
+        """Read, mask (written to ``out_dir``) and predict one photo: its result so far and its
+        ``(H, W)`` relief (None with ``mask_only``). ``persons`` overrides the config's."""
+        persons = persons if persons is not None else self.config.persons
+        result = PhotoResult(photo=str(photo_path))
+        started = time.perf_counter()
+        photo = read_photo(photo_path)
+        result.seconds["read"] = time.perf_counter() - started
+        rows, cols = photo.rgb.shape[:2]
+        result.size = (cols, rows)
+
+        started = time.perf_counter()
+        instances, result.mask_source = choose_mask(photo_path, photo.rgb, photo.alpha,
+                                                    mask_dir=Path(self.config.mask_dir) if self.config.mask_dir else None,
+                                                    segmenter_factory=self.segmenter)
+        result.persons_found = int(instances.max())
+        if persons:
+            instances = keep_persons(instances, persons, photo_path)
+        result.persons_kept = sorted(int(k) for k in np.unique(instances) if k)
+        mask = instances > 0
+        result.mask_file = str(out_dir / f"{photo_path.stem}{MASK_SUFFIX}")
+        result.instances_file = str(out_dir / f"{photo_path.stem}{INSTANCES_SUFFIX}")
+        write_grey_png(result.mask_file, mask.astype(np.float32))
+        write_instances_png(result.instances_file, instances)
+        result.seconds["mask"] = time.perf_counter() - started
+        if self.config.mask_only:
+            return result, None
+
+        prediction = predict_relief(photo.rgb, mask, networks=self.networks, structure_size=self.config.structure_size,
+                                    detail_weight=self.config.detail_weight)
+        result.structure_size, result.used_detail = prediction.structure_size, prediction.used_detail
+        result.seconds.update(prediction.seconds)
+        return result, prediction.height
+
+    def export(self, result: PhotoResult, relief: np.ndarray, out_dir: Path, stem: str,
+               options: ExportOptions | None = None) -> None:
+        """Write ``relief`` in the configured formats (or ``options``') and record it in ``result``."""
+        started = time.perf_counter()
+        result.export = export_relief(relief, out_dir, stem, options or self.config.export)
+        result.seconds["export"] = time.perf_counter() - started
+
+    def report(self, result: PhotoResult) -> dict:
+        """The photo's JSON report: its result, the model and the version."""
+        return {**asdict(result), "model": self.model_id, "version": __version__}
+
+    def write_report(self, result: PhotoResult, out_dir: Path) -> Path:
+        """``<out>/<stem>.json``, written atomically."""
+        path = out_dir / f"{Path(result.photo).stem}.json"
+        write_bytes_atomic(path, json.dumps(self.report(result), indent=2, default=str).encode())
+        return path
