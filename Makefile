@@ -44,14 +44,17 @@ $(BROWSER):
 		echo "chromium could not be installed: the web app's browser test will be skipped"
 	mkdir -p .cache && touch $(BROWSER)
 
+# ruff (configured in pyproject.toml) first: style and pyflakes in seconds, then the tests
+# with the package's doctests.
 test: $(STAMP) $(LIGHTS) $(BROWSER)
+	$(VENV)/bin/ruff check .
 	$(VENV)/bin/python -m pytest
 
 bench: $(STAMP) $(LIGHTS)
 	$(VENV)/bin/python benchmarks/poisson.py
-	$(VENV)/bin/python benchmarks/train.py
+	$(VENV)/bin/python benchmarks/train_step.py
 	$(VENV)/bin/python benchmarks/predict.py
-	$(VENV)/bin/python benchmarks/datagen.py
+	$(VENV)/bin/python benchmarks/datagen_cost.py
 
 lights: $(LIGHTS)
 

@@ -13,9 +13,7 @@ from __future__ import annotations
 
 import argparse
 import resource
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -89,9 +87,12 @@ def main() -> None:
     posed_top = subdivide(cut_shell(rest, posed, tights[torso]))
     reference = displaced(posed_top, np.full(len(posed_top.rest), 0.015))
     distance = np.linalg.norm(simulated - reference, axis=1)
-    print(f"cloth simulation of a {len(top.faces)}-triangle top over {args.frames} frames: {simulation_cpu:.1f} CPU-core-s "
-          f"({simulation_wall:.1f} s wall); the displacement model dresses the whole person in {displacement_cpu:.2f} "
-          f"CPU-core-s (posing included); ratio {simulation_cpu / max(displacement_cpu, 1e-9):.0f}x")
+    print(
+        f"cloth simulation of a {len(top.faces)}-triangle top over {args.frames} frames: "
+        f"{simulation_cpu:.1f} CPU-core-s "
+        f"({simulation_wall:.1f} s wall); the displacement model dresses the whole person in {displacement_cpu:.2f} "
+        f"CPU-core-s (posing included); ratio {simulation_cpu / max(displacement_cpu, 1e-9):.0f}x"
+    )
     print(f"simulated cloth vs the pose-following shell: median {1000 * np.median(distance):.0f} mm, "
           f"90th percentile {1000 * np.percentile(distance, 90):.0f} mm apart")
 

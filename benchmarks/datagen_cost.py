@@ -23,10 +23,8 @@ from __future__ import annotations
 import argparse
 import os
 import resource
-import sys
 import time
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 
@@ -46,7 +44,9 @@ def cpu_seconds() -> float:
 
 def factory(bodies, recipe, lights, **render) -> SceneFactory:
     """The build's own scene factory with these render settings (seed 0, default recipe)."""
-    return SceneFactory(BuildConfig(scenes=1, render=replace(RenderSettings(), **render)), recipe, lights, bodies=bodies)
+    return SceneFactory(
+        BuildConfig(scenes=1, render=replace(RenderSettings(), **render)), recipe, lights, bodies=bodies
+    )
 
 
 def cost(bodies, recipe, lights, resolution: int, scenes) -> dict:
@@ -75,8 +75,15 @@ def cost(bodies, recipe, lights, resolution: int, scenes) -> dict:
         for view, pixels in zip(description.views, rendered):
             shares.setdefault(view.shot.framing, []).append(float((pixels["mask"] > 0).mean()))
     total = sum(split.values())
-    return {"resolution": resolution, "scenes": len(scenes), "photos": photos, "wall_per_photo": (time.perf_counter() - wall) / photos,
-            "cpu_per_photo": total / photos, "split_per_photo": {k: v / photos for k, v in split.items()}, "shares": shares}
+    return {
+        "resolution": resolution,
+        "scenes": len(scenes),
+        "photos": photos,
+        "wall_per_photo": (time.perf_counter() - wall) / photos,
+        "cpu_per_photo": total / photos,
+        "split_per_photo": {k: v / photos for k, v in split.items()},
+        "shares": shares,
+    }
 
 
 def describe(scenes_factory: SceneFactory, scene: int, **counts):
@@ -100,7 +107,16 @@ def quality(bodies, recipe, lights) -> list[dict]:
     description, people = describe(reference_scenes, 0, views=1, photos_per_view=1)
     (reference,) = reference_scenes.renderer.render(description, people)
     rows = []
-    for samples, denoise in [(4, True), (6, True), (8, True), (12, True), (16, True), (32, True), (16, False), (64, False)]:
+    for samples, denoise in [
+        (4, True),
+        (6, True),
+        (8, True),
+        (12, True),
+        (16, True),
+        (32, True),
+        (16, False),
+        (64, False),
+    ]:
         scenes = factory(bodies, recipe, lights, samples=samples, denoise=denoise, adaptive_min_samples=min(8, samples))
         list(scenes.renderer.render(description, people))  # warm
         cpu = cpu_seconds()
@@ -136,14 +152,19 @@ def main() -> None:
     print(f"256x256, {r['scenes']} scenes, {r['photos']} photos: {r['cpu_per_photo']:.2f} CPU-core-s per photo "
           f"(goal <= 2.5, ratio {r['cpu_per_photo'] / 2.5:.2f}); {split}; {r['wall_per_photo']:.2f} s wall per photo")
     for name, values in r["shares"].items():
-        print(f"  person pixels, {name}: {100 * np.mean(values):.1f}% of the photo (median {100 * np.median(values):.1f}%, "
-              f"{len(values)} views)")
+        print(
+            f"  person pixels, {name}: {100 * np.mean(values):.1f}% of the photo "
+            f"(median {100 * np.median(values):.1f}%, "
+            f"{len(values)} views)"
+        )
     every = [v for values in r["shares"].values() for v in values]
     print(f"  person pixels, all views: {100 * np.mean(every):.1f}%")
     hours = 500 * 60 * r["wall_per_photo"] / 3600
-    print(f"extrapolated datagen build --scenes 500 (20 views x 3 photos, 256x256): {hours:.1f} h wall on this machine, "
-          f"{hours / args.machines:.1f} h on {args.machines} such machines (--shard-index/--shard-count), "
-          f"{500 * 60 * r['cpu_per_photo'] / 3600:.1f} CPU-core-hours")
+    print(
+        f"extrapolated datagen build --scenes 500 (20 views x 3 photos, 256x256): {hours:.1f} h wall on this machine, "
+        f"{hours / args.machines:.1f} h on {args.machines} such machines (--shard-index/--shard-count), "
+        f"{500 * 60 * r['cpu_per_photo'] / 3600:.1f} CPU-core-hours"
+    )
     r512 = cost(bodies, recipe, lights, 512, (0,))
     print(f"512x512, 1 scene, {r512['photos']} photos: {r512['cpu_per_photo']:.2f} CPU-core-s per photo, "
           f"{r512['wall_per_photo']:.2f} s wall per photo")

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from relief.networks import VARIANTS, build_network
+from relief.networks import build_network
 from relief.shards import list_shards, read_index
 
 BIN = Path(sys.executable).parent
@@ -135,15 +135,21 @@ def main() -> None:
         rows.append(row)
         print(json.dumps(row), flush=True)
     (args.out / "diagnose.json").write_text(json.dumps(rows, indent=2))
-    print("| run | SNet | scenes | epochs (samples) | parameters | train loss | val loss | minutes | angular error (deg) | "
-          "within 10 deg | shaded SSIM | band-pass | dome (best) | dome (global) | 1024 px (s) |")
+    print(
+        "| run | SNet | scenes | epochs (samples) | parameters | train loss | val loss | minutes | "
+        "angular error (deg) | "
+        "within 10 deg | shaded SSIM | band-pass | dome (best) | dome (global) | 1024 px (s) |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['run']} | {r['variant']} | {r['scenes']} | {r['epochs']} ({r['samples']}) | {r['parameters'] / 1e6:.2f} M | "
-              f"{r['train_loss']:.3f} | {r['validation_loss']:.3f} | {r['train_minutes']:.1f} | "
-              f"{r['angular_error_deg']:.2f} | {100 * r['within_10deg']:.1f}% | {r['shaded_ssim']:.3f} | "
-              f"{r['bandpass_corr']:.3f} | {r['dome_best_angular_error_deg']:.2f} | "
-              f"{r['dome_global_angular_error_deg']:.2f} | {r['inference_1024_s']:.2f} |")
+        print(
+            f"| {r['run']} | {r['variant']} | {r['scenes']} | {r['epochs']} ({r['samples']}) | "
+            f"{r['parameters'] / 1e6:.2f} M | "
+            f"{r['train_loss']:.3f} | {r['validation_loss']:.3f} | {r['train_minutes']:.1f} | "
+            f"{r['angular_error_deg']:.2f} | {100 * r['within_10deg']:.1f}% | {r['shaded_ssim']:.3f} | "
+            f"{r['bandpass_corr']:.3f} | {r['dome_best_angular_error_deg']:.2f} | "
+            f"{r['dome_global_angular_error_deg']:.2f} | {r['inference_1024_s']:.2f} |"
+        )
     plot(rows, args.out / "learning-curve.png")
 
 

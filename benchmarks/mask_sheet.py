@@ -8,16 +8,16 @@ Prints the persons each finds and its seconds per photo.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from old_masks import IterativePoseSegmenter
 from relief.persons import PersonSegmenter
 from relief.photos import read_photo
 from relief.sheets import contact_sheet
+
+from old_masks import IterativePoseSegmenter
 
 COLOURS = np.array([(230, 25, 75), (60, 180, 75), (255, 225, 25), (0, 130, 200), (245, 130, 48), (145, 30, 180),
                     (70, 240, 240), (240, 50, 230), (210, 245, 60), (250, 190, 212), (0, 128, 128), (170, 110, 40)])
@@ -41,7 +41,11 @@ def main() -> None:
     args = parser.parse_args()
     files = []
     for path in args.photos:
-        files += sorted(p for p in path.iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg")) if path.is_dir() else [path]
+        files += (
+            sorted(p for p in path.iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg"))
+            if path.is_dir()
+            else [path]
+        )
     methods = [("detection first", PersonSegmenter()), ("previous: iterative pose", IterativePoseSegmenter())]
     rows, labels = [], []
     for file in files:

@@ -32,17 +32,17 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 from PIL import Image
 
-from old_masks import IterativePoseSegmenter
 from relief.persons import PersonSegmenter
 from relief.shards import iter_samples, list_shards
 from train.crowds import MIN_SHARE, composite, cutouts_and_backgrounds
+
+from old_masks import IterativePoseSegmenter
 
 ROOT = Path(__file__).resolve().parents[1]
 SIDE = 1024
@@ -146,8 +146,11 @@ def main() -> None:
     framings = {}
     for _, _, framing in rendered:
         framings[framing] = framings.get(framing, 0) + 1
-    print(f"machine: {os.cpu_count()} cores; {len(rendered)} rendered photos from {len(shards)} shards of {args.data} ({framings}), "
-          f"{len(crowded)} crowded composites; all at {SIDE} px")
+    print(
+        f"machine: {os.cpu_count()} cores; {len(rendered)} rendered photos from {len(shards)} shards of "
+        f"{args.data} ({framings}), "
+        f"{len(crowded)} crowded composites; all at {SIDE} px"
+    )
     goals = {"rendered": "goal: found >= 95%, IoU >= 0.90", "crowded": "goal: found >= 85%",
              "held-out lights": "no goal: backgrounds sets 1 and 2 never show"}
     methods = [("new (detection first)", PersonSegmenter), ("old (iterative pose)", IterativePoseSegmenter)]

@@ -24,7 +24,6 @@ import argparse
 import os
 import shutil
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -105,7 +104,9 @@ def slicer_seconds(stl: Path) -> str:
         return "did not finish in 900 s"
     seconds = time.perf_counter() - started
     facets = next((line.split("=")[1].strip() for line in done.stdout.splitlines() if "number_of_facets" in line), "?")
-    manifold = next((line.split("=")[1].strip() for line in done.stdout.splitlines() if line.startswith("manifold")), "?")
+    manifold = next(
+        (line.split("=")[1].strip() for line in done.stdout.splitlines() if line.startswith("manifold")), "?"
+    )
     return f"{seconds:.1f} s (exit {done.returncode}, {facets} facets, manifold {manifold})"
 
 
@@ -154,9 +155,11 @@ def main() -> None:
                 export = ", ".join(f"{k} {v:.2f}" for k, v in r["export"].items())
                 target = f" (goal <= {goal} s, ratio {r['wall'] / goal:.2f})" if goal and name.startswith("new") else ""
                 error = f", within {r['error']} mm" if r["error"] is not None else ""
-                print(f"{label} {size[0]}x{size[1]}, {name}: {r['wall']:.2f} s{target}; {split} s; export: {export} s; "
-                      f"{r['triangles']} triangles{error}, STL {r['stl_mb']:.1f} MB; peak memory {r['peak_mb']:.0f} MiB; "
-                      f"SNet at {r['structure'][0]}x{r['structure'][1]}, DNet {'yes' if r['detail'] else 'no'}")
+                print(
+                    f"{label} {size[0]}x{size[1]}, {name}: {r['wall']:.2f} s{target}; {split} s; export: {export} s; "
+                    f"{r['triangles']} triangles{error}, STL {r['stl_mb']:.1f} MB; peak memory {r['peak_mb']:.0f} MiB; "
+                    f"SNet at {r['structure'][0]}x{r['structure'][1]}, DNet {'yes' if r['detail'] else 'no'}"
+                )
                 if label == "1024 px":
                     stls[name] = tmp / "keep" / f"{name.split()[0]}.stl"
                     stls[name].parent.mkdir(exist_ok=True)
@@ -168,8 +171,11 @@ def main() -> None:
                 print(f"prusa-slicer --info on the 1024 px photo's STL, {name}: {slicer_seconds(stl)}")
     if args.data.exists():
         q = mask_quality(args.data, args.photos)
-        print(f"automatic masks on {q['photos']} rendered photos with 2-3 persons ({args.data}): mean IoU {q['iou']:.3f} "
-              f"(worst {q['iou_min']:.3f}), every person found in {100 * q['all_found']:.0f}%, {q['seconds']:.2f} s per photo")
+        print(
+            f"automatic masks on {q['photos']} rendered photos with 2-3 persons ({args.data}): mean IoU {q['iou']:.3f} "
+            f"(worst {q['iou_min']:.3f}), every person found in {100 * q['all_found']:.0f}%, "
+            f"{q['seconds']:.2f} s per photo"
+        )
 
 
 if __name__ == "__main__":

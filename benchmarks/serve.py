@@ -25,11 +25,12 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 
 def main() -> None:
-    from browser import headless_chromium, open_page, start_server, upload_and_wait
     from relief.export import ExportOptions
     from relief.pipeline import PhotoRunner
     from relief.predict import PredictConfig
     from relief.serve.app import SERVED_FORMATS
+
+    from browser import headless_chromium, open_page, start_server, upload_and_wait
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)

@@ -69,7 +69,9 @@ def main() -> None:
         optimizer.step()
 
     step_seconds = median_time(step)
-    print(f"snet training step, batch 8 x 256x256: {step_seconds:.3f} s  (goal <= 1.5 s, ratio {step_seconds / 1.5:.2f})")
+    print(
+        f"snet training step, batch 8 x 256x256: {step_seconds:.3f} s  (goal <= 1.5 s, ratio {step_seconds / 1.5:.2f})"
+    )
 
     with tempfile.TemporaryDirectory() as tmp:
         data = args.data

@@ -3,8 +3,9 @@
 :meth:`Renderer.render` builds one scene (ground, optional backdrop, dressed persons) from a
 framed :class:`datagen.scene.Scene` and meshes from :mod:`datagen.bodies`, renders each view
 with Cycles on the CPU, and returns the photos and the light-independent passes as numpy
-arrays. It decides nothing: materials, cameras and lights all come from the description. The passes come from a view's first render; later photos of the view
-change only the world light. Between scenes every datablock the scene made is removed and
+arrays. It decides nothing: materials, cameras and lights all come from the description.
+The passes come from a view's first render; later photos of the view change only the world
+light. Between scenes every datablock the scene made is removed and
 orphans are purged, so memory stays flat over many scenes.
 """
 
@@ -33,7 +34,7 @@ FAR_DEPTH = 1e9
 
 
 class Renderer:
-    """A Blender session configured once; :meth:`render_scene` per scene."""
+    """A Blender session configured once; :meth:`render` per scene."""
 
     def __init__(self, settings: RenderSettings, *, threads: int = 0):
         bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -260,7 +261,11 @@ class Renderer:
         params = light.params
         azimuth = math.radians(params["azimuth_deg"] + photo.rotation_deg)
         elevation = math.radians(params["elevation_deg"])
-        direction = (math.cos(elevation) * math.sin(azimuth), -math.cos(elevation) * math.cos(azimuth), math.sin(elevation))
+        direction = (
+            math.cos(elevation) * math.sin(azimuth),
+            -math.cos(elevation) * math.cos(azimuth),
+            math.sin(elevation),
+        )
         coords = nodes.new("ShaderNodeTexCoord")
         dot = nodes.new("ShaderNodeVectorMath")
         dot.operation = "DOT_PRODUCT"
@@ -319,8 +324,14 @@ def _collection_of(block):
 
 def _plane(name: str, size: float, made: list):
     half = size / 2
-    return _mesh_object(name, np.array([[-half, -half, 0], [half, -half, 0], [half, half, 0], [-half, half, 0]], np.float32),
-                        np.array([[0, 1, 2], [0, 2, 3]], np.int32), None, 0, made)
+    return _mesh_object(
+        name,
+        np.array([[-half, -half, 0], [half, -half, 0], [half, half, 0], [-half, half, 0]], np.float32),
+        np.array([[0, 1, 2], [0, 2, 3]], np.int32),
+        None,
+        0,
+        made,
+    )
 
 
 def _mesh_object(name: str, vertices: np.ndarray, faces: np.ndarray, material, pass_index: int, made: list):
@@ -370,7 +381,11 @@ def _pattern(tree, bsdf, spec: Material) -> None:
     nodes, links = tree.nodes, tree.links
     coords = nodes.new("ShaderNodeTexCoord")
     mapping = nodes.new("ShaderNodeMapping")
-    mapping.inputs["Rotation"].default_value = (0.0, math.radians(spec.pattern_angle_deg * 0.2), math.radians(spec.pattern_angle_deg))
+    mapping.inputs["Rotation"].default_value = (
+        0.0,
+        math.radians(spec.pattern_angle_deg * 0.2),
+        math.radians(spec.pattern_angle_deg),
+    )
     mapping.inputs["Scale"].default_value = (1.0 / spec.pattern_scale_m,) * 3
     links.new(coords.outputs["Object"], mapping.inputs["Vector"])
     vector = mapping.outputs["Vector"]

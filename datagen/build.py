@@ -96,19 +96,27 @@ def build(config: BuildConfig, out: str | Path, *, progress: bool = True, manife
         failures = []
         for attempt in range(config.max_attempts):
             try:
-                with third_party_quiet(verbose), \
-                        ShardWriter(scene_shard(out, scene), meta={**shard_meta, "scene": scene, "attempt": attempt}) as writer:
+                with (
+                    third_party_quiet(verbose),
+                    ShardWriter(
+                        scene_shard(out, scene), meta={**shard_meta, "scene": scene, "attempt": attempt}
+                    ) as writer,
+                ):
                     for sample in factory.samples(scene, attempt):
                         writer.add(sample)
                 report.built.append(scene)
                 break
-            except Exception as error:  # noqa: BLE001 - every failure is logged and retried
+            except Exception as error:
                 failures.append({"attempt": attempt, "error": f"{type(error).__name__}: {error}"})
                 _log(out, {"event": "attempt_failed", "scene": scene, **failures[-1]})
         else:
-            write_bytes_atomic(skip_record(out, scene), json.dumps({"scene": scene, "failures": failures}, indent=1).encode())
+            write_bytes_atomic(
+                skip_record(out, scene), json.dumps({"scene": scene, "failures": failures}, indent=1).encode()
+            )
             _log(out, {"event": "scene_skipped", "scene": scene, "failures": failures})
-            bar.write(f"scene {scene} skipped after {config.max_attempts} attempts: {failures[-1]['error']}", file=sys.stderr)
+            bar.write(
+                f"scene {scene} skipped after {config.max_attempts} attempts: {failures[-1]['error']}", file=sys.stderr
+            )
             report.skipped.append(scene)
         rss = rss_mb()
         _log(out, {"event": "scene_done", "scene": scene, "seconds": round(time.perf_counter() - started, 3),

@@ -20,25 +20,48 @@ def main():
 
 
 @main.command()
-@click.option("--scenes", type=click.IntRange(min=1), required=True, help="Number of scenes in the dataset (indices 0..N-1).")
+@click.option(
+    "--scenes", type=click.IntRange(min=1), required=True, help="Number of scenes in the dataset (indices 0..N-1)."
+)
 @out_option("Dataset folder.", dest="out", default="data/synthetic")
-@click.option("--resolution", type=click.IntRange(min=16, max=8192), default=RenderSettings.resolution, help="Square image side, pixels.")
+@click.option(
+    "--resolution",
+    type=click.IntRange(min=16, max=8192),
+    default=RenderSettings.resolution,
+    help="Square image side, pixels.",
+)
 @click.option("--views", type=click.IntRange(min=1), help="Viewpoints per scene [default: the recipe's, 20].")
 @click.option("--photos-per-view", "--illuminations", "photos_per_view", type=click.IntRange(min=1),
               help="Illuminations (photos) per view [default: the recipe's, 3].")
 @click.option("--samples", type=click.IntRange(min=1), default=RenderSettings.samples, help="Cycles samples per pixel.")
 @click.option("--seed", type=int, default=0, help="Dataset seed; scene k depends on (seed, k) only.")
 @click.option("--recipe", default="default", help="A recipe name in blender_scenes/ or a TOML path.")
-@click.option("--split", type=click.Choice(["train", "validation"]), default="train", help="Which lights of the manifest to use.")
+@click.option(
+    "--split", type=click.Choice(["train", "validation"]), default="train", help="Which lights of the manifest to use."
+)
 @click.option("--shard-index", type=click.IntRange(min=0), default=0, help="This worker's index (0-based) ...")
-@click.option("--shard-count", type=click.IntRange(min=1), default=1, help="... of this many workers sharing the scenes.")
+@click.option(
+    "--shard-count", type=click.IntRange(min=1), default=1, help="... of this many workers sharing the scenes."
+)
 @click.option("--quiet", "--no-progress", "no_progress", is_flag=True, help="No progress bar.")
 @click.option("--verbose", is_flag=True, help="Also show Blender's, warp's and anny's log lines.")
-def build(scenes, out, resolution, views, photos_per_view, samples, seed, recipe, split, shard_index, shard_count, no_progress,
-          verbose):
+def build(
+    scenes,
+    out,
+    resolution,
+    views,
+    photos_per_view,
+    samples,
+    seed,
+    recipe,
+    split,
+    shard_index,
+    shard_count,
+    no_progress,
+    verbose,
+):
     """Render scenes of posed people into shards; rerun the same command to resume."""
     from datagen.build import build as run_build
-
     from datagen.recipe import load_recipe
 
     if shard_index >= shard_count:
@@ -96,7 +119,9 @@ def verify(root: Path):
 @click.argument("root", type=click.Path(exists=True, file_okay=False, path_type=Path))
 @out_option("Folder for the sheet(s) [default: ROOT].", dest="out", required=False)
 @click.option("--rows", type=click.IntRange(min=1), default=12, help="Samples shown.")
-@click.option("--every", type=click.IntRange(min=1), default=1, help="Show every N-th sample (e.g. 20: one view per scene).")
+@click.option(
+    "--every", type=click.IntRange(min=1), default=1, help="Show every N-th sample (e.g. 20: one view per scene)."
+)
 @click.option("--random", "random_photos", type=click.IntRange(min=0), default=0,
               help="Instead: photos.png, a grid of this many random photos, and photos-targets.png, their shaded "
                    "height targets.")

@@ -16,8 +16,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from datagen.garments import (Shell, band, boundary_distance, cut_shell, displaced, drape_folds, ring_folds,
-                              ring_level, smooth, subdivide, wrinkles)
+from datagen.garments import (
+    Shell,
+    band,
+    boundary_distance,
+    cut_shell,
+    displaced,
+    drape_folds,
+    ring_folds,
+    ring_level,
+    smooth,
+    subdivide,
+    wrinkles,
+)
 from datagen.scene import Garment, Hair, Person
 
 TORSO = ("spine04", "spine03", "spine02", "spine01", "clavicle", "shoulder01")
@@ -112,10 +123,16 @@ def _garment_parts(spec: Person, pose: dict, rest: np.ndarray, posed: np.ndarray
     hip = (topology.joint(rest, "l-upper-leg") + topology.joint(rest, "r-upper-leg")) / 2
     ankle = (topology.joint(rest, "l-ankle") + topology.joint(rest, "r-ankle")) / 2
     shoulder_z = (topology.joint(rest, "l-shoulder")[2] + topology.joint(rest, "r-shoulder")[2]) / 2
-    joints = {"elbow": [(topology.joint(rest, f"{s}-elbow"), topology.joint(rest, f"{s}-hand"), f"lowerarm01.{s.upper()}")
-                        for s in "lr"],
-              "knee": [(topology.joint(rest, f"{s}-knee"), topology.joint(rest, f"{s}-ankle"), f"lowerleg01.{s.upper()}")
-                       for s in "lr"]}
+    joints = {
+        "elbow": [
+            (topology.joint(rest, f"{s}-elbow"), topology.joint(rest, f"{s}-hand"), f"lowerarm01.{s.upper()}")
+            for s in "lr"
+        ],
+        "knee": [
+            (topology.joint(rest, f"{s}-knee"), topology.joint(rest, f"{s}-ankle"), f"lowerleg01.{s.upper()}")
+            for s in "lr"
+        ],
+    }
     out = {}
     top, bottom = spec.top, spec.bottom
     # The top reaches 4 cm below the hip joints, over the waistband of what is under it.
@@ -132,7 +149,7 @@ def _garment_parts(spec: Person, pose: dict, rest: np.ndarray, posed: np.ndarray
         faces = tights[_family_mask(topology, tights, PELVIS + LEGS[bottom.legs])]
         out["bottom"] = _shape(cut_shell(rest, posed, faces), bottom, pose, joints, hip, ankle, shoulder_z, torso=False)
     shoes = cut_shell(rest, posed, tights[_family_mask(topology, tights, FEET)])
-    out["shoes"] = (displaced(shoes, np.full(len(shoes.rest), 0.004 + SHOE_EASE_M)), shoes.faces)
+    out["shoes"] = (displaced(shoes, np.full(len(shoes.rest), top.base_offset_m + SHOE_EASE_M)), shoes.faces)
     return out
 
 
@@ -141,7 +158,7 @@ def _shape(shell: Shell, garment: Garment, pose: dict, joints: dict, hip, ankle,
     shell = smooth(subdivide(shell))  # rounds the proxy's facets, which would show in the depth
     rng = np.random.default_rng(garment.seed)
     r = shell.rest
-    offset = np.full(len(r), 0.004 + garment.ease_m)
+    offset = np.full(len(r), garment.base_offset_m + garment.ease_m)
     if torso:
         centre = np.array([0.0, hip[1], shoulder_z - 0.1])
         on_torso = np.abs(r[:, 0]) < 0.2
@@ -185,10 +202,12 @@ def _skirt(rest, posed, skirt_faces, garment: Garment, hip, ankle):
     ramp = np.clip((top_z - r[:, 2]) / max(top_z - hem_z, 1e-6), 0, 1)
     drape = drape_folds(r, np.array([0.0, hip[1], top_z]), np.array([0.0, 0.0, -1.0]), count=garment.drape_count,
                         phase=rng.uniform(0, 2 * np.pi), start=0.03, length=top_z - hem_z)
-    offset = SKIRT_OFFSET_M + garment.ease_m + garment.flare_m * ramp + (garment.drape_m + 0.3 * garment.flare_m) * drape
+    offset = (
+        SKIRT_OFFSET_M + garment.ease_m + garment.flare_m * ramp + (garment.drape_m + 0.3 * garment.flare_m) * drape
+    )
     offset += garment.wrinkle_m * wrinkles(r, rng)
     offset += garment.hem_m * band(boundary_distance(shell, limit=0.05, where=r[:, 2] < top_z - 0.05), 0.012)
-    return displaced(shell, np.maximum(offset, 0.004)), shell.faces
+    return displaced(shell, np.maximum(offset, garment.base_offset_m)), shell.faces
 
 
 def _join(pieces):

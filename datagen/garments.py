@@ -71,8 +71,9 @@ def smooth(shell: Shell, iterations: int = 4) -> Shell:
     faces = shell.faces
     edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     n = len(shell.posed)
-    adjacency = scipy.sparse.coo_matrix((np.ones(len(edges) * 2), (np.r_[edges[:, 0], edges[:, 1]],
-                                                                   np.r_[edges[:, 1], edges[:, 0]])), shape=(n, n)).tocsr()
+    adjacency = scipy.sparse.coo_matrix(
+        (np.ones(len(edges) * 2), (np.r_[edges[:, 0], edges[:, 1]], np.r_[edges[:, 1], edges[:, 0]])), shape=(n, n)
+    ).tocsr()
     adjacency.data[:] = 1.0
     degree = np.asarray(adjacency.sum(axis=1)).ravel()
     posed = shell.posed.copy()

@@ -144,6 +144,8 @@ def _write_member(archive: tarfile.TarFile, entry: dict, manifest_path) -> None:
     path = resolve_path(entry, manifest_path)
     digest = hashlib.sha256(data).hexdigest()
     if digest != entry["sha256"]:
-        raise ManifestError(f"{manifest_path}: light {entry['id']!r}: {member} decodes to sha256 {digest}, the manifest "
-                            f"says {entry['sha256']}; update the checksum or the package version")
+        raise ManifestError(
+            f"{manifest_path}: light {entry['id']!r}: {member} decodes to sha256 {digest}, the manifest "
+            f"says {entry['sha256']}; update the checksum or the package version"
+        )
     write_bytes_atomic(path, data)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+
 from datagen.tonemap import srgb_uint8
 from relief import sheets
 from relief.shards import Sample, iter_dataset
@@ -17,7 +18,11 @@ def sample_row(sample: Sample) -> np.ndarray:
     """One ``(H, W * (photos + 4), 3)`` uint8 row: the photos, height, albedo, mask, normals."""
     mask = sample.mask
     height = _height_image(sample.depth if sample.depth is not None else -sample.height, mask)
-    albedo = srgb_uint8(np.nan_to_num(sample.albedo.astype(np.float32))) if sample.albedo is not None else np.zeros_like(sample.photos[0])
+    albedo = (
+        srgb_uint8(np.nan_to_num(sample.albedo.astype(np.float32)))
+        if sample.albedo is not None
+        else np.zeros_like(sample.photos[0])
+    )
     colours = MASK_COLOURS[np.minimum(mask, len(MASK_COLOURS) - 1)]
     normals = sample.normals.astype(np.float32) if sample.normals is not None else np.zeros(mask.shape + (3,))
     # Camera-frame normals face the camera (z < 0); show them as the usual normal-map colours.

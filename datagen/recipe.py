@@ -288,8 +288,11 @@ def _weights(table: dict[str, dict]) -> Weights:
 def _check(recipe: Recipe, path: Path) -> None:
     persons = recipe.persons
     garments, hair = recipe.garments, recipe.hair
-    for label, table, keys in (("garments.tops", garments.tops, TOP_KEYS), ("garments.bottoms", garments.bottoms, BOTTOM_KEYS),
-                               ("hair.styles", hair.styles, HAIR_KEYS)):
+    for label, table, keys in (
+        ("garments.tops", garments.tops, TOP_KEYS),
+        ("garments.bottoms", garments.bottoms, BOTTOM_KEYS),
+        ("hair.styles", hair.styles, HAIR_KEYS),
+    ):
         for name, entry in table.items():
             if set(entry) != keys:
                 raise ValueError(f"{path}: {label}.{name} needs exactly the keys {', '.join(sorted(keys))}")

@@ -72,8 +72,12 @@ def sample_scene(seed: int, scene: int, recipe: Recipe, lights: list[Light], *, 
     camera = recipe.camera
     # With a wall behind the group, cameras stay in front of it.
     limit = camera.azimuth_limit_with_backdrop_deg
-    azimuths = (max(camera.azimuth_deg[0], -limit), min(camera.azimuth_deg[1], limit)) if has_backdrop else camera.azimuth_deg
-    sampled_views = tuple(_sample_view(rng, recipe, lights, photos_per_view, azimuths, len(persons)) for _ in range(views))
+    azimuths = (
+        (max(camera.azimuth_deg[0], -limit), min(camera.azimuth_deg[1], limit)) if has_backdrop else camera.azimuth_deg
+    )
+    sampled_views = tuple(
+        _sample_view(rng, recipe, lights, photos_per_view, azimuths, len(persons)) for _ in range(views)
+    )
     return Scene(seed=int(seed), scene=int(scene), attempt=int(attempt), recipe=recipe.name, render_seed=render_seed,
                  persons=tuple(persons), ground=ground, backdrop=backdrop, views=sampled_views, props=props)
 
@@ -153,7 +157,7 @@ def _sample_garment(rng: np.random.Generator, recipe: Recipe, layer: str, *, ove
                    drape_m=_u(rng, entry["drape_m"]), drape_count=_u(rng, garments.drape_count), collar_m=collar,
                    long=long, bend_m=_u(rng, garments.bend_m), wavelength_m=_u(rng, garments.fold_wavelength_m),
                    wrinkle_m=_u(rng, garments.wrinkle_m), hem_m=_u(rng, garments.hem_ridge_m),
-                   seed=int(rng.integers(0, 2**31 - 1)))
+                   seed=int(rng.integers(0, 2**31 - 1)), base_offset_m=garments.base_offset_m)
 
 
 def _sample_hair(rng: np.random.Generator, recipe: Recipe, *, man: bool) -> Hair:
@@ -178,8 +182,13 @@ def _sample_materials(rng: np.random.Generator, recipe: Recipe, top: Garment, bo
     hair_material = Material(hair_colour, materials.hair_roughness)
     parts = {
         "skin": skin,
-        "lips": Material(_rgb(skin_colour * np.array(materials.lip_tint)), materials.skin_roughness * 0.7,
-                         materials.skin_subsurface, materials.skin_subsurface_radius, materials.skin_subsurface_scale_m),
+        "lips": Material(
+            _rgb(skin_colour * np.array(materials.lip_tint)),
+            materials.skin_roughness * 0.7,
+            materials.skin_subsurface,
+            materials.skin_subsurface_radius,
+            materials.skin_subsurface_scale_m,
+        ),
         "eyes": Material(materials.eye_colour, materials.eye_roughness),
         "brows": hair_material,
         "hair": hair_material,
@@ -239,7 +248,11 @@ def _sample_view(rng: np.random.Generator, recipe: Recipe, lights: list[Light], 
     subjects = tuple(range(persons)) if framing.persons == "all" else (int(rng.integers(persons)),)
     lens = _choice(rng, camera.lens_weights)
     front = rng.random() < camera.front_probability
-    span = (max(azimuths[0], camera.front_azimuth_deg[0]), min(azimuths[1], camera.front_azimuth_deg[1])) if front else azimuths
+    span = (
+        (max(azimuths[0], camera.front_azimuth_deg[0]), min(azimuths[1], camera.front_azimuth_deg[1]))
+        if front
+        else azimuths
+    )
     shot = Shot(
         framing=name,
         subjects=subjects,

@@ -52,6 +52,8 @@ class Garment:
         bend_m, wavelength_m: compression rings at bent joints: depth at a right angle, spacing.
         wrinkle_m, hem_m: fine wrinkles, and the height of hems, cuffs and waistbands.
         seed: the fold pattern's phases.
+        base_offset_m: the shell's distance from the skin before any ease or fold (the
+            recipe's ``garments.base_offset_m``; shoes stand off the feet by the top's).
     """
 
     layer: str
@@ -69,6 +71,7 @@ class Garment:
     wrinkle_m: float
     hem_m: float
     seed: int
+    base_offset_m: float = 0.004
 
 
 @dataclass(frozen=True)

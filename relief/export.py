@@ -132,9 +132,13 @@ def export_relief(relief: np.ndarray, out_dir: str | Path, stem: str, options: E
 
     started = time.perf_counter()
     if "exr" in options.formats:
-        report.files["exr"] = _put(out_dir / f"{stem}.relief.exr", lambda p: write_height_exr(p, heights_mm, attributes=attributes))
+        report.files["exr"] = _put(
+            out_dir / f"{stem}.relief.exr", lambda p: write_height_exr(p, heights_mm, attributes=attributes)
+        )
     if "png" in options.formats:
-        report.files["png"] = _put(out_dir / f"{stem}.relief.png", lambda p: write_height_png16(p, heights_mm, top=options.relief_depth_mm))
+        report.files["png"] = _put(
+            out_dir / f"{stem}.relief.png", lambda p: write_height_png16(p, heights_mm, top=options.relief_depth_mm)
+        )
     if "preview" in options.formats:
         brightness = shade(heights_mm, pixel_size=pixel_mm, azimuth_deg=options.light_azimuth_deg,
                            elevation_deg=options.light_elevation_deg)

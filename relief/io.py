@@ -48,7 +48,9 @@ def read_height_map(path: str | os.PathLike) -> tuple[np.ndarray, dict]:
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in HEIGHT_MAP_SUFFIXES:
-        raise InputError(f"{path}: unsupported file type {suffix or '(none)'}; use one of {', '.join(HEIGHT_MAP_SUFFIXES)}")
+        raise InputError(
+            f"{path}: unsupported file type {suffix or '(none)'}; use one of {', '.join(HEIGHT_MAP_SUFFIXES)}"
+        )
     try:
         if suffix == ".exr":
             values, info = _read_exr_height(path)
@@ -62,16 +64,20 @@ def read_height_map(path: str | os.PathLike) -> tuple[np.ndarray, dict]:
         raise InputError(f"{path}: is a folder, not a {suffix[1:].upper()} file; name the file inside it") from None
     except FileNotFoundError:
         raise InputError(f"{path}: no such file (or a broken link); check the path") from None
-    except Exception as error:  # noqa: BLE001 - every library error becomes one line
+    except Exception as error:
         detail = "the file is truncated or not an EXR file" if suffix == ".exr" else _one_line(error)
-        raise InputError(f"{path}: cannot be read ({detail}); check that the file is a complete {suffix[1:].upper()} file") from None
+        raise InputError(
+            f"{path}: cannot be read ({detail}); check that the file is a complete {suffix[1:].upper()} file"
+        ) from None
     values = np.asarray(values)
     if np.iscomplexobj(values):
         raise InputError(f"{path}: holds complex numbers; save the real height values only")
     if values.ndim == 3 and values.shape[2] == 1:
         values = values[:, :, 0]
     if values.ndim != 2:
-        raise InputError(f"{path}: expected a 2-D height map, got an array of shape {values.shape}; save one channel only")
+        raise InputError(
+            f"{path}: expected a 2-D height map, got an array of shape {values.shape}; save one channel only"
+        )
     if not (np.issubdtype(values.dtype, np.number) or values.dtype == bool):
         raise InputError(f"{path}: holds {values.dtype} values, not numbers; save a numeric array")
     if min(values.shape) < 2:
@@ -98,7 +104,8 @@ def read_mask(path: str | os.PathLike, shape: tuple[int, int]) -> np.ndarray:
     values = np.nan_to_num(values, nan=0.0)
     if values.shape != tuple(shape):
         raise InputError(
-            f"{path}: mask is {values.shape[1]}x{values.shape[0]} but the map is {shape[1]}x{shape[0]} (width x height); resize the mask to match"
+            f"{path}: mask is {values.shape[1]}x{values.shape[0]} but the map is {shape[1]}x{shape[0]} "
+            "(width x height); resize the mask to match"
         )
     peak = values.max()
     mask = values > 0.5 * peak if peak > 0 else np.zeros(values.shape, dtype=bool)

@@ -52,7 +52,9 @@ def choose_mask(photo_path: Path, rgb: np.ndarray, alpha: np.ndarray | None, *, 
     instances = segmenter_factory().instances(rgb)
     persons = int(instances.max())
     if persons == 0:
-        raise InputError(f"{photo_path}: no person found; give a mask as {photo_path.stem}{MASK_SUFFIX} or use --mask-dir")
+        raise InputError(
+            f"{photo_path}: no person found; give a mask as {photo_path.stem}{MASK_SUFFIX} or use --mask-dir"
+        )
     return instances, f"automatic ({persons} person{'s' if persons > 1 else ''})"
 
 

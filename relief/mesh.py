@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from relief.core.resample import resize_image
+from relief.core.resample import shrink_area
 
 MESH_FORMATS = ("stl", "obj", "ply", "3mf")
 
@@ -197,7 +197,7 @@ def _coarser_grid(z_top: np.ndarray, max_triangles: int) -> np.ndarray:
         if _grid_triangles(new_rows, new_cols) <= max_triangles or new_cols == 2:
             break
         factor *= 1.01
-    return resize_image(z_top, (new_cols, new_rows), method="box").astype(np.float64)
+    return shrink_area(z_top, (new_cols, new_rows)).astype(np.float64)
 
 
 def _grid_triangulation(rows: int, cols: int):

@@ -129,7 +129,9 @@ class ReliefNet(nn.Module):
             step = UpStep(channels, skip, growth, layers)
             self.up.append(step)
             channels = step.out_channels
-        self.reduce = nn.Sequential(nn.BatchNorm2d(channels), nn.ReLU(inplace=True), nn.Conv2d(channels, half, 1, bias=False))
+        self.reduce = nn.Sequential(
+            nn.BatchNorm2d(channels), nn.ReLU(inplace=True), nn.Conv2d(channels, half, 1, bias=False)
+        )
         self.at_half = _conv_bn_relu(half + stem, half)
         self.head = nn.Conv2d(half + self.in_channels, 1, 3, padding=1)
         if prior is not None:

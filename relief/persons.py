@@ -230,7 +230,9 @@ def _unexplained_boxes(probability: np.ndarray, labels: np.ndarray) -> list[tupl
             continue
         y, x = found
         h, w = y.stop - y.start, x.stop - x.start
-        boxes.append((size, clip_box((x.start - 0.4 * w, y.start - 0.2 * h, x.stop + 0.4 * w, y.stop + 0.2 * h), cols, rows)))
+        boxes.append(
+            (size, clip_box((x.start - 0.4 * w, y.start - 0.2 * h, x.stop + 0.4 * w, y.stop + 0.2 * h), cols, rows))
+        )
     return [box for _, box in sorted(boxes, reverse=True)]
 
 

@@ -53,14 +53,17 @@ def read_photo(path: str | Path) -> Photo:
     except (Image.DecompressionBombError, Image.DecompressionBombWarning):
         raise InputError(f"{path}: more pixels than the limit of {MAX_PIXELS // 1_000_000} megapixels "
                          "(decompression-bomb guard); downscale the photo") from None
-    except Exception as error:  # noqa: BLE001 - every decoder error becomes one line
+    except Exception as error:
         detail = " ".join(str(error).split()) or type(error).__name__
         raise InputError(f"{path}: cannot be read as an image ({detail}); check that the file is complete") from None
 
 
 def _to_photo(path: Path, image: Image.Image) -> Photo:
     if min(image.size) < MIN_SIDE:
-        raise InputError(f"{path}: {image.width}x{image.height} pixels is too small; use a photo at least {MIN_SIDE} pixels on each side")
+        raise InputError(
+            f"{path}: {image.width}x{image.height} pixels is too small; use a photo at least {MIN_SIDE} pixels "
+            "on each side"
+        )
     mode = image.mode
     alpha = None
     if mode in ("I;16", "I;16B", "I;16L", "I"):

@@ -30,6 +30,7 @@ from relief.persons import PersonSegmenter
 from relief.photos import PHOTO_SUFFIXES, read_photo
 from relief.predict import PredictConfig, load_networks, predict_relief
 
+
 def collect_photos(inputs: list[Path]) -> tuple[list[Path], list[str]]:
     """The photos named, and every photo in named folders (sorted), masks and our outputs excluded.
 
@@ -69,8 +70,10 @@ def keep_persons(instances: np.ndarray, wanted: tuple[int, ...], photo_path: Pat
     found = int(instances.max())
     missing = [k for k in wanted if not (instances == k).any()]
     if missing:
-        raise InputError(f"{photo_path}: no person {', '.join(map(str, missing))} (found {found}: ids 1-{found}, left to "
-                         f"right, see its {INSTANCES_SUFFIX}); choose from those with --persons")
+        raise InputError(
+            f"{photo_path}: no person {', '.join(map(str, missing))} (found {found}: ids 1-{found}, left to "
+            f"right, see its {INSTANCES_SUFFIX}); choose from those with --persons"
+        )
     return np.where(np.isin(instances, wanted), instances, 0).astype(np.uint8)
 
 
@@ -136,9 +139,13 @@ class PhotoRunner:
         result.size = (cols, rows)
 
         started = time.perf_counter()
-        instances, result.mask_source = choose_mask(photo_path, photo.rgb, photo.alpha,
-                                                    mask_dir=Path(self.config.mask_dir) if self.config.mask_dir else None,
-                                                    segmenter_factory=self.segmenter)
+        instances, result.mask_source = choose_mask(
+            photo_path,
+            photo.rgb,
+            photo.alpha,
+            mask_dir=Path(self.config.mask_dir) if self.config.mask_dir else None,
+            segmenter_factory=self.segmenter,
+        )
         result.persons_found = int(instances.max())
         if persons:
             instances = keep_persons(instances, persons, photo_path)

@@ -3,8 +3,9 @@
 :func:`predict_relief` turns a photo and its person mask into a relief height field: SNet on
 the photo resized to the structure resolution and, when the photo is larger, DNet at the
 photo's resolution fused in with :func:`relief.core.fuse_scales`; the relief stands on a
-flat background at zero (:func:`relief.core.stand_on_background`). ``relief-predict``, ``relief-eval`` and the benchmarks all call it, so they score
-and time exactly the same computation. Reading and writing files is theirs, not this
+flat background at zero (:func:`relief.core.stand_on_background`). ``relief-predict``,
+``relief-eval`` and the benchmarks all call it, so they score and time exactly the same
+computation. Reading and writing files is theirs, not this
 module's.
 """
 
@@ -16,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from relief.core import dome_height, fuse_scales, resize_image, stand_on_background, upsample_height
+from relief.core import dome_height, fuse_scales, network_inputs, shrink_area, stand_on_background, upsample_height
 from relief.export import ExportOptions
 from relief.model import DEFAULT_MODEL_DIR, STYLES, ModelError, load_model, style_path
 from relief.networks import needs_dome, network_input
@@ -191,14 +192,13 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
     if full_rows * full_cols > max_detail_pixels:
         shrink = np.sqrt(max_detail_pixels / (full_rows * full_cols))
         work = (max(1, int(full_cols * shrink)), max(1, int(full_rows * shrink)))
-        rgb = np.clip(resize_image(rgb, work, method="box"), 0.0, 1.0)
-        mask = resize_image(mask.astype(np.float32), work, method="box") > 0.5
+        rgb = np.clip(shrink_area(rgb, work), 0.0, 1.0)
+        mask = shrink_area(mask.astype(np.float32), work) > 0.5
     rows, cols = mask.shape
     side = structure_size or structure_side(mask, networks.snet_info)
     scale = min(1.0, side / max(rows, cols))
     small = (max(1, round(cols * scale)), max(1, round(rows * scale)))
-    rgb_small = np.clip(resize_image(rgb, small, method="lanczos"), 0.0, 1.0)
-    mask_small = resize_image(mask.astype(np.float32), small, method="bilinear") > 0.5
+    rgb_small, mask_small = network_inputs(rgb, mask, small)
     structure = run_network(networks.snet, rgb_small, mask_small, device=networks.device)
     detail = None
     if scale < 1.0 and networks.dnet is not None:
@@ -222,13 +222,23 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
                       {"network": network_seconds, "fusion": time.perf_counter() - started})
 
 
+def network_tensor(rgb: np.ndarray, mask: np.ndarray, *, dome: bool = False):
+    """What a network takes for ``(H, W, 3)`` RGB in [0, 1] and an ``(H, W)`` mask: the
+    ``(1, 4 or 5, H, W)`` float32 tensor of :func:`relief.networks.network_input` (with the
+    mask's dome as a fifth channel when ``dome``). Training builds its items with the same
+    function (``train.data.make_item``)."""
+    import torch
+
+    m = torch.from_numpy(np.ascontiguousarray(mask, dtype=np.float32))[None, None]
+    x = torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1), dtype=np.float32))[None]
+    prior = torch.from_numpy(dome_height(mask > 0).astype(np.float32))[None, None] if dome else None
+    return network_input(x, m, prior)
+
+
 def run_network(network, rgb: np.ndarray, mask: np.ndarray, *, device: str = "cpu") -> np.ndarray:
     """One network on ``(H, W, 3)`` RGB in [0, 1] and an ``(H, W)`` mask -> ``(H, W)`` float64."""
     import torch
 
-    m = torch.from_numpy(mask.astype(np.float32))[None, None]
-    x = torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1), dtype=np.float32))[None]
-    dome = torch.from_numpy(dome_height(mask).astype(np.float32))[None, None] if needs_dome(network) else None
     with torch.no_grad():
-        out = network(network_input(x, m, dome).to(device))
+        out = network(network_tensor(rgb, mask, dome=needs_dome(network)).to(device))
     return out[0, 0].double().cpu().numpy()

@@ -274,7 +274,9 @@ def check_shards(root: str | os.PathLike) -> tuple[list[Path], list[str]]:
     return shards, problems
 
 
-def iter_raw_samples(shard: str | os.PathLike, *, verify: bool = False, on_error=None) -> Iterator[tuple[str, dict[str, bytes]]]:
+def iter_raw_samples(
+    shard: str | os.PathLike, *, verify: bool = False, on_error=None
+) -> Iterator[tuple[str, dict[str, bytes]]]:
     """Stream ``(key, {field: bytes})`` per sample, in order, without decoding.
 
     Reads the tar sequentially (it works on pipes too). With ``verify`` every member's
@@ -396,8 +398,10 @@ def verify_shard(shard: str | os.PathLike) -> list[str]:
                     problems.append(f"{shard}: member {info.name} fails its checksum (corrupted)")
     except (tarfile.TarError, OSError, EOFError) as error:
         after = f"after member {seen[-1]}" if seen else "before the first member"
-        following = [m["name"] for m in index["members"]][len(seen):len(seen) + 1]
-        problems.append(f"{shard}: unreadable {after}" + (f" (at member {following[0]})" if following else "") + f": {error}")
+        following = [m["name"] for m in index["members"]][len(seen) : len(seen) + 1]
+        problems.append(
+            f"{shard}: unreadable {after}" + (f" (at member {following[0]})" if following else "") + f": {error}"
+        )
     if not any("unreadable" in p for p in problems):
         missing = [name for name in expected if name not in seen]
         if missing:
@@ -418,10 +422,10 @@ def verify_dataset(root: str | os.PathLike) -> dict[str, list[str]]:
     for leftover in sorted(root.rglob(f"*{PARTIAL_MARK}*")):
         if partial_writer_alive(leftover):
             continue  # a build is writing it right now
-        report[str(leftover)] = [f"{leftover}: unfinished shard left by an interrupted writer; delete it or resume the build"]
+        report[str(leftover)] = [
+            f"{leftover}: unfinished shard left by an interrupted writer; delete it or resume the build"
+        ]
     return report
-
-    return True
 
 
 def _check_sample(sample: Sample) -> None:
@@ -432,7 +436,9 @@ def _check_sample(sample: Sample) -> None:
         if name not in sample.meta:
             raise ValueError(f"{where}: meta lacks {name!r}")
     if len(sample.meta["illuminations"]) != len(sample.photos) or not sample.photos:
-        raise ValueError(f"{where}: {len(sample.photos)} photo(s) but {len(sample.meta['illuminations'])} illumination(s)")
+        raise ValueError(
+            f"{where}: {len(sample.photos)} photo(s) but {len(sample.meta['illuminations'])} illumination(s)"
+        )
     if sample.depth is None and sample.height is None:
         raise ValueError(f"{where}: needs depth or height")
     shape = sample.mask.shape

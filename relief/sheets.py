@@ -38,7 +38,9 @@ def contact_sheet(rows: list[list[np.ndarray]], labels: list[str], out: str | Pa
         ``out`` as a Path.
     """
     if not rows or len(rows) != len(labels):
-        raise ValueError(f"a contact sheet needs at least one row and one label per row, got {len(rows)} and {len(labels)}")
+        raise ValueError(
+            f"a contact sheet needs at least one row and one label per row, got {len(rows)} and {len(labels)}"
+        )
     images = [[Image.fromarray(as_rgb8(tile)) for tile in row] for row in rows]
     if cell is not None:
         for row in images:

@@ -182,11 +182,18 @@ def odd_good_photo(folder: Path, kind: str) -> Path:
         folder.mkdir(parents=True, exist_ok=True)
         return _exif_rotated(folder / "odd.jpg")
     name, mode, save = {
-        "cmyk-jpg": ("odd.jpg", "CMYK", {}), "grey-png": ("odd.png", "L", {}), "rgba-png": ("odd.png", "RGBA", {}),
-        "grey-alpha-png": ("odd.png", "LA", {}), "palette-png": ("odd.png", "P", {}), "16-bit-png": ("odd.png", "I;16", {}),
-        "progressive-jpg": ("odd.jpg", "RGB", {"progressive": True}), "tiff": ("odd.tif", "RGB", {}),
-        "webp": ("odd.webp", "RGB", {"lossless": True}), "upper-case": ("ODD.JPG", "RGB", {}),
-        "jpeg-suffix": ("odd.jpeg", "RGB", {}), "16-bit-tiff": ("odd.tiff", "I;16", {}),
+        "cmyk-jpg": ("odd.jpg", "CMYK", {}),
+        "grey-png": ("odd.png", "L", {}),
+        "rgba-png": ("odd.png", "RGBA", {}),
+        "grey-alpha-png": ("odd.png", "LA", {}),
+        "palette-png": ("odd.png", "P", {}),
+        "16-bit-png": ("odd.png", "I;16", {}),
+        "progressive-jpg": ("odd.jpg", "RGB", {"progressive": True}),
+        "tiff": ("odd.tif", "RGB", {}),
+        "webp": ("odd.webp", "RGB", {"lossless": True}),
+        "upper-case": ("ODD.JPG", "RGB", {}),
+        "jpeg-suffix": ("odd.jpeg", "RGB", {}),
+        "16-bit-tiff": ("odd.tiff", "I;16", {}),
     }[kind]
     return photo(folder, name, mode=mode, **save)
 
@@ -411,9 +418,29 @@ def all_cases() -> list[Case]:
                 return [make(folder / "in", kind), good, "--out", folder / "out", "--formats", "exr"]
             add(Case(f"predict-{what}-{kind}", "relief-predict", alone, INPUT, needle))
             add(Case(f"predict-{what}-{kind}-in-batch", "relief-predict", batch, BATCH, needle))
-    alone_and_in_batch("photo", bad_photo, ("truncated-jpg", "truncated-png", "zero-bytes", "text", "html-as-png", "bomb",
-                                            "folder", "dangling-link", "link-loop", "missing", "tiny", "one-pixel",
-                                            "sliver", "flipped-bytes", "no-person"), "bad.")
+
+    alone_and_in_batch(
+        "photo",
+        bad_photo,
+        (
+            "truncated-jpg",
+            "truncated-png",
+            "zero-bytes",
+            "text",
+            "html-as-png",
+            "bomb",
+            "folder",
+            "dangling-link",
+            "link-loop",
+            "missing",
+            "tiny",
+            "one-pixel",
+            "sliver",
+            "flipped-bytes",
+            "no-person",
+        ),
+        "bad.",
+    )
     alone_and_in_batch("mask", bad_mask, ("wrong-size", "empty", "one-pixel", "text", "truncated", "bomb", "folder"),
                        "bad.mask.png")
     for kind in ("cmyk-jpg", "grey-png", "rgba-png", "grey-alpha-png", "palette-png", "16-bit-png", "progressive-jpg",
@@ -445,18 +472,27 @@ def all_cases() -> list[Case]:
     # relief-predict: export options and its own options, each refused before any work.
     for flags, option in _export_flag_cases():
         add(Case(f"predict-flag{' '.join(flags) or 'empty'}", "relief-predict", _predict(*flags), USAGE, option))
-    for flags, option in [(["--structure-size", "0"], "--structure-size"), (["--structure-size", "-5"], "--structure-size"),
-                          (["--structure-size", "abc"], "--structure-size"),
-                          (["--structure-size", "100000"], "--structure-size"),
-                          (["--detail-weight", "nan"], "--detail-weight"), (["--detail-weight", "-1"], "--detail-weight"),
-                          (["--detail-weight", "inf"], "--detail-weight"), (["--style", "bogus"], "--style"),
-                          (["--model", "missing.safetensors"], "--model"), (["--model", lambda f: f], "--model"),
-                          (["--detail-model", "missing.safetensors"], "--detail-model"),
-                          (["--detail-model", lambda f: f], "--detail-model"),
-                          (["--mask-dir", "no-such-folder"], "--mask-dir"), (["--mask-dir", _file], "--mask-dir"),
-                          (["--device", "bogus"], "--device"), (["--device", "cuda"], "--device"),
-                          (["--out", lambda f: _file(f) / "out"], "--out"), (["--out", ""], "--out"),
-                          (["--bogus-option"], "--bogus-option")]:
+    for flags, option in [
+        (["--structure-size", "0"], "--structure-size"),
+        (["--structure-size", "-5"], "--structure-size"),
+        (["--structure-size", "abc"], "--structure-size"),
+        (["--structure-size", "100000"], "--structure-size"),
+        (["--detail-weight", "nan"], "--detail-weight"),
+        (["--detail-weight", "-1"], "--detail-weight"),
+        (["--detail-weight", "inf"], "--detail-weight"),
+        (["--style", "bogus"], "--style"),
+        (["--model", "missing.safetensors"], "--model"),
+        (["--model", lambda f: f], "--model"),
+        (["--detail-model", "missing.safetensors"], "--detail-model"),
+        (["--detail-model", lambda f: f], "--detail-model"),
+        (["--mask-dir", "no-such-folder"], "--mask-dir"),
+        (["--mask-dir", _file], "--mask-dir"),
+        (["--device", "bogus"], "--device"),
+        (["--device", "cuda"], "--device"),
+        (["--out", lambda f: _file(f) / "out"], "--out"),
+        (["--out", ""], "--out"),
+        (["--bogus-option"], "--bogus-option"),
+    ]:
         if flags == ["--device", "cuda"] and _has_cuda():
             continue
         add(Case(f"predict-flag{' '.join(str(x) for x in flags if not callable(x))}-{len(cases)}", "relief-predict",
@@ -501,7 +537,11 @@ def all_cases() -> list[Case]:
         for option in ("--model", "--detail-model"):
             def model_case(folder, kind=kind, option=option):
                 style = "dnet" if option == "--detail-model" else "l2"
-                weights = corrupt_model(folder / "m", kind, style="l2") if style == "l2" else _corrupt_dnet(folder / "m", kind)
+                weights = (
+                    corrupt_model(folder / "m", kind, style="l2")
+                    if style == "l2"
+                    else _corrupt_dnet(folder / "m", kind)
+                )
                 return [photo(folder / "in", "good.png"), "--out", folder / "out", option, weights]
             add(Case(f"predict{option}-{kind}", "relief-predict", model_case, INPUT, "m."))
 
@@ -531,14 +571,24 @@ def all_cases() -> list[Case]:
             return [height_map(folder / "in", "good-npy"), "--out", folder / "out",
                     *[f(folder) if callable(f) else f for f in flags]]
         return build
-    for flags, option in _export_flag_cases() + [(["--pixel-size", "0"], "--pixel-size"),
-                                                 (["--pixel-size", "inf"], "--pixel-size"),
-                                                 (["--pixel-size", "nan"], "--pixel-size"),
-                                                 (["--pixel-size", "-1"], "--pixel-size"), (["--alpha", "-1"], "--alpha"),
-                                                 (["--alpha", "nan"], "--alpha"),
-                                                 (["--out", lambda f: _file(f) / "out"], "--out")]:
-        add(Case(f"from-depth-flag{' '.join(str(x) for x in flags if not callable(x))}-{len(cases)}", "relief-from-depth",
-                 from_depth(*flags), USAGE, option))
+    for flags, option in _export_flag_cases() + [
+        (["--pixel-size", "0"], "--pixel-size"),
+        (["--pixel-size", "inf"], "--pixel-size"),
+        (["--pixel-size", "nan"], "--pixel-size"),
+        (["--pixel-size", "-1"], "--pixel-size"),
+        (["--alpha", "-1"], "--alpha"),
+        (["--alpha", "nan"], "--alpha"),
+        (["--out", lambda f: _file(f) / "out"], "--out"),
+    ]:
+        add(
+            Case(
+                f"from-depth-flag{' '.join(str(x) for x in flags if not callable(x))}-{len(cases)}",
+                "relief-from-depth",
+                from_depth(*flags),
+                USAGE,
+                option,
+            )
+        )
 
     def depth_same_stem(folder):
         height_map(folder / "in", "good-npy")
@@ -557,9 +607,15 @@ def all_cases() -> list[Case]:
         add(Case(f"from-depth-mask-{kind}", "relief-from-depth", depth_bad_mask(kind), INPUT, "map.mask.png"))
 
     # relief-eval
-    for kind, expect, needle in [("empty", INPUT, "data"), ("garbage-tar", INPUT, ".tar"), ("truncated-tar", INPUT, ".tar"),
-                                 ("no-index", INPUT, "data"), ("garbage-index", INPUT, "index.json"),
-                                 ("bomb-member", INPUT, ".tar"), ("flipped-tar-header", INPUT, ".tar")]:
+    for kind, expect, needle in [
+        ("empty", INPUT, "data"),
+        ("garbage-tar", INPUT, ".tar"),
+        ("truncated-tar", INPUT, ".tar"),
+        ("no-index", INPUT, "data"),
+        ("garbage-index", INPUT, "index.json"),
+        ("bomb-member", INPUT, ".tar"),
+        ("flipped-tar-header", INPUT, ".tar"),
+    ]:
         def eval_case(folder, kind=kind):
             return [shards(folder, kind), "--out", folder / "eval", "--quiet"]
         add(Case(f"eval-shards-{kind}", "relief-eval", eval_case, expect, needle))
@@ -572,10 +628,15 @@ def all_cases() -> list[Case]:
         def build(folder):
             return [shards(folder), "--out", folder / "eval", *[f(folder) if callable(f) else f for f in flags]]
         return build
-    for flags, option in [(["--limit", "0"], "--limit"), (["--limit", "-3"], "--limit"), (["--style", "bogus"], "--style"),
-                          (["--model", "missing.safetensors"], "--model"), (["--device", "bogus"], "--device"),
-                          (["--out", lambda f: _file(f) / "eval"], "--out")] + (
-                          [] if _has_cuda() else [(["--device", "cuda"], "--device")]):
+
+    for flags, option in [
+        (["--limit", "0"], "--limit"),
+        (["--limit", "-3"], "--limit"),
+        (["--style", "bogus"], "--style"),
+        (["--model", "missing.safetensors"], "--model"),
+        (["--device", "bogus"], "--device"),
+        (["--out", lambda f: _file(f) / "eval"], "--out"),
+    ] + ([] if _has_cuda() else [(["--device", "cuda"], "--device")]):
         add(Case(f"eval-flag{' '.join(str(x) for x in flags if not callable(x))}", "relief-eval", eval_flags(*flags),
                  USAGE, option))
     for kind in ("truncated", "zero-bytes", "flipped-header", "flipped-weights", "no-json", "other-network"):
@@ -593,16 +654,31 @@ def all_cases() -> list[Case]:
             return [shards(folder, kind), "--out", folder / "run", "--quiet", "--workers", "0",
                     *[f(folder) if callable(f) else f for f in flags]]
         return build
-    for flags, option in [(["--batch-size", "0"], "--batch-size"), (["--crop", "0"], "--crop"), (["--crop", "8"], "--crop"),
-                          (["--lr", "0"], "--lr"), (["--lr", "-1"], "--lr"), (["--lr", "nan"], "--lr"),
-                          (["--alpha1", "3", "--alpha2", "2"], "--alpha1"), (["--epochs", "x"], "--epochs"),
-                          (["--epochs", "snet-l2=-1"], "--epochs"), (["--epochs", "nosuch=3"], "nosuch"),
-                          (["--stages", "bogus"], "bogus"), (["--snet", "bogus"], "bogus"), (["--dnet", "bogus"], "bogus"),
-                          (["--workers", "-1"], "--workers"), (["--val-every", "-1"], "--val-every"),
-                          (["--patience", "0"], "--patience"), (["--max-steps", "0"], "--max-steps"),
-                          (["--eta", "0"], "--eta"), (["--alpha", "0"], "--alpha"), (["--seed", "abc"], "--seed"),
-                          (["--out", lambda f: _file(f) / "run"], "--out"), (["--device", "bogus"], "--device")] + (
-                          [] if _has_cuda() else [(["--device", "cuda"], "--device")]):
+
+    for flags, option in [
+        (["--batch-size", "0"], "--batch-size"),
+        (["--crop", "0"], "--crop"),
+        (["--crop", "8"], "--crop"),
+        (["--lr", "0"], "--lr"),
+        (["--lr", "-1"], "--lr"),
+        (["--lr", "nan"], "--lr"),
+        (["--alpha1", "3", "--alpha2", "2"], "--alpha1"),
+        (["--epochs", "x"], "--epochs"),
+        (["--epochs", "snet-l2=-1"], "--epochs"),
+        (["--epochs", "nosuch=3"], "nosuch"),
+        (["--stages", "bogus"], "bogus"),
+        (["--snet", "bogus"], "bogus"),
+        (["--dnet", "bogus"], "bogus"),
+        (["--workers", "-1"], "--workers"),
+        (["--val-every", "-1"], "--val-every"),
+        (["--patience", "0"], "--patience"),
+        (["--max-steps", "0"], "--max-steps"),
+        (["--eta", "0"], "--eta"),
+        (["--alpha", "0"], "--alpha"),
+        (["--seed", "abc"], "--seed"),
+        (["--out", lambda f: _file(f) / "run"], "--out"),
+        (["--device", "bogus"], "--device"),
+    ] + ([] if _has_cuda() else [(["--device", "cuda"], "--device")]):
         add(Case(f"train-flag{' '.join(str(x) for x in flags if not callable(x))}", "relief-train", train(*flags),
                  USAGE, option))
     for kind in ("empty", "garbage-tar", "no-index", "garbage-index"):
@@ -624,24 +700,46 @@ def all_cases() -> list[Case]:
         def build(folder):
             return ["build", "--out", folder / "ds", "--quiet", *[f(folder) if callable(f) else f for f in flags]]
         return build
-    for flags, option in [(["--scenes", "0"], "--scenes"), (["--scenes", "-1"], "--scenes"), (["--scenes", "abc"], "--scenes"),
-                          (["--scenes", "1", "--views", "0"], "--views"),
-                          (["--scenes", "1", "--photos-per-view", "0"], "--photos-per-view"),
-                          (["--scenes", "1", "--samples", "0"], "--samples"),
-                          (["--scenes", "1", "--resolution", "8"], "--resolution"),
-                          (["--scenes", "1", "--resolution", "9000"], "--resolution"),
-                          (["--scenes", "1", "--recipe", "no-such-recipe"], "no-such-recipe"),
-                          (["--scenes", "1", "--recipe", lambda f: _toml(f, "[[[ not toml")], "recipe.toml"),
-                          (["--scenes", "1", "--recipe", lambda f: _toml(f, _default_recipe().replace(
-                              "count_weights = { 1 = 0.40,", "count_weights = { 1 = -0.40,"))], "count_weights"),
-                          (["--scenes", "1", "--recipe", lambda f: _toml(f, "[nonsense]\nx = 1\n")], "nonsense"),
-                          (["--scenes", "4", "--shard-index", "2", "--shard-count", "2"], "--shard-index"),
-                          (["--scenes", "4", "--shard-count", "0"], "--shard-count"),
-                          (["--scenes", "4", "--shard-index", "-1"], "--shard-index"),
-                          (["--scenes", "1", "--split", "bogus"], "--split"),
-                          (["--scenes", "1", "--out", lambda f: _file(f) / "ds"], "--out"), (["--scenes"], "--scenes")]:
-        add(Case(f"datagen-build{' '.join(str(x) for x in flags if not callable(x))}-{len(cases)}", "datagen", datagen(*flags),
-                 USAGE, option))
+
+    for flags, option in [
+        (["--scenes", "0"], "--scenes"),
+        (["--scenes", "-1"], "--scenes"),
+        (["--scenes", "abc"], "--scenes"),
+        (["--scenes", "1", "--views", "0"], "--views"),
+        (["--scenes", "1", "--photos-per-view", "0"], "--photos-per-view"),
+        (["--scenes", "1", "--samples", "0"], "--samples"),
+        (["--scenes", "1", "--resolution", "8"], "--resolution"),
+        (["--scenes", "1", "--resolution", "9000"], "--resolution"),
+        (["--scenes", "1", "--recipe", "no-such-recipe"], "no-such-recipe"),
+        (["--scenes", "1", "--recipe", lambda f: _toml(f, "[[[ not toml")], "recipe.toml"),
+        (
+            [
+                "--scenes",
+                "1",
+                "--recipe",
+                lambda f: _toml(
+                    f, _default_recipe().replace("count_weights = { 1 = 0.40,", "count_weights = { 1 = -0.40,")
+                ),
+            ],
+            "count_weights",
+        ),
+        (["--scenes", "1", "--recipe", lambda f: _toml(f, "[nonsense]\nx = 1\n")], "nonsense"),
+        (["--scenes", "4", "--shard-index", "2", "--shard-count", "2"], "--shard-index"),
+        (["--scenes", "4", "--shard-count", "0"], "--shard-count"),
+        (["--scenes", "4", "--shard-index", "-1"], "--shard-index"),
+        (["--scenes", "1", "--split", "bogus"], "--split"),
+        (["--scenes", "1", "--out", lambda f: _file(f) / "ds"], "--out"),
+        (["--scenes"], "--scenes"),
+    ]:
+        add(
+            Case(
+                f"datagen-build{' '.join(str(x) for x in flags if not callable(x))}-{len(cases)}",
+                "datagen",
+                datagen(*flags),
+                USAGE,
+                option,
+            )
+        )
     for kind, expect in [("empty", INPUT), ("garbage-tar", INPUT), ("truncated-tar", INPUT), ("no-index", INPUT),
                          ("garbage-index", INPUT), ("format-only-index", INPUT), ("flipped-tar-header", INPUT)]:
         def verify(folder, kind=kind):

@@ -58,7 +58,9 @@ def open_page(browser, url: str) -> None:
     from selenium.webdriver.support.ui import WebDriverWait
 
     browser.get(url)
-    WebDriverWait(browser, 60).until(lambda d: d.execute_script("return document.getElementById('style').options.length") > 0)
+    WebDriverWait(browser, 60).until(
+        lambda d: d.execute_script("return document.getElementById('style').options.length") > 0
+    )
 
 
 def upload_and_wait(browser, photo: Path, *, timeout_s: float = 300.0) -> str:

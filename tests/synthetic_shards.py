@@ -49,10 +49,20 @@ def dome_sample(key: str, rng: np.random.Generator, size: int = 48, photos: int 
             light["split"] = "validation" if held else "train"
         lights.append(light)
     f = size * 1.2
-    return Sample(key=key, photos=images, mask=mask,
-                  meta={"K": [[f, 0, size / 2 - 0.5], [0, f, size / 2 - 0.5], [0, 0, 1]], "cam_to_world": np.eye(4).tolist(),
-                        "illuminations": lights, "scene": scene},
-                  depth=depth.astype(np.float32), albedo=albedo.astype(np.float16), normals=normals.astype(np.float16))
+    return Sample(
+        key=key,
+        photos=images,
+        mask=mask,
+        meta={
+            "K": [[f, 0, size / 2 - 0.5], [0, f, size / 2 - 0.5], [0, 0, 1]],
+            "cam_to_world": np.eye(4).tolist(),
+            "illuminations": lights,
+            "scene": scene,
+        },
+        depth=depth.astype(np.float32),
+        albedo=albedo.astype(np.float16),
+        normals=normals.astype(np.float16),
+    )
 
 
 def make_training_shards(root: Path, scenes: int = 6, views: int = 8, size: int = 48, seed: int = 0,

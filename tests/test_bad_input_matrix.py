@@ -7,8 +7,9 @@ finished); unusual but good inputs give their outputs; nothing ends in a traceba
 
 import pytest
 
-from bad_inputs import all_cases, judge
 from relief.logs import third_party_quiet
+
+from bad_inputs import all_cases, judge
 
 pytestmark = pytest.mark.slow
 CASES = all_cases()

@@ -129,7 +129,9 @@ def test_a_corrupt_model_is_one_line(damage, tmp_path):
         shutil.copy(style_path("l2").with_suffix(suffix), tmp_path / f"m{suffix}")
     weights = tmp_path / "m.safetensors"
     data = bytearray(weights.read_bytes())
-    data = {"truncate": data[: len(data) // 2], "zero": bytearray(), "flip-header": data[:8] + b"{" * 4 + data[12:]}[damage]
+    data = {"truncate": data[: len(data) // 2], "zero": bytearray(), "flip-header": data[:8] + b"{" * 4 + data[12:]}[
+        damage
+    ]
     weights.write_bytes(bytes(data))
     result = _run("relief-predict", _photo(tmp_path, "a.png"), "--out", tmp_path / "out", "--model", weights)
     _no_traceback(result)
@@ -196,8 +198,14 @@ def test_maps_that_are_not_height_maps_are_one_line(tmp_path):
     assert "1 of 4 map(s) done" in text and (tmp_path / "out" / "good.json").exists()
 
 
-@pytest.mark.parametrize("flags, needle", [(["--pixel-size", "0"], "--pixel-size"), (["--pixel-size", "inf"], "--pixel-size"),
-                                           (["--alpha", "-1"], "--alpha")])
+@pytest.mark.parametrize(
+    "flags, needle",
+    [
+        (["--pixel-size", "0"], "--pixel-size"),
+        (["--pixel-size", "inf"], "--pixel-size"),
+        (["--alpha", "-1"], "--alpha"),
+    ],
+)
 def test_bad_from_depth_options(flags, needle, tmp_path):
     result = _run("relief-from-depth", BUST, "--out", tmp_path / "out", *flags)
     _no_traceback(result)
@@ -245,7 +253,11 @@ def test_training_skips_a_sample_that_lost_a_member(tmp_path):
     assert missing_members(members) == []
     del members["mask.png"]
     assert missing_members(members) == ["mask.png"]
-    assert missing_members({"json": json_module.dumps({"illuminations": [{}]}).encode()}) == ["mask.png", "photo0.png", "depth.exr"]
+    assert missing_members({"json": json_module.dumps({"illuminations": [{}]}).encode()}) == [
+        "mask.png",
+        "photo0.png",
+        "depth.exr",
+    ]
 
 
 @pytest.mark.parametrize("flags, needle", [(["--batch-size", "0"], "--batch-size"), (["--crop", "0"], "--crop"),
@@ -279,7 +291,16 @@ def test_killed_runs_leave_only_complete_outputs_after_a_rerun(tmp_path):
     for k in range(4):
         _photo(photos, f"p{k}.png", size=(400, 300))
     out = tmp_path / "out"
-    args = [str(BIN / "relief-predict"), str(photos), "--out", str(out), "--formats", "exr,png,stl", "--max-triangles", "0"]
+    args = [
+        str(BIN / "relief-predict"),
+        str(photos),
+        "--out",
+        str(out),
+        "--formats",
+        "exr,png,stl",
+        "--max-triangles",
+        "0",
+    ]
     chance = random.Random(7)
     for _ in range(3):  # killed at random moments
         proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -293,4 +314,6 @@ def test_killed_runs_leave_only_complete_outputs_after_a_rerun(tmp_path):
     assert result.returncode == 0, result.stderr
     assert not list(out.glob(".*partial*"))
     for k in range(4):
-        assert all((out / f"p{k}{end}").exists() for end in (".json", ".relief.exr", ".relief.png", ".stl", ".mask.png"))
+        assert all(
+            (out / f"p{k}{end}").exists() for end in (".json", ".relief.exr", ".relief.png", ".stl", ".mask.png")
+        )

@@ -87,7 +87,9 @@ def test_known_geometry_gives_the_expected_depth_and_mask_ids(renderer):
 
 
 def _build(out, *extra, check=True):
-    return subprocess.run([DATAGEN, "build", "--out", str(out), *TINY, *extra], capture_output=True, text=True, check=check)
+    return subprocess.run(
+        [DATAGEN, "build", "--out", str(out), *TINY, *extra], capture_output=True, text=True, check=check
+    )
 
 
 @pytest.fixture(scope="module")
@@ -194,7 +196,9 @@ def test_corrupted_shard_is_reported_by_verify(reference, tmp_path):
 
     for name, data in _shard_bytes(reference).items():
         (tmp_path / name).write_bytes(data)
-        (tmp_path / name.replace(".tar", ".index.json")).write_bytes((reference / name.replace(".tar", ".index.json")).read_bytes())
+        (tmp_path / name.replace(".tar", ".index.json")).write_bytes(
+            (reference / name.replace(".tar", ".index.json")).read_bytes()
+        )
     shard = tmp_path / "scene-000001.tar"
     member = read_index(shard)["members"][4]
     data = bytearray(shard.read_bytes())
@@ -209,7 +213,9 @@ def test_corrupted_shard_is_reported_by_verify(reference, tmp_path):
 def test_scenes_that_cannot_be_placed_are_skipped_with_a_reason(tmp_path):
     recipe = (Path(__file__).resolve().parents[1] / "blender_scenes" / "default.toml").read_text()
     recipe = recipe.replace("count_weights = { 1 = 0.40, 2 = 0.35, 3 = 0.25 }", "count_weights = { 2 = 1.0 }")
-    recipe = recipe.replace("gap_m = [0.05, 0.9]", "gap_m = [-0.6, -0.5]").replace("depth_spread_m = [0.0, 1.2]", "depth_spread_m = [0.0, 0.0]")
+    recipe = recipe.replace("gap_m = [0.05, 0.9]", "gap_m = [-0.6, -0.5]").replace(
+        "depth_spread_m = [0.0, 1.2]", "depth_spread_m = [0.0, 0.0]"
+    )
     (tmp_path / "crowded.toml").write_text(recipe)
     out = tmp_path / "out"
     result = _build(out, "--scenes", "1", "--recipe", str(tmp_path / "crowded.toml"))

@@ -8,10 +8,10 @@ import pytest
 
 from datagen.config import BuildConfig
 from datagen.lights import resolve_lights, verify_files
-from relief.manifest import ManifestError, load_manifest
 from datagen.poses import JOINT_LIMITS, POSE_FAMILIES, sample_pose
 from datagen.recipe import load_recipe, recipe_sha256
 from datagen.sampling import sample_scene
+from relief.manifest import ManifestError, load_manifest
 
 
 @pytest.fixture(scope="module")
@@ -104,8 +104,17 @@ def test_manifest_has_forty_lights_with_a_split_and_checks_files(tmp_path):
     hdri = tmp_path / "mine.exr"
     hdri.write_bytes(b"pretend HDR data")
     import hashlib
-    good = {"id": "mine", "kind": "hdri_file", "path": "mine.exr", "sha256": hashlib.sha256(b"pretend HDR data").hexdigest(),
-            "params": {}, "source": "me", "license": "CC0-1.0", "split": "train"}
+
+    good = {
+        "id": "mine",
+        "kind": "hdri_file",
+        "path": "mine.exr",
+        "sha256": hashlib.sha256(b"pretend HDR data").hexdigest(),
+        "params": {},
+        "source": "me",
+        "license": "CC0-1.0",
+        "split": "train",
+    }
     manifest = tmp_path / "m.json"
     manifest.write_text(json.dumps({"illuminations": [good]}))
     assert verify_files(load_manifest(manifest), manifest) == {"mine": str(hdri)}

@@ -90,7 +90,10 @@ def test_garments_and_hair_are_geometry_in_the_depth_pass(bodies, lights, tmp_pa
         from relief.core import height_target
 
         focal = description.views[0].camera.K[0][0]
-        assert np.abs(height_target(dressed["depth"], both, focal) - height_target(bare["depth"], both, focal)).max() > 0.05
+        assert (
+            np.abs(height_target(dressed["depth"], both, focal) - height_target(bare["depth"], both, focal)).max()
+            > 0.05
+        )
 
 
 def test_dressing_is_deterministic_and_follows_the_description(bodies, lights, tmp_path):

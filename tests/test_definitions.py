@@ -116,7 +116,11 @@ def test_srgb_uint8_endpoints_and_monotone():
 
 def test_luminance_weights_sum_to_one():
     assert np.isclose(luminance(np.ones(3)), 1.0)
-    assert luminance(np.array([0.0, 1.0, 0.0])) > luminance(np.array([1.0, 0.0, 0.0])) > luminance(np.array([0.0, 0.0, 1.0]))
+    assert (
+        luminance(np.array([0.0, 1.0, 0.0]))
+        > luminance(np.array([1.0, 0.0, 0.0]))
+        > luminance(np.array([0.0, 0.0, 1.0]))
+    )
     with pytest.raises(ValueError):
         luminance(np.ones((4, 2)))
 

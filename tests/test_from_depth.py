@@ -30,7 +30,9 @@ def _run(*args):
 def test_step_is_compressed_background_flat_and_stl_watertight(tmp_path):
     path, depth = _box_on_plane(tmp_path)
     out = tmp_path / "out"
-    result = _run(path, "--out", out, "--formats", "exr,png,preview,stl", "--size-mm", 100, "--depth-mm", 4, "--base-mm", 2)
+    result = _run(
+        path, "--out", out, "--formats", "exr,png,preview,stl", "--size-mm", 100, "--depth-mm", 4, "--base-mm", 2
+    )
     assert result.exit_code == 0, result.output
     relief = read_exr(out / "box.relief.exr")[0]["Y"].astype(np.float64)
     box = depth < 2.0
@@ -86,8 +88,14 @@ def test_one_bad_input_does_not_stop_the_others(tmp_path):
     assert result.exit_code == 1
     errors = [line for line in result.output.splitlines() if line.startswith("error:")]
     assert len(errors) == 6
-    for name, needle in [("corrupt.exr", "cannot be read"), ("nan.npy", "no finite value"), ("small.mask.png", "empty"),
-                         ("shape.npy", "2-D"), ("sized.mask.png", "resize the mask"), ("missing.exr", "cannot be read")]:
+    for name, needle in [
+        ("corrupt.exr", "cannot be read"),
+        ("nan.npy", "no finite value"),
+        ("small.mask.png", "empty"),
+        ("shape.npy", "2-D"),
+        ("sized.mask.png", "resize the mask"),
+        ("missing.exr", "cannot be read"),
+    ]:
         assert any(name in line and needle in line for line in errors), (name, errors)
     assert (out / "good.stl").exists() and (out / "good.relief.exr").exists()
     assert "1 of 7 map(s) done, 6 failed" in result.output

@@ -16,13 +16,36 @@ ROOT = Path(__file__).resolve().parents[1]
 FORBIDDEN = {"relief": ("datagen", "train", "bpy"), "train": ("datagen", "bpy"), "datagen": ("train",)}
 
 
-@pytest.mark.parametrize("module", [
-    "relief.core", "relief.mesh", "relief.settings", "relief.labels", "relief.outputs", "relief.export", "relief.shards", "relief.manifest", "relief.model", "relief.sheets", "relief.exr",
-    "relief.cli.from_depth", "datagen", "datagen.cli", "datagen.sampling", "datagen.recipe", "datagen.lights",
-    "datagen.poses", "datagen.build", "datagen.preview", "datagen.scene", "datagen.cameras",
-])
+@pytest.mark.parametrize(
+    "module",
+    [
+        "relief.core",
+        "relief.mesh",
+        "relief.settings",
+        "relief.labels",
+        "relief.outputs",
+        "relief.export",
+        "relief.shards",
+        "relief.manifest",
+        "relief.model",
+        "relief.sheets",
+        "relief.exr",
+        "relief.cli.from_depth",
+        "datagen",
+        "datagen.cli",
+        "datagen.sampling",
+        "datagen.recipe",
+        "datagen.lights",
+        "datagen.poses",
+        "datagen.build",
+        "datagen.preview",
+        "datagen.scene",
+        "datagen.cameras",
+    ],
+)
 def test_light_modules_do_not_load_torch_or_bpy(module):
-    code = f"import sys, {module}; heavy = [m for m in ('torch', 'bpy') if m in sys.modules]; print(heavy); sys.exit(bool(heavy))"
+    code = (f"import sys, {module}; heavy = [m for m in ('torch', 'bpy') if m in sys.modules]; print(heavy); "
+            "sys.exit(bool(heavy))")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.returncode == 0, f"{module} loads {result.stdout.strip()} {result.stderr}"
 
@@ -95,18 +118,25 @@ def test_nothing_outside_the_package_is_shipped_in_it():
 
 def test_train_runs_without_datagen_installed():
     # Hide the datagen package entirely, as on a training machine that only has relief and train.
-    code = ("import sys, importlib.abc\n"
-            "class Block(importlib.abc.MetaPathFinder):\n"
-            "    def find_spec(self, name, path=None, target=None):\n"
-            "        if name == 'datagen' or name.startswith('datagen.'):\n"
-            "            raise ImportError('datagen is not installed here')\n"
-            "sys.meta_path.insert(0, Block())\n"
-            "import train.cli, train.trainer, train.data, train.target_figure, relief.cli.evaluate, relief.cli.predict, relief.pipeline\n")
+    code = (
+        "import sys, importlib.abc\n"
+        "class Block(importlib.abc.MetaPathFinder):\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name == 'datagen' or name.startswith('datagen.'):\n"
+        "            raise ImportError('datagen is not installed here')\n"
+        "sys.meta_path.insert(0, Block())\n"
+        "import train.cli, train.trainer, train.data, train.target_figure, relief.cli.evaluate, relief.cli.predict\n"
+        "import relief.pipeline\n"
+    )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert result.returncode == 0, result.stderr
 
 
 def test_only_the_blender_module_imports_bpy():
-    users = [path.relative_to(ROOT).as_posix() for package in FORBIDDEN for path in sorted((ROOT / package).rglob("*.py"))
-             if "bpy" in _imported(path) or "mathutils" in _imported(path)]
+    users = [
+        path.relative_to(ROOT).as_posix()
+        for package in FORBIDDEN
+        for path in sorted((ROOT / package).rglob("*.py"))
+        if "bpy" in _imported(path) or "mathutils" in _imported(path)
+    ]
     assert users == ["datagen/blender.py"]

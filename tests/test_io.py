@@ -56,7 +56,11 @@ def test_png16_writer_keeps_16_bits(tmp_path, ramp):
         ("line.npy", lambda p: np.save(p, np.zeros((1, 9))), "at least 2x2"),
         ("text.npy", lambda p: np.save(p, np.array([["a", "b"], ["c", "d"]])), "not numbers"),
         ("pickle.npy", lambda p: np.save(p, np.array([{}, {}], dtype=object), allow_pickle=True), "cannot be read"),
-        ("colour.png", lambda p: Image.fromarray(np.random.default_rng(0).integers(0, 255, (6, 6, 3), dtype=np.uint8)).save(p), "colour image"),
+        (
+            "colour.png",
+            lambda p: Image.fromarray(np.random.default_rng(0).integers(0, 255, (6, 6, 3), dtype=np.uint8)).save(p),
+            "colour image",
+        ),
         ("map.jpg", lambda p: p.write_bytes(b""), "unsupported"),
     ],
 )

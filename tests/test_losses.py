@@ -62,7 +62,9 @@ def test_losses_vanish_on_the_reconstructed_target_and_not_elsewhere():
     target = integrate_poisson(*phi1(*gradient(height), P.alpha))
     for loss in (loss_l2, loss_l1, loss_normal):
         assert float(loss(_t(target), _t(height), _t(mask), P)) == pytest.approx(0.0, abs=1e-12)
-        assert float(loss(_t(target + np.random.default_rng(1).normal(size=target.shape)), _t(height), _t(mask), P)) > 1e-3
+        assert (
+            float(loss(_t(target + np.random.default_rng(1).normal(size=target.shape)), _t(height), _t(mask), P)) > 1e-3
+        )
     detail = divergence(*phi2(*gradient(height), P.alpha1, P.alpha2))
     assert float(loss_detail(_t(detail), _t(height), _t(mask), P)) == pytest.approx(0.0, abs=1e-24)
     assert float(loss_detail(_t(detail + 0.1), _t(height), _t(mask), P)) == pytest.approx(0.01)

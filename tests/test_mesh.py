@@ -68,7 +68,9 @@ def test_bad_sizes_are_refused():
     with pytest.raises(ValueError, match="relief depth"):
         solid_size((10, 10), long_side_mm=10, relief_depth_mm=0, base_mm=1)
     with pytest.raises(ValueError, match="budget"):
-        relief_solid(np.ones((10, 10)), solid_size((10, 10), long_side_mm=10, relief_depth_mm=1, base_mm=1), max_triangles=4)
+        relief_solid(
+            np.ones((10, 10)), solid_size((10, 10), long_side_mm=10, relief_depth_mm=1, base_mm=1), max_triangles=4
+        )
 
 
 def test_grid_method_meets_the_budget_and_keeps_the_size():

@@ -12,6 +12,7 @@ from PIL import Image
 from relief.cli.evaluate import main as evaluate
 from relief.cli.predict import main as predict
 from relief.exr import read_exr
+
 from synthetic_shards import make_training_shards
 
 pytestmark = pytest.mark.slow
@@ -25,8 +26,15 @@ def model(tmp_path_factory):
 
     root = tmp_path_factory.mktemp("model")
     data = make_training_shards(root / "data", scenes=3, views=6, size=48)
-    config = TrainConfig(data=str(data), stages=(Stage("snet-l2", "tiny", "l2", 2, style="l2"), Stage("dnet", "tiny", "detail", 1)),
-                         batch_size=4, crop=48, workers=0, val_every=3, log_every=1000)
+    config = TrainConfig(
+        data=str(data),
+        stages=(Stage("snet-l2", "tiny", "l2", 2, style="l2"), Stage("dnet", "tiny", "detail", 1)),
+        batch_size=4,
+        crop=48,
+        workers=0,
+        val_every=3,
+        log_every=1000,
+    )
     train(config, root / "run", progress=False)
     return root / "run" / "models" / "snet-l2.safetensors"
 
@@ -106,7 +114,11 @@ def test_bad_photos_are_refused_and_the_rest_finish(model, tmp_path):
     Image.fromarray(np.full((96, 128, 3), 128, np.uint8)).save(photos / "empty.png")  # nobody to find
     result = _run(model, photos, "--out", tmp_path / "out", "--formats", "exr")
     assert result.exit_code == 1
-    errors = {line.split(":")[1].strip().split("/")[-1]: line for line in result.output.splitlines() if line.startswith("error:")}
+    errors = {
+        line.split(":")[1].strip().split("/")[-1]: line
+        for line in result.output.splitlines()
+        if line.startswith("error:")
+    }
     expected = {"garbage.jpg": "cannot be read", "truncated.jpg": "cannot be read", "tiny.png": "too small",
                 "huge.png": "megapixels", "notes.png": "cannot be read", "sized.mask.png": "resize the mask",
                 "empty.png": "no person found"}
@@ -147,9 +159,19 @@ def test_eval_ranks_the_oracle_first(model, tmp_path):
     assert ranking[0] == "oracle" and summary["oracle"]["angular_error_deg"] < 1e-6
     assert set(summary) == {"model", "luminance (best)", "luminance (global)", "dome (best)", "dome (global)", "oracle"}
     assert summary["luminance (best)"]["background_gradient"] > summary["model"]["background_gradient"] == 0.0
-    assert summary["oracle"]["shaded_ssim"] == pytest.approx(1.0) and summary["oracle"]["bandpass_corr"] == pytest.approx(1.0)
+    assert summary["oracle"]["shaded_ssim"] == pytest.approx(1.0) and summary["oracle"][
+        "bandpass_corr"
+    ] == pytest.approx(1.0)
     report = json.loads((tmp_path / "eval" / "eval.json").read_text())
-    assert report["global_scales"].startswith("per scene") and set(report["by_persons"]) and set(report["by_framing"])
+    assert report["global_scales"].startswith("per scene")
+    # One row per view, broken down by the persons each view shows (the synthetic shards
+    # record no framing); each part scores every method.
+    from relief.shards import iter_samples, list_shards
+
+    shown = sorted({str(len(np.unique(s.mask)) - 1) for shard in list_shards(data) for s in iter_samples(shard)})
+    assert sorted(report["by_persons"]) == shown and set(report["by_framing"]) == {"unknown"}
+    assert sum(report["photos_by"]["persons"].values()) == report["photos"] == 8
+    assert all(set(part) == set(summary) for part in report["by_persons"].values())
     assert (tmp_path / "eval" / "eval.md").read_text().count("|") > 20 and (tmp_path / "eval" / "cases.png").exists()
 
 
@@ -175,8 +197,11 @@ def test_the_shipped_models_relief_is_unchanged(tmp_path):
     # SNet at 384x288 (1.5x the training size), standing on the background, DNet at
     # 400x300, fused. Any change to reading, resizing, the networks, the fusion or the
     # export shows here; a new shipped model rewrites it.
-    result = CliRunner().invoke(predict, [str(SHIPPED / "three-persons.png"), "--out", str(tmp_path), "--formats", "exr"],
-                                catch_exceptions=False)
+    result = CliRunner().invoke(
+        predict,
+        [str(SHIPPED / "three-persons.png"), "--out", str(tmp_path), "--formats", "exr"],
+        catch_exceptions=False,
+    )
     assert result.exit_code == 0, result.output
     report = json.loads((tmp_path / "three-persons.json").read_text())
     assert report["used_detail"] and report["structure_size"] == [384, 288]

@@ -84,7 +84,9 @@ def test_a_photo_becomes_a_relief_in_3d(server, browser, tmp_path):
     assert done.returncode == 0, done.stderr
     import trimesh
 
-    ours, theirs = (trimesh.load(io.BytesIO(blob), file_type="stl") for blob in (served, (out / f"{PHOTO.stem}.stl").read_bytes()))
+    ours, theirs = (
+        trimesh.load(io.BytesIO(blob), file_type="stl") for blob in (served, (out / f"{PHOTO.stem}.stl").read_bytes())
+    )
     assert np.array_equal(ours.faces, theirs.faces) and np.allclose(ours.vertices, theirs.vertices)
 
     screenshot = Path(os.environ.get("RELIEF_SERVE_SCREENSHOT", tmp_path / "serve.png"))
@@ -124,7 +126,9 @@ def test_uploads_are_checked_before_they_are_kept(server):
 
 def _post_photo(url: str, path: Path, **fields) -> dict:
     boundary = "b0undary"
-    parts = [f"--{boundary}\r\nContent-Disposition: form-data; name=\"{k}\"\r\n\r\n{v}\r\n".encode() for k, v in fields.items()]
+    parts = [
+        f'--{boundary}\r\nContent-Disposition: form-data; name="{k}"\r\n\r\n{v}\r\n'.encode() for k, v in fields.items()
+    ]
     parts.append((f"--{boundary}\r\nContent-Disposition: form-data; name=\"photo\"; filename=\"{path.name}\"\r\n"
                   "Content-Type: application/octet-stream\r\n\r\n").encode() + path.read_bytes() + b"\r\n")
     body = b"".join(parts) + f"--{boundary}--\r\n".encode()
@@ -163,8 +167,12 @@ def test_photos_queue_and_mesh_settings_reexport_without_the_networks(server):
     extent = mesh.bounds[1] - mesh.bounds[0]
     assert abs(max(extent[:2]) - 80) < 1e-3 and abs(extent[2] - 3) < 0.02
 
-    bad = urllib.request.Request(f"{url}/api/jobs/{first['id']}/export", method="POST",
-                                 data=json.dumps({"relief_depth_mm": -1}).encode(), headers={"Content-Type": "application/json"})
+    bad = urllib.request.Request(
+        f"{url}/api/jobs/{first['id']}/export",
+        method="POST",
+        data=json.dumps({"relief_depth_mm": -1}).encode(),
+        headers={"Content-Type": "application/json"},
+    )
     with pytest.raises(urllib.error.HTTPError) as refused:
         urllib.request.urlopen(bad)
     assert refused.value.code == 400 and "Relief depth must be above 0" in json.loads(refused.value.read())["error"]

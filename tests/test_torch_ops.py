@@ -22,7 +22,9 @@ def _pair(shape=(1, 6, 7), seed=1):
 
 def test_sigmoid_variant(field):
     x = field[:, 0]
-    np.testing.assert_allclose(T.sigmoid_variant(torch.from_numpy(x), 2.0).numpy(), core.sigmoid_variant(x, 2.0), atol=1e-14)
+    np.testing.assert_allclose(
+        T.sigmoid_variant(torch.from_numpy(x), 2.0).numpy(), core.sigmoid_variant(x, 2.0), atol=1e-14
+    )
     a, _ = _pair()
     assert torch.autograd.gradcheck(lambda v: T.sigmoid_variant(v, 1.5), (a,))
     with pytest.raises(ValueError, match="alpha"):
@@ -111,3 +113,10 @@ def test_integrate_poisson(field):
                                                          single - single.mean((-2, -1), keepdim=True), atol=1e-4)
     with pytest.raises(ValueError, match="one shape"):
         T.integrate_poisson(torch.zeros(4, 5), torch.zeros(5, 4))
+
+
+@pytest.mark.parametrize("call", [lambda a: T.gradient(a), lambda a: T.divergence(a, a), lambda a: T.edge_domain(a),
+                                  lambda a: T.sigmoid_variant(a, 1.0), lambda a: T.phi1(a, a, 1.0)])
+def test_the_twins_refuse_numpy_arrays_on_entry(call):
+    with pytest.raises(TypeError, match="torch.Tensor"):
+        call(np.zeros((3, 3)))

@@ -58,7 +58,10 @@ def test_a_dome_prior_snet_trains_on_one_dataset_validates_on_another_and_predic
     assert info["training_data"]["shards"] == 6 + 2 and info["training_data"]["validation_shards"] == 2, result.stderr
     assert info["train_config"]["val_data"] == str(other.resolve())
     heights = info["person_height_fraction"]
-    assert heights["resolution"] == info["trained_resolution"] == 32 and 0 < heights["p10"] <= heights["p50"] <= heights["p90"] <= 1
+    assert (
+        heights["resolution"] == info["trained_resolution"] == 32
+        and 0 < heights["p10"] <= heights["p50"] <= heights["p90"] <= 1
+    )
     networks = load_networks(model=tmp_path / "run" / "models" / "snet-l2.safetensors")
     rng = np.random.default_rng(0)
     mask = np.zeros((40, 50), bool)
@@ -71,10 +74,24 @@ def test_a_dome_prior_snet_trains_on_one_dataset_validates_on_another_and_predic
 
 def test_full_schedule_exports_every_style(shards, tmp_path):
     result = _train(shards, tmp_path, "--epochs", "1")
-    assert set(json.loads(result.stderr.strip().splitlines()[-1])["validation_loss"]) == {"snet-l2", "snet-l1", "snet-normal", "dnet"}
+    assert set(json.loads(result.stderr.strip().splitlines()[-1])["validation_loss"]) == {
+        "snet-l2",
+        "snet-l1",
+        "snet-normal",
+        "dnet",
+    }
     for name in ("snet-l2", "snet-l1", "snet-normal", "dnet"):
         assert (tmp_path / "models" / f"{name}.safetensors").exists()
-    assert list((tmp_path / "tensorboard").iterdir())
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    tags = set()
+    for events in (tmp_path / "tensorboard").rglob("events.out.tfevents.*"):
+        accumulator = EventAccumulator(str(events))
+        accumulator.Reload()
+        tags |= set(accumulator.Tags()["scalars"])
+    # Every stage logged its training loss, its learning rate and its validation loss.
+    for name in ("snet-l2", "snet-l1", "snet-normal", "dnet"):
+        assert {f"{name}/lr", f"{name}/validation_loss"} <= tags and any(t.startswith(f"{name}/loss_") for t in tags)
 
 
 def test_a_killed_run_resumes_to_the_uninterrupted_result(shards, tmp_path):
@@ -124,9 +141,31 @@ def test_corrupt_members_are_skipped_with_a_warning_and_counted(shards, tmp_path
 
 
 def test_two_process_torchrun_on_cpu(shards, tmp_path):
-    result = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", "2", "--master-port", "29731",
-                             TRAIN, str(shards), "--out", str(tmp_path), *TINY, "--workers", "1",
-                             "--stages", "snet-l2", "--epochs", "2"], capture_output=True, text=True, timeout=300)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "torch.distributed.run",
+            "--nproc-per-node",
+            "2",
+            "--master-port",
+            "29731",
+            TRAIN,
+            str(shards),
+            "--out",
+            str(tmp_path),
+            *TINY,
+            "--workers",
+            "1",
+            "--stages",
+            "snet-l2",
+            "--epochs",
+            "2",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert result.returncode == 0, result.stderr[-2000:]
     weights = tmp_path / "models" / "snet-l2.safetensors"
     assert weights.exists()

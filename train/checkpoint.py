@@ -23,7 +23,9 @@ def save_checkpoint(path: Path, model: torch.nn.Module, optimizer: torch.optim.O
     opt = optimizer.state_dict()
     for index, param_state in opt["state"].items():
         for name, value in param_state.items():
-            tensors[f"optim.{index}.{name}"] = value.detach().contiguous() if torch.is_tensor(value) else torch.tensor(value)
+            tensors[f"optim.{index}.{name}"] = (
+                value.detach().contiguous() if torch.is_tensor(value) else torch.tensor(value)
+            )
     meta = {"state": json.dumps(state), "param_groups": json.dumps(opt["param_groups"])}
     with atomic_path(path) as tmp:
         save_file(tensors, str(tmp), metadata=meta)

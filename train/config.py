@@ -77,10 +77,3 @@ class TrainConfig:
 
     def as_dict(self) -> dict:
         return asdict(self)
-
-    @staticmethod
-    def from_dict(raw: dict) -> "TrainConfig":
-        raw = dict(raw)
-        raw["stages"] = tuple(Stage(**s) for s in raw["stages"])
-        raw["loss"] = LossParams(**raw["loss"])
-        return TrainConfig(**raw)

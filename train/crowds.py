@@ -51,7 +51,9 @@ def composite(backgrounds: list, cutouts: list, rng: np.random.Generator, side: 
         width = max(8, int(person.shape[1] * height / person.shape[0]))
         if width >= side:  # a person lying across the photo: too wide to place; draw another
             continue
-        pixels = np.asarray(Image.fromarray(pixels).resize((width, height), Image.Resampling.BILINEAR), np.float32) / 255
+        pixels = (
+            np.asarray(Image.fromarray(pixels).resize((width, height), Image.Resampling.BILINEAR), np.float32) / 255
+        )
         person = np.asarray(Image.fromarray(person.astype(np.uint8) * 255).resize((width, height))) > 127
         top = int(rng.integers(max(1, side - height - int(0.1 * side)), side - height + 1))
         left = int(rng.integers(-width // 4, side - 3 * width // 4))

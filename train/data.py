@@ -24,7 +24,8 @@ import torch
 from torch.utils.data import IterableDataset, get_worker_info
 
 from relief.core import dome_height
-from relief.networks import network_input
+from relief.core.resample import photo_to_float
+from relief.predict import network_tensor
 from relief.shards import decode_sample, iter_raw_samples, list_shards, missing_members, photo_splits, read_index
 
 
@@ -111,7 +112,7 @@ def make_item(members: dict[str, bytes], key: str, photo: int, *, crop: int, rng
     mask = (sample.mask > 0).astype(np.float32)
     height = sample.height_target()
     dome = dome_height(mask > 0).astype(np.float32)
-    image = sample.photos[photo].astype(np.float32) / 255.0
+    image = photo_to_float(sample.photos[photo])
     rows, cols = mask.shape
     size = min(crop, rows, cols)
     if rng is None:
@@ -124,13 +125,12 @@ def make_item(members: dict[str, bytes], key: str, photo: int, *, crop: int, rng
         if rng.random() < 0.5:
             image, mask, height, dome = image[:, ::-1], mask[:, ::-1], height[:, ::-1], dome[:, ::-1]
         image = _jitter(image, rng)
-    photo = torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1)))
-    mask = torch.from_numpy(np.ascontiguousarray(mask)[None])
+    # The network input exactly as prediction builds it (relief.predict.network_tensor).
     return {
-        "input": network_input(photo[None], mask[None])[0],
+        "input": network_tensor(image, mask)[0],
         "dome": torch.from_numpy(np.ascontiguousarray(dome)[None]),
         "height": torch.from_numpy(np.ascontiguousarray(height)[None]),
-        "mask": mask,
+        "mask": torch.from_numpy(np.ascontiguousarray(mask)[None]),
     }
 
 

@@ -14,9 +14,9 @@ import argparse
 import numpy as np
 from PIL import Image
 
-from relief.sheets import contact_sheet
-from relief.shards import iter_dataset
 from relief.core import divergence, gradient, integrate_poisson_masked, phi1, phi2, shade, solve_neumann_poisson
+from relief.shards import iter_dataset
+from relief.sheets import contact_sheet
 
 ALPHAS = (1.0, 2.0, 4.0, 8.0)
 BANDS = ((1.0, 4.0), (2.0, 12.0), (4.0, 24.0))

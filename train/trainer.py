@@ -212,7 +212,9 @@ def _end_epoch(run: Run, current: StageRun) -> None:
     state.step_in_epoch = 0
     if run.writer is not None:
         run.writer.add_scalar(f"{current.stage.name}/validation_loss", val, state.step)
-        _append_log(run, {"stage": current.stage.name, "step": state.step, "epoch": state.epoch, "validation_loss": val})
+        _append_log(
+            run, {"stage": current.stage.name, "step": state.step, "epoch": state.epoch, "validation_loss": val}
+        )
     if val < state.best:
         state.best, state.bad_epochs = val, 0
         if run.rank == 0:
@@ -225,8 +227,12 @@ def _end_epoch(run: Run, current: StageRun) -> None:
 
 def _checkpoint(run: Run, current: StageRun) -> None:
     if run.rank == 0:
-        save_checkpoint(current.folder / "last.safetensors", current.model, current.optimizer,
-                        {"config": run.config.as_dict(), "stage": current.stage.name, "progress": asdict(current.state)})
+        save_checkpoint(
+            current.folder / "last.safetensors",
+            current.model,
+            current.optimizer,
+            {"config": run.config.as_dict(), "stage": current.stage.name, "progress": asdict(current.state)},
+        )
 
 
 def _log_step(run: Run, current: StageRun, loss: float, seconds: float, batch) -> None:
@@ -238,7 +244,9 @@ def _log_step(run: Run, current: StageRun, loss: float, seconds: float, batch) -
     writer = run.writer
     writer.add_scalar(f"{name}/loss_{current.stage.loss}", loss, state.step)
     writer.add_scalar(f"{name}/lr", current.optimizer.param_groups[0]["lr"], state.step)
-    writer.add_scalar(f"{name}/samples_per_second", config.batch_size * run.world * config.log_every / seconds, state.step)
+    writer.add_scalar(
+        f"{name}/samples_per_second", config.batch_size * run.world * config.log_every / seconds, state.step
+    )
     writer.add_scalar(f"{name}/corrupt_samples_skipped", state.corrupt, state.step)
     if state.step % (config.log_every * 10) == 0:
         _log_images(writer, current.stage, *batch, current.network, config, state.step)
@@ -259,13 +267,20 @@ def _export(run: Run, current: StageRun) -> None:
             run.person_heights = person_heights(run.split.train_shards)
         heights = run.person_heights
         info = {
-            "stage": stage.name, "style": stage.style,
-            "loss": stage.loss, "loss_params": asdict(config.loss), "input": "masked photo RGB in [0, 1] + mask" + (" + its dome" if needs_dome(current.model) else ""),
+            "stage": stage.name,
+            "style": stage.style,
+            "loss": stage.loss,
+            "loss_params": asdict(config.loss),
+            "input": "masked photo RGB in [0, 1] + mask" + (" + its dome" if needs_dome(current.model) else ""),
             "output": "height in pixel units" if stage.loss != "detail" else "detail Laplacian in pixel units",
-            "trained_resolution": heights["resolution"], "crop": config.crop, "person_height_fraction": heights,
+            "trained_resolution": heights["resolution"],
+            "crop": config.crop,
+            "person_height_fraction": heights,
             "training_data": run.data_id,
             "validation": {"loss": state.best, "epochs": state.epoch, "corrupt_samples_skipped": state.corrupt},
-            "train_config": config.as_dict(), "photo2relief": __version__, "torch": torch.__version__,
+            "train_config": config.as_dict(),
+            "photo2relief": __version__,
+            "torch": torch.__version__,
         }
         save_model(run.run_dir / "models" / stage.name, current.model, stage.network, info)
     if run.world > 1:
@@ -312,7 +327,9 @@ def _claim_run(run_dir: Path, config: TrainConfig, resume: bool) -> None:
     path = run_dir / "config.json"
     if path.exists():
         if not resume:
-            raise ConfigMismatch(f"{run_dir}: already holds a run; pass --resume to continue it or choose another --out")
+            raise ConfigMismatch(
+                f"{run_dir}: already holds a run; pass --resume to continue it or choose another --out"
+            )
         _check_same(json.loads(path.read_text()), config.as_dict(), run_dir)
         return
     if resume:

@@ -147,7 +147,9 @@ def resolve_device(choice: str) -> str:
 
     available = torch.cuda.is_available()
     if choice == "cuda" and not available:
-        raise click.UsageError("--device cuda: no CUDA GPU is available here (torch sees none); use --device cpu or auto")
+        raise click.UsageError(
+            "--device cuda: no CUDA GPU is available here (torch sees none); use --device cpu or auto"
+        )
     return "cuda" if choice == "cuda" or (choice == "auto" and available) else "cpu"
 
 
@@ -167,9 +169,15 @@ def out_option(help: str, *, dest: str = "out_dir", default: str | None = None, 
             raise click.BadParameter("is empty; name a folder (. for the current one)")
         return Path(value)
 
-    return click.option("--out", dest, type=click.Path(file_okay=False), required=default is None if required is None else required,
-                        default=default,
-                        callback=to_path, help=help)
+    return click.option(
+        "--out",
+        dest,
+        type=click.Path(file_okay=False),
+        required=default is None if required is None else required,
+        default=default,
+        callback=to_path,
+        help=help,
+    )
 
 
 def prepare_out(out_dir: Path) -> list[str]:
@@ -184,8 +192,9 @@ def prepare_out(out_dir: Path) -> list[str]:
         probe.write_bytes(b"")
         probe.unlink()
     except OSError as error:
-        raise click.UsageError(f"--out {out_dir}: cannot write there ({error.strerror or error}); choose a folder you can "
-                               "write to") from None
+        raise click.UsageError(
+            f"--out {out_dir}: cannot write there ({error.strerror or error}); choose a folder you can write to"
+        ) from None
     removed = []
     for leftover in out_dir.glob(f".*{PARTIAL_MARK}*"):
         if not partial_writer_alive(leftover):

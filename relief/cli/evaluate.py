@@ -16,12 +16,21 @@ import numpy as np
 from relief.atomic import write_bytes_atomic
 from relief.cli.common import device_option, out_option, prepare_out, resolve_device, shards_or_exit, verbosity_options
 from relief.core import shade
-from relief.evaluate import (BASELINES, baseline_candidates, baselines, leave_one_out_scales, markdown_table,
-                             metrics, reference_relief, scale_terms, summarise)
+from relief.evaluate import (
+    BASELINES,
+    baseline_candidates,
+    baselines,
+    leave_one_out_scales,
+    markdown_table,
+    metrics,
+    reference_relief,
+    scale_terms,
+    summarise,
+)
 from relief.model import STYLES, ModelError
 from relief.predict import load_networks, predict_relief
-from relief.sheets import contact_sheet
 from relief.shards import ShardError, iter_dataset, photo_splits
+from relief.sheets import contact_sheet
 
 SHEET_CASES = 4
 SHEET_COLUMNS = ("photo", "oracle", "model", "luminance (global)", "dome (global)")

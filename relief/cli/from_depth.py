@@ -19,9 +19,19 @@ from tqdm import tqdm
 
 from relief import __version__
 from relief.atomic import write_bytes_atomic
+from relief.cli.common import (
+    CONTEXT,
+    export_from,
+    export_options,
+    out_option,
+    prepare_out,
+    setting_options,
+    settings_from_cli,
+    show_progress,
+    verbosity_options,
+    write_report,
+)
 from relief.core import depth_to_height, relief_from_height
-from relief.cli.common import (CONTEXT, export_from, export_options, out_option, prepare_out, setting_options,
-                               settings_from_cli, show_progress, verbosity_options, write_report)
 from relief.export import ExportOptions, export_relief
 from relief.io import InputError, read_height_map, read_mask
 from relief.masks import MASK_SUFFIX, sidecar_mask_path
@@ -137,7 +147,9 @@ def run(inputs: list[Path], out_dir: Path, config: FromDepthConfig, *, mask_path
     try:
         write_report(out_dir, "relief-from-depth", {"config": asdict(config), "inputs": results, "summary": line})
     except OSError as error:
-        tqdm.write(f"error: {out_dir}: cannot write the run report ({error.strerror or error}); free space", file=sys.stderr)
+        tqdm.write(
+            f"error: {out_dir}: cannot write the run report ({error.strerror or error}); free space", file=sys.stderr
+        )
         failed += 1
     echo(line, err=True)
     return failed
@@ -146,15 +158,22 @@ def run(inputs: list[Path], out_dir: Path, config: FromDepthConfig, *, mask_path
 @click.command(context_settings=CONTEXT)
 @click.argument("inputs", nargs=-1, required=True, type=click.Path(path_type=Path))
 @out_option("Output folder.")
-@click.option("--mask", "mask_path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
-              help=f"Subject mask for a single input (non-zero = subject). Otherwise <stem>{MASK_SUFFIX} beside each input is used if present.")
+@click.option(
+    "--mask",
+    "mask_path",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    help=f"Subject mask for a single input (non-zero = subject). Otherwise <stem>{MASK_SUFFIX} beside each "
+    "input is used if present.",
+)
 @setting_options(FromDepthConfig)
 @export_options
 @verbosity_options
 def main(inputs, out_dir, mask_path, quiet, verbose, **params):
     """Turn depth or height maps (EXR, 16-bit PNG, TIFF, NPY) into bas-reliefs."""
     if mask_path is not None and len(inputs) > 1:
-        raise click.UsageError(f"--mask applies to one input, got {len(inputs)}; name masks <stem>{MASK_SUFFIX} instead")
+        raise click.UsageError(
+            f"--mask applies to one input, got {len(inputs)}; name masks <stem>{MASK_SUFFIX} instead"
+        )
     export = export_from(params)
     config = settings_from_cli(FromDepthConfig, params, export=export)
     prepare_out(out_dir)

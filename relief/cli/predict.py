@@ -17,9 +17,22 @@ import numpy as np
 from PIL import Image
 from tqdm import tqdm
 
-from relief.cli.common import (CONTEXT, device_option, export_from, export_options, fail, out_option, prepare_out,
-                               resolve_device, setting_options, settings_from_cli, show_progress, third_party_quiet,
-                               verbosity_options, write_report)
+from relief.cli.common import (
+    CONTEXT,
+    device_option,
+    export_from,
+    export_options,
+    fail,
+    out_option,
+    prepare_out,
+    resolve_device,
+    setting_options,
+    settings_from_cli,
+    show_progress,
+    third_party_quiet,
+    verbosity_options,
+    write_report,
+)
 from relief.io import InputError
 from relief.logs import quiet_process
 from relief.model import ModelError

@@ -2,10 +2,10 @@
 
 from relief.core.colour import luminance
 from relief.core.dome import dome_height
+from relief.core.fusion import fuse_scales, upsample_height
 from relief.core.gradients import divergence, edge_domain, gradient, phi1, phi2, sigmoid_variant
 from relief.core.poisson import integrate_poisson, integrate_poisson_masked, solve_neumann_poisson
 from relief.core.relief import depth_to_height, relief_from_height, scale_relief, stand_on_background
-from relief.core.fusion import fuse_scales, upsample_height
 from relief.core.resample import detector_copy, detector_map, network_inputs, photo_to_float, resize_image, shrink_area
 from relief.core.shading import shade
 from relief.core.targets import height_target

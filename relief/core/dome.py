@@ -16,5 +16,8 @@ def dome_height(mask: np.ndarray) -> np.ndarray:
 
     Heights in pixel units of the mask (distances in pixels, before the square root): a
     dome of a mask resampled by a factor r is about sqrt(r) times as high.
+
+    >>> dome_height(np.array([[0, 1, 1, 1, 0]], dtype=bool)).round(4).tolist()
+    [[0.0, 1.0, 1.4142, 1.0, 0.0]]
     """
     return np.sqrt(distance_transform_edt(np.asarray(mask, dtype=bool)))

@@ -28,6 +28,9 @@ def upsample_height(height: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """Resample a ``(h, w)`` height in pixel units to ``shape`` (bicubic), rescaling its units.
 
     Heights are in pixels of their own image, so a factor r in size multiplies them by r.
+
+    >>> upsample_height(np.zeros((2, 3)), (4, 6)).shape
+    (4, 6)
     """
     rows, cols = shape
     factor = cols / height.shape[1]

@@ -29,6 +29,11 @@ def integrate_poisson(gx: np.ndarray, gy: np.ndarray, *, workers: int | None = N
         workers: threads for the FFT; defaults to all cores.
     Returns:
         ``(H, W)`` height with zero mean, dtype of the input (float32 stays float32).
+
+    >>> from relief.core.gradients import gradient
+    >>> ramp = np.tile(np.arange(4.0), (3, 1))
+    >>> integrate_poisson(*gradient(ramp))[0].round(6).tolist()  # the ramp, at zero mean
+    [-1.5, -0.5, 0.5, 1.5]
     """
     f = divergence(gx, gy)
     if f.ndim != 2:

@@ -23,6 +23,9 @@ def depth_to_height(depth: np.ndarray, pixel_size: float) -> np.ndarray:
     Returns:
         ``(H, W)`` float64 height ``(max_depth - depth) / pixel_size``; non-finite input
         pixels get height 0 (the far plane), so they carry no gradient of their own.
+
+    >>> depth_to_height(np.array([[2.0, 1.0]]), 0.5).tolist()  # 1 unit nearer = 2 pixels higher
+    [[0.0, 2.0]]
     """
     if not pixel_size > 0:
         raise ValueError(f"pixel_size must be positive, got {pixel_size}")
@@ -73,6 +76,9 @@ def scale_relief(relief: np.ndarray, depth: float) -> np.ndarray:
         depth: the wanted span, in the output unit (for example millimetres), > 0.
     Returns:
         ``(H, W)`` float64 relief in the output unit.
+
+    >>> scale_relief(np.array([0.0, 1.0, 2.0]), 5.0).tolist()
+    [0.0, 2.5, 5.0]
     """
     if not depth > 0:
         raise ValueError(f"relief depth must be positive, got {depth}")

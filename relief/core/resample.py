@@ -118,4 +118,6 @@ def detector_map(values: np.ndarray, size: tuple[int, int], *, nearest: bool = F
     ``size`` = (width, height): bilinear for probabilities, nearest for ids (OpenCV)."""
     import cv2
 
-    return cv2.resize(values, tuple(int(v) for v in size), interpolation=cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR)
+    return cv2.resize(
+        values, tuple(int(v) for v in size), interpolation=cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR
+    )

@@ -9,8 +9,9 @@ largest. One pixel at the persons' distance spans ``s = z_ref / f`` metres. The 
 the persons' height in front of a flat background at their back, in units of the pixel
 footprint: a gradient magnitude is a slope (1 = 45 degrees), so the same alpha means the
 same thing at every resolution. Resampling an image by a factor r multiplies f, hence h,
-by r (see :func:`height_target`'s ``scale``). Shared by the trainer and ``relief-eval``. The silhouette steps (persons against the
-background, persons against each other) are kept; Phi1 compresses them in the losses.
+by r (see :func:`height_target`'s ``scale``). Shared by the trainer and ``relief-eval``.
+The silhouette steps (persons against the background, persons against each other) are
+kept; Phi1 compresses them in the losses.
 """
 
 from __future__ import annotations

@@ -73,9 +73,17 @@ class Job:
             if self.result.export is not None:
                 files.update({kind: Path(path).name for kind, path in self.result.export.files.items()})
             files["json"] = f"{self.photo.stem}.json"
-        return {"id": self.id, "status": self.status, "message": self.message, "queue_position": position,
-                "style": self.style, "persons": list(self.persons or ()), "options": asdict(self.options),
-                "report": self.report, "files": {kind: f"/api/jobs/{self.id}/files/{name}" for kind, name in files.items()}}
+        return {
+            "id": self.id,
+            "status": self.status,
+            "message": self.message,
+            "queue_position": position,
+            "style": self.style,
+            "persons": list(self.persons or ()),
+            "options": asdict(self.options),
+            "report": self.report,
+            "files": {kind: f"/api/jobs/{self.id}/files/{name}" for kind, name in files.items()},
+        }
 
 
 class Worker:
@@ -126,7 +134,10 @@ class Worker:
                 job.status, job.message = "failed", f"{job.photo.name}: {error.worded(error.setting.title)}"
             except (InputError, ValueError, ModelError, RuntimeError) as error:
                 text = str(error)
-                job.status, job.message = "failed", text if text.startswith(str(job.photo)) else f"{job.photo.name}: {text}"
+                job.status, job.message = (
+                    "failed",
+                    text if text.startswith(str(job.photo)) else f"{job.photo.name}: {text}",
+                )
                 job.message = job.message.replace(str(job.folder) + "/", "")
             except OSError as error:
                 job.status = "failed"
