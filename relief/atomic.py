@@ -7,12 +7,39 @@ new one, never a half-written one, even if the writer is killed.
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import hashlib
 import os
 from pathlib import Path
 
 # Temporary files are named ``.<name>.partial-<pid><suffix>``: hidden, and tied to their writer.
 PARTIAL_MARK = ".partial-"
+# The files completed inside :func:`recording_writes` (per thread and task).
+_WRITTEN: contextvars.ContextVar[list | None] = contextvars.ContextVar("photo2relief_written", default=None)
+
+
+@contextlib.contextmanager
+def recording_writes():
+    """Yield a list that collects the path of every file an atomic write completes here.
+
+    A job that fails removes exactly these (:func:`remove_written`): what it wrote in this
+    run, never a file it did not write, whatever its name.
+    """
+    written: list[Path] = []
+    token = _WRITTEN.set(written)
+    try:
+        yield written
+    finally:
+        _WRITTEN.reset(token)
+
+
+def remove_written(written: list[Path]) -> None:
+    """Delete the files of :func:`recording_writes` (so a failed job leaves none of its outputs)."""
+    for path in written:
+        try:
+            path.unlink(missing_ok=True)
+        except OSError:
+            pass  # a folder that became unwritable: the job's own error says so
 
 
 @contextlib.contextmanager
@@ -31,6 +58,9 @@ def atomic_path(path: str | os.PathLike):
         with open(tmp, "rb+") as handle:
             os.fsync(handle.fileno())
         os.replace(tmp, path)
+        record = _WRITTEN.get()
+        if record is not None:
+            record.append(path)
     finally:
         try:
             tmp.unlink(missing_ok=True)

@@ -26,6 +26,10 @@ TILES = (3, 2)  # columns, rows of overlapping tiles, each searched for its most
 TILE_OVERLAP = 0.25  # each tile reaches this share of a tile into its neighbours
 FACE_CONFIDENCE = 0.5
 HOG_MIN_WEIGHT = 0.5
+# HOG's window (64 x 128 pixels) and padding: OpenCV's detector crashes the process on a
+# smaller image (a segmentation fault below 128 rows, an assertion below 64 columns), so a
+# panorama's or a strip's copy is padded to this size first.
+HOG_MIN_SIZE = (64 + 16, 128 + 16)  # columns, rows
 
 
 @dataclass(frozen=True)
@@ -54,6 +58,22 @@ def clip_box(box, cols: int, rows: int) -> tuple[int, int, int, int]:
     """
     x0, y0, x1, y1 = box
     return (int(max(0, x0)), int(max(0, y0)), int(min(cols, x1)), int(min(rows, y1)))
+
+
+def pad_to(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """``image`` (``(h, w, ...)``) padded at the bottom and right with its edge pixels to at
+    least ``size`` = (columns, rows); unchanged when it is large enough. Coordinates in the
+    padded image are those of the original.
+
+    >>> pad_to(np.ones((2, 3), np.uint8), (4, 3)).shape
+    (3, 4)
+    """
+    rows, cols = image.shape[:2]
+    extra = (max(0, size[1] - rows), max(0, size[0] - cols))
+    if extra == (0, 0):
+        return image
+    padding = [(0, extra[0]), (0, extra[1])] + [(0, 0)] * (image.ndim - 2)
+    return np.ascontiguousarray(np.pad(image, padding, mode="edge"))
 
 
 class Detectors:
@@ -108,6 +128,7 @@ class Detectors:
     def _hog_bodies(self, work: np.ndarray) -> list[Candidate]:
         rows, cols = work.shape[:2]
         small, factor = detector_copy(work.astype(np.float32) / 255.0, HOG_SIDE)
+        small = pad_to(small, HOG_MIN_SIZE)
         boxes, weights = self._hog.detectMultiScale(small, winStride=(8, 8), padding=(8, 8), scale=1.05)
         found = []
         for (x, y, w, h), weight in zip(boxes, np.ravel(weights)):

@@ -91,6 +91,9 @@ def read_height_map(path: str | os.PathLike) -> tuple[np.ndarray, dict]:
 def read_mask(path: str | os.PathLike, shape: tuple[int, int]) -> np.ndarray:
     """Read a subject mask: any non-zero (above half of the maximum for floats) pixel is subject.
 
+    A PNG or TIFF with an alpha channel that is not opaque everywhere is read by its alpha
+    (the mask drawn as a cut-out, whatever the colours under it).
+
     Args:
         path: PNG, TIFF, EXR or NPY file.
         shape: ``(H, W)`` the mask must have.
@@ -100,7 +103,9 @@ def read_mask(path: str | os.PathLike, shape: tuple[int, int]) -> np.ndarray:
         InputError: unreadable, wrong size, or empty.
     """
     path = Path(path)
-    values, _ = read_height_map(path)
+    values = _alpha_of(path)
+    if values is None:
+        values, _ = read_height_map(path)
     values = np.nan_to_num(values, nan=0.0)
     if values.shape != tuple(shape):
         raise InputError(
@@ -115,6 +120,21 @@ def read_mask(path: str | os.PathLike, shape: tuple[int, int]) -> np.ndarray:
         raise InputError(f"{path}: mask covers only {int(mask.sum())} pixel(s), too few for a relief; mark the whole "
                          f"subject (at least {MIN_MASK_PIXELS} pixels)")
     return mask
+
+
+def _alpha_of(path: Path) -> np.ndarray | None:
+    """The ``(H, W)`` alpha in [0, 1] of an image mask whose alpha is not opaque everywhere, else None."""
+    if path.suffix.lower() not in (".png", ".tif", ".tiff"):
+        return None
+    try:
+        with Image.open(path) as image:
+            if image.mode not in ("RGBA", "LA", "PA") and not (image.mode == "P" and "transparency" in image.info):
+                return None
+            image.load()
+            alpha = np.asarray(image.convert("RGBA"))[..., 3]
+    except Exception:
+        return None  # read_height_map reports what is wrong with the file
+    return alpha.astype(np.float64) / 255.0 if alpha.min() < 255 else None
 
 
 def write_height_exr(path: str | os.PathLike, height: np.ndarray, *, attributes: dict | None = None) -> None:
@@ -146,7 +166,7 @@ def _read_exr_height(path: Path) -> tuple[np.ndarray, dict]:
     channels, header = read_exr(path)
     info = {}
     if PIXEL_SIZE_ATTRIBUTE in header:
-        info["pixel_size"] = float(header[PIXEL_SIZE_ATTRIBUTE])
+        info["pixel_size"] = _pixel_size(path, header[PIXEL_SIZE_ATTRIBUTE])
     if len(channels) == 1:
         (values,) = channels.values()
         return _single_channel(path, values), info
@@ -160,6 +180,18 @@ def _read_exr_height(path: Path) -> tuple[np.ndarray, dict]:
         if group in channels:
             return _single_channel(path, channels[group][..., :3]), info
     raise InputError(f"{path}: no height channel among {sorted(channels)}; name the channel Z, Y or depth")
+
+
+def _pixel_size(path: Path, value) -> float:
+    """An EXR's ``pixel_size`` attribute as a positive finite number; InputError naming it otherwise."""
+    try:
+        size = float(value)
+    except (TypeError, ValueError):
+        size = None
+    if size is None or isinstance(value, bool) or not np.isfinite(size) or size <= 0:
+        raise InputError(f"{path}: its {PIXEL_SIZE_ATTRIBUTE} attribute is {value!r}, not a positive finite number; "
+                         "fix the attribute or give --pixel-size")
+    return size
 
 
 def _read_image_height(path: Path) -> tuple[np.ndarray, dict]:

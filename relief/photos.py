@@ -38,6 +38,9 @@ def read_photo(path: str | Path) -> Photo:
     path = Path(path)
     if path.suffix.lower() not in PHOTO_SUFFIXES:
         raise InputError(f"{path}: not a photo type ({path.suffix or 'no suffix'}); use JPEG, PNG, TIFF or WebP")
+    # A pipe or a device named like a photo would block the read forever.
+    if path.exists() and not path.is_file() and not path.is_dir():
+        raise InputError(f"{path}: is not a regular file (a pipe, socket or device); give a photo file")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error", Image.DecompressionBombWarning)
@@ -71,15 +74,18 @@ def _to_photo(path: Path, image: Image.Image) -> Photo:
         grey = grey / (65535.0 if grey.max() > 255 or mode.startswith("I;16") else 255.0)
         rgb = np.repeat(grey[..., None], 3, axis=-1)
     elif mode == "F":
-        grey = np.asarray(image, dtype=np.float32)
+        grey = np.nan_to_num(np.asarray(image, dtype=np.float32), nan=0.0, posinf=0.0, neginf=0.0)
         rgb = np.repeat(np.clip(grey / max(float(grey.max()), 1e-6), 0, 1)[..., None], 3, axis=-1)
     else:
+        # Scaled in place: a large photo's float copy is made once (80 MP: 0.96 GB, not twice that).
         if mode in ("RGBA", "LA", "PA") or (mode == "P" and "transparency" in image.info):
-            rgba = np.asarray(image.convert("RGBA"), dtype=np.float32) / 255.0
+            rgba = np.asarray(image.convert("RGBA")).astype(np.float32)
+            rgba /= 255.0
             alpha = rgba[..., 3]
             rgb = rgba[..., :3]
         else:  # RGB, grey, palette, CMYK: Pillow converts
-            rgb = np.asarray(image.convert("RGB"), dtype=np.float32) / 255.0
+            rgb = np.asarray(image.convert("RGB")).astype(np.float32)
+            rgb /= 255.0
     if alpha is not None and alpha.min() >= 1.0:
         alpha = None
     return Photo(np.ascontiguousarray(rgb, dtype=np.float32), alpha)

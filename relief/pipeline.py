@@ -20,12 +20,19 @@ from pathlib import Path
 import numpy as np
 
 from relief import __version__
-from relief.atomic import write_bytes_atomic
+from relief.atomic import sha256_of, write_bytes_atomic
 from relief.export import ExportOptions, ExportReport, export_relief
 from relief.io import InputError, write_grey_png
 from relief.logs import third_party_quiet
-from relief.masks import INSTANCES_SUFFIX, MASK_SUFFIX, choose_mask, write_instances_png
-from relief.outputs import OUTPUT_ENDINGS, SHEET_NAME, remove_outputs  # noqa: F401 - the faces' names for them
+from relief.masks import (
+    INSTANCES_SUFFIX,
+    MASK_SUFFIX,
+    choose_mask,
+    mask_warnings,
+    sidecar_mask_path,
+    write_instances_png,
+)
+from relief.outputs import OUTPUT_ENDINGS, SHEET_NAME, export_files  # noqa: F401 - the faces' names for them
 from relief.persons import PersonSegmenter
 from relief.photos import PHOTO_SUFFIXES, read_photo
 from relief.predict import PredictConfig, load_networks, predict_relief
@@ -65,6 +72,71 @@ def collect_photos(inputs: list[Path]) -> tuple[list[Path], list[str]]:
     return photos, problems
 
 
+def find_sidecar(photo: Path, mask_dir: str | Path | None, out_dir: Path) -> Path | None:
+    """The user's mask for ``photo`` (:func:`relief.masks.sidecar_mask_path`), or None.
+
+    A mask a run wrote itself is not a sidecar: with ``--out`` the photos' folder, the
+    ``<stem>.mask.png`` of an earlier run would otherwise be read back as the user's (the
+    run's ``<stem>.json`` records the mask it wrote by its SHA-256; an edited mask differs).
+    """
+    candidate = sidecar_mask_path(photo, Path(mask_dir) if mask_dir else None)
+    if candidate is None:
+        return None
+    report = out_dir / f"{photo.stem}.json"
+    try:
+        written = json.loads(report.read_text()).get("mask_sha256") if report.is_file() else None
+    except (OSError, ValueError, AttributeError):
+        written = None
+    if written and _same_file(candidate, out_dir / f"{photo.stem}{MASK_SUFFIX}") and sha256_of(candidate) == written:
+        return None
+    return candidate
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return a.resolve() == b.resolve()
+    except OSError:
+        return False
+
+
+def check_outputs(photos: list[Path], out_dir: Path, config: PredictConfig, run_files: tuple[str, ...] = ()
+                  ) -> tuple[list[Path], list[str]]:
+    """The photos whose outputs collide with no input and no file of the run itself, and one
+    line for each photo refused (before any work).
+
+    A photo's outputs are ``<out>/<stem>`` with its masks, its formats and ``.json``;
+    ``run_files`` are names the run writes in ``out_dir`` (its contact sheet and report). An
+    output may not be another photo or a sidecar mask (its own sidecar excepted: the mask a
+    photo uses is never overwritten), and no photo may have the name of a run file.
+    """
+    mask_dir = Path(config.mask_dir) if config.mask_dir else None
+    sidecars = {photo: sidecar_mask_path(photo, mask_dir) for photo in photos}
+    inputs = {path.resolve(): path for path in [*photos, *(s for s in sidecars.values() if s is not None)]}
+    run = {(out_dir / name).resolve(): name for name in run_files}
+    kept, problems = [], []
+    for photo in photos:
+        own = sidecars[photo].resolve() if sidecars[photo] is not None else None
+        clash = f"has the name of the run's {run[photo.resolve()]}, which would overwrite it" \
+            if photo.resolve() in run else None
+        for path in output_files(out_dir, photo.stem, config):
+            target = path.resolve()
+            if clash is None and target in run:
+                clash = f"its output {path.name} would overwrite the run's {run[target]}"
+            elif clash is None and target in inputs and target != own:
+                clash = f"its output {path.name} would overwrite the input {inputs[target]}"
+        if clash:
+            problems.append(f"{photo}: {clash}; rename the photo or choose another --out")
+        else:
+            kept.append(photo)
+    return kept, problems
+
+
+def output_files(out_dir: Path, stem: str, config: PredictConfig) -> list[Path]:
+    """Every file a photo ``stem`` may give in ``out_dir`` with ``config``."""
+    masks = [out_dir / f"{stem}{MASK_SUFFIX}", out_dir / f"{stem}{INSTANCES_SUFFIX}"]
+    return masks + export_files(out_dir, stem, () if config.mask_only else config.export.formats)
+
+
 def keep_persons(instances: np.ndarray, wanted: tuple[int, ...], photo_path: Path) -> np.ndarray:
     """Only the persons ``wanted`` (their ids); InputError naming the photo if one is not there."""
     found = int(instances.max())
@@ -92,6 +164,8 @@ class PhotoResult:
     instances_file: str = ""
     persons_found: int = 0
     persons_kept: list[int] = field(default_factory=list)
+    mask_sha256: str = ""
+    warnings: list[str] = field(default_factory=list)
 
 
 class PhotoRunner:
@@ -139,21 +213,25 @@ class PhotoRunner:
         result.size = (cols, rows)
 
         started = time.perf_counter()
-        instances, result.mask_source = choose_mask(
-            photo_path,
-            photo.rgb,
-            photo.alpha,
-            mask_dir=Path(self.config.mask_dir) if self.config.mask_dir else None,
-            segmenter_factory=self.segmenter,
-        )
+        sidecar = find_sidecar(photo_path, self.config.mask_dir, out_dir)
+        instances, result.mask_source = choose_mask(photo_path, photo.rgb, photo.alpha, sidecar=sidecar,
+                                                    segmenter_factory=self.segmenter)
         result.persons_found = int(instances.max())
         if persons:
             instances = keep_persons(instances, persons, photo_path)
         result.persons_kept = sorted(int(k) for k in np.unique(instances) if k)
         mask = instances > 0
-        result.mask_file = str(out_dir / f"{photo_path.stem}{MASK_SUFFIX}")
+        result.warnings += mask_warnings(mask)
+        mask_file = out_dir / f"{photo_path.stem}{MASK_SUFFIX}"
         result.instances_file = str(out_dir / f"{photo_path.stem}{INSTANCES_SUFFIX}")
-        write_grey_png(result.mask_file, mask.astype(np.float32))
+        if sidecar is not None and _same_file(sidecar, mask_file):
+            if persons:
+                raise InputError(f"{photo_path}: --persons would overwrite its mask {sidecar} with the chosen "
+                                 "persons; choose another --out")
+            result.mask_file = str(sidecar)  # the user's mask is the mask used: never overwritten
+        else:
+            write_grey_png(mask_file, mask.astype(np.float32))
+            result.mask_file, result.mask_sha256 = str(mask_file), sha256_of(mask_file)
         write_instances_png(result.instances_file, instances)
         result.seconds["mask"] = time.perf_counter() - started
         if self.config.mask_only:

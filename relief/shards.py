@@ -419,6 +419,11 @@ def verify_dataset(root: str | os.PathLike) -> dict[str, list[str]]:
     """
     root = Path(root)
     report = {str(shard): verify_shard(shard) for shard in list_shards(root)}
+    for index in sorted(root.rglob(f"*{INDEX_SUFFIX}")):
+        shard = index.with_name(index.name[: -len(INDEX_SUFFIX)] + ".tar")
+        if PARTIAL_MARK not in index.name and not shard.exists():
+            report[str(index)] = [f"{index}: an index without its shard {shard.name} (deleted or never finished); "
+                                  "delete the index or rebuild that scene"]
     for leftover in sorted(root.rglob(f"*{PARTIAL_MARK}*")):
         if partial_writer_alive(leftover):
             continue  # a build is writing it right now

@@ -55,6 +55,10 @@ class Case:
     expect: str
     needle: str = ""
     outputs: tuple[str, ...] = field(default=())
+    # Files (globs in the case's folder) the user owns: they must end with the bytes they had.
+    kept: tuple[str, ...] = field(default=())
+    # A further check after the run: ``check(folder, seen)`` returns a problem or None.
+    check: Callable[[Path, str], str | None] | None = None
 
 
 # ---------------------------------------------------------------- inputs
@@ -770,6 +774,7 @@ def all_cases() -> list[Case]:
         return build
     for sub in ("verify", "preview"):
         add(Case(f"datagen-{sub}-missing", "datagen", missing_root(sub), USAGE, "nowhere"))
+    cases += issue22_cases()
     return cases
 
 
@@ -832,6 +837,178 @@ def _entry(command: str):
     return main
 
 
+def _json(folder: Path, name: str) -> dict:
+    found = list(folder.rglob(name))
+    return json.loads(found[0].read_text()) if found else {}
+
+
+def _rgba_photo(folder: Path, name: str, alpha: np.ndarray) -> Path:
+    rgb, _ = _person()
+    folder.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(np.dstack([rgb, alpha.astype(np.uint8)])).save(folder / name)
+    return folder / name
+
+
+def issue22_cases() -> list[Case]:
+    """Outputs in the photos' folder, masks taken wrongly, odd files: what a careless user does."""
+    cases: list[Case] = []
+    add = cases.append
+    _, person = _person()
+
+    # A run deletes only what it wrote: a failed x.jpg beside the user's x.relief.jpg.
+    def failed_beside_lookalike(folder):
+        src = folder / "in"
+        photo(src, "x.relief.jpg")
+        (src / "x.jpg").write_bytes(b"not a photo")
+        return [src / "x.jpg", "--out", src, "--formats", "exr"]
+    add(Case("predict-out-in-photos-folder-failed-keeps-lookalike", "relief-predict", failed_beside_lookalike, INPUT,
+             "x.jpg", kept=("in/x.relief.jpg", "in/x.relief.mask.png")))
+
+    # A wrong-size sidecar is refused; it and the user's own portrait.json stay.
+    def wrong_size_sidecar(folder):
+        src = folder / "in"
+        path = photo(src, "portrait.png", mask=False)
+        Image.new("L", (50, 50), 255).save(src / "portrait.mask.png")
+        (src / "portrait.json").write_text('{"mine": true}')
+        return [path, "--out", src, "--formats", "exr"]
+    add(Case("predict-out-in-photos-folder-bad-sidecar-kept", "relief-predict", wrong_size_sidecar, INPUT,
+             "portrait.mask.png", kept=("in/portrait.mask.png", "in/portrait.json")))
+
+    def depth_wrong_size_sidecar(folder):
+        src = folder / "in"
+        src.mkdir(parents=True)
+        shutil.copy(BUST, src / "portrait.exr")
+        Image.new("L", (7, 7), 255).save(src / "portrait.mask.png")
+        (src / "portrait.json").write_text('{"mine": true}')
+        return [src / "portrait.exr", "--out", src, "--formats", "exr"]
+    add(Case("depth-out-in-maps-folder-bad-sidecar-kept", "relief-from-depth", depth_wrong_size_sidecar, INPUT,
+             "portrait.mask.png", kept=("in/portrait.mask.png", "in/portrait.json")))
+
+    # A mask written with --persons is not read back as the user's by the next run.
+    def persons_then_all(folder):
+        src = folder / "in"
+        alpha = np.zeros((128, 96), np.uint8)
+        alpha[20:110, 8:40] = alpha[20:110, 56:88] = 255  # two figures cut out
+        path = _rgba_photo(src, "two.png", alpha)
+        first = _invoke("relief-predict", [path, "--out", src, "--formats", "exr", "--persons", "1"])
+        assert first.exit_code == 0, first.output
+        return [path, "--out", src, "--formats", "exr"]
+
+    def all_persons_back(folder, seen):
+        report = _json(folder, "two.json")
+        if report.get("mask_source") != "alpha" or report.get("persons_kept") != [1, 2]:
+            return f"the second run used {report.get('mask_source')} with persons {report.get('persons_kept')}"
+        return None
+    add(Case("predict-persons-mask-not-read-back", "relief-predict", persons_then_all, OK, check=all_persons_back))
+
+    # Photos whose name is one of the run's own files.
+    def named_like_sheet(folder):
+        src = folder / "in"
+        sheet = photo(src, "contact-sheet.png")
+        return [sheet, photo(src, "good.png"), "--out", src, "--formats", "exr"]
+    add(Case("predict-photo-named-contact-sheet", "relief-predict", named_like_sheet, BATCH, "contact-sheet.png",
+             kept=("in/contact-sheet.png",)))
+
+    def named_like_report(folder):
+        src = folder / "in"
+        return [photo(src, "relief-predict.jpg"), photo(src, "good.png"), "--out", src, "--formats", "exr"]
+    add(Case("predict-photo-named-like-the-report", "relief-predict", named_like_report, BATCH, "relief-predict.jpg",
+             kept=("in/relief-predict.jpg",)))
+
+    def output_is_another_photo(folder):
+        src = folder / "in"
+        return [photo(src, "y.png"), photo(src, "y.relief.png"), "--out", src, "--formats", "png"]
+    add(Case("predict-output-would-overwrite-another-photo", "relief-predict", output_is_another_photo, INPUT,
+             "y.png", kept=("in/y.relief.png",)))
+
+    # Alpha channels that cut out nothing, and masks drawn in alpha or inverted.
+    v, u = np.mgrid[0:128, 0:96]
+    rounded = np.where(np.minimum(u, 95 - u) + np.minimum(v, 127 - v) < 12, 0, 255)  # cut corners
+    for kind, alpha in (("alpha-254-everywhere", np.full((128, 96), 254)), ("alpha-transparent-corners", rounded)):
+        def opaque_alpha(folder, alpha=alpha):
+            return [_rgba_photo(folder / "in", "bad.png", alpha), "--out", folder / "out", "--formats", "exr"]
+        # Not a cut-out: the automatic masks look for persons (none in this drawing).
+        add(Case(f"predict-{kind}", "relief-predict", opaque_alpha, INPUT, "no person found"))
+
+    def alpha_sidecar(folder):
+        path = photo(folder / "in", "good.png", mask=False)
+        drawn = np.zeros((128, 96, 4), np.uint8)
+        drawn[..., 3] = person * 255
+        Image.fromarray(drawn).save(folder / "in" / "good.mask.png")
+        return [path, "--out", folder / "out", "--formats", "exr"]
+
+    def mask_is_the_alpha(folder, seen):
+        used = np.asarray(Image.open(folder / "out" / "good.mask.png")) > 127
+        return None if np.array_equal(used, person) else "the mask used is not the alpha drawn"
+    add(Case("predict-sidecar-drawn-in-alpha", "relief-predict", alpha_sidecar, OK, check=mask_is_the_alpha))
+
+    def inverted_sidecar(folder):
+        path = photo(folder / "in", "good.png", mask=False)
+        Image.fromarray(((~person) * 255).astype(np.uint8)).save(folder / "in" / "good.mask.png")
+        return [path, "--out", folder / "out", "--formats", "exr"]
+    add(Case("predict-inverted-sidecar-warned", "relief-predict", inverted_sidecar, OK,
+             check=lambda folder, seen: None if "warning:" in seen and "inverted" in seen else "no warning"))
+
+    # EXR pixel sizes that are no pixel size.
+    for kind, value in (("inf", float("inf")), ("zero", 0.0), ("text", "big")):
+        def bad_pixel_size(folder, value=value):
+            from relief.exr import read_exr, write_exr
+
+            channels, _ = read_exr(BUST)
+            (folder / "in").mkdir(parents=True)
+            write_exr(folder / "in" / "bad.exr", channels, attributes={"pixel_size": value})
+            return [folder / "in" / "bad.exr", "--out", folder / "out", "--formats", "exr"]
+        add(Case(f"depth-pixel-size-{kind}", "relief-from-depth", bad_pixel_size, INPUT, "pixel_size"))
+
+    # Odd files and names.
+    def fifo(folder):
+        (folder / "in").mkdir(parents=True)
+        os.mkfifo(folder / "in" / "bad.jpg")
+        return [folder / "in" / "bad.jpg", photo(folder / "in", "good.png"), "--out", folder / "out"]
+    add(Case("predict-fifo-named-jpg", "relief-predict", fifo, BATCH, "bad.jpg"))
+
+    def newline_name(folder):
+        (folder / "in").mkdir(parents=True)
+        bad = folder / "in" / "bad\nerror: forged.jpg"
+        bad.write_bytes(b"not a photo")
+        return [bad, photo(folder / "in", "good.png"), "--out", folder / "out", "--formats", "exr"]
+    add(Case("predict-newline-in-a-name", "relief-predict", newline_name, BATCH, "bad\\nerror"))
+
+    def long_name(folder):
+        return [photo(folder / "in", "p" * 236 + ".png"), "--out", folder / "out", "--formats", "exr"]
+    add(Case("predict-name-too-long-for-outputs", "relief-predict", long_name, INPUT, "too long"))
+
+    def nan_tiff(folder):
+        values = np.where(person, 0.8, 0.2).astype(np.float32)
+        values[0, :10] = np.nan
+        (folder / "in").mkdir(parents=True)
+        Image.fromarray(values, mode="F").save(folder / "in" / "float.tif")
+        Image.fromarray((person * 255).astype(np.uint8)).save(folder / "in" / "float.mask.png")
+        return [folder / "in" / "float.tif", "--out", folder / "out", "--formats", "exr"]
+    add(Case("predict-float-tiff-with-nan", "relief-predict", nan_tiff, OK,
+             check=lambda folder, seen: "a warning was printed" if "Warning" in seen else None))
+
+    def huge_budget(folder):
+        return [photo(folder / "in", "good.png"), "--out", folder / "out", "--max-triangles", "2147483648"]
+    add(Case("predict-max-triangles-2-31", "relief-predict", huge_budget, USAGE, "--max-triangles"))
+
+    def depth_huge_budget(folder):
+        return [BUST, "--out", folder / "out", "--max-triangles", "2147483648"]
+    add(Case("depth-max-triangles-2-31", "relief-from-depth", depth_huge_budget, USAGE, "--max-triangles"))
+
+    def index_without_tar(folder):
+        data = shards(folder)
+        tar = sorted(data.rglob("*.tar"))[0]
+        tar.unlink()
+        return ["verify", data]
+    add(Case("datagen-verify-index-without-tar", "datagen", index_without_tar, INPUT, ".index.json"))
+
+    def no_validation(folder):
+        return [shards(folder), "--out", folder / "run", "--quiet", "--workers", "0", "--val-every", "0"]
+    add(Case("train-val-every-0-without-val-data", "relief-train", no_validation, USAGE, "--val-every 0"))
+    return cases
+
+
 def _invoke(command: str, args: list):
     from click.testing import CliRunner
 
@@ -849,6 +1026,7 @@ def _is_summary(line: str) -> bool:
 def judge(case: Case, folder: Path) -> tuple[str, str]:
     """Run ``case`` in ``folder``; returns (outcome, what the user saw)."""
     args = case.build(folder)
+    owned = {path: path.read_bytes() for pattern in case.kept for path in folder.rglob(pattern) if path.is_file()}
     cwd = os.getcwd()
     os.chdir(folder)  # relative paths in the arguments resolve inside the case's folder
     try:
@@ -859,6 +1037,13 @@ def judge(case: Case, folder: Path) -> tuple[str, str]:
     escaped = result.exception is not None and not isinstance(result.exception, SystemExit)
     if escaped or "Traceback" in seen:
         return "traceback", f"{type(result.exception).__name__}: {result.exception}" if escaped else seen
+    lost = [str(path.relative_to(folder)) for path, data in owned.items()
+            if not path.is_file() or path.read_bytes() != data]
+    if case.kept and (lost or not owned):
+        return "user file lost", f"{lost or 'no file matched ' + str(case.kept)}: {seen}"
+    problem = case.check(folder, seen) if case.check is not None else None
+    if problem:
+        return "check failed", f"{problem}: {seen}"
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     errors = [line for line in lines if line.lower().startswith("error")]
     if case.command == "datagen" and args[0] == "verify":

@@ -15,12 +15,13 @@ import urllib.request
 from pathlib import Path
 
 
-def start_server(*, timeout_s: float = 30.0) -> tuple[subprocess.Popen, str]:
-    """``relief-serve`` on a free port of 127.0.0.1, answering; returns the process and its URL."""
+def start_server(*args: str, timeout_s: float = 30.0) -> tuple[subprocess.Popen, str]:
+    """``relief-serve`` (with ``args``) on a free port of 127.0.0.1, answering; returns the
+    process and its URL."""
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
         port = probe.getsockname()[1]
-    command = [str(Path(sys.executable).with_name("relief-serve")), "--port", str(port)]
+    command = [str(Path(sys.executable).with_name("relief-serve")), "--port", str(port), *args]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     url = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + timeout_s
@@ -34,6 +35,29 @@ def start_server(*, timeout_s: float = 30.0) -> tuple[subprocess.Popen, str]:
             time.sleep(0.2)
     process.kill()
     raise RuntimeError(f"relief-serve did not start: {process.stderr.read()}")
+
+
+def children(pid: int) -> list[int]:
+    """The child processes of ``pid`` (Linux /proc)."""
+    found = []
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            found += [int(c) for c in (task / "children").read_text().split()]
+        except OSError:
+            continue
+    return found
+
+
+def memory_bytes(pid: int) -> int:
+    """Resident memory of ``pid`` and its children, bytes (Linux /proc)."""
+    total = 0
+    for process in [pid, *children(pid)]:
+        try:
+            status = Path(f"/proc/{process}/status").read_text()
+        except OSError:
+            continue
+        total += next(int(line.split()[1]) * 1024 for line in status.splitlines() if line.startswith("VmRSS:"))
+    return total
 
 
 def browser_available() -> bool:

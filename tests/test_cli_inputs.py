@@ -317,3 +317,42 @@ def test_killed_runs_leave_only_complete_outputs_after_a_rerun(tmp_path):
         assert all(
             (out / f"p{k}{end}").exists() for end in (".json", ".relief.exr", ".relief.png", ".stl", ".mask.png")
         )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("size", [(3600, 720), (6000, 600), (4000, 32), (32, 4000), (32, 40000)])
+def test_a_panorama_or_a_strip_in_a_batch_of_three_ends_cleanly(size, tmp_path):
+    # Real processes: OpenCV's HOG detector crashed the whole process on such photos.
+    source = Image.open(HOPPER).convert("RGB")
+    odd = tmp_path / "in" / f"odd-{size[0]}x{size[1]}.png"
+    odd.parent.mkdir(parents=True)
+    source.resize(size).save(odd)
+    first, last = _photo(tmp_path / "in", "a.png"), _photo(tmp_path / "in", "z.png")
+    result = _run("relief-predict", first, odd, last, "--out", tmp_path / "out", "--formats", "exr")
+    _no_traceback(result)
+    assert result.returncode in (0, 1) and result.returncode != -11, result.stderr
+    assert (tmp_path / "out" / "a.json").exists() and (tmp_path / "out" / "z.json").exists()
+    if result.returncode == 1:  # the odd photo was refused in one line naming it
+        errors = [line for line in result.stderr.splitlines() if line.startswith("error:")]
+        assert len(errors) == 1 and odd.name in errors[0], result.stderr
+
+
+@pytest.mark.slow
+def test_ctrl_c_ends_with_130_and_leaves_only_complete_outputs(tmp_path):
+    import signal
+    import time
+
+    photos = [_photo(tmp_path / "in", f"p{k}.png") for k in range(40)]
+    out = tmp_path / "out"
+    process = subprocess.Popen([str(BIN / "relief-predict"), *map(str, photos), "--out", str(out), "--formats",
+                                "exr,stl"], stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not list(out.glob("*.json")):
+        time.sleep(0.05)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130 and "interrupted" in stderr and "Traceback" not in stderr, stderr
+    for report in out.glob("p*.json"):  # every photo with a report is complete
+        assert (out / f"{report.stem}.relief.exr").exists() and (out / f"{report.stem}.stl").exists()
+    stems = {path.name.split(".")[0] for path in out.iterdir() if path.name.startswith("p")}
+    assert all((out / f"{stem}.json").exists() for stem in stems), sorted(out.iterdir())

@@ -91,7 +91,8 @@ def test_a_photo_without_a_person_is_refused_in_one_line(tmp_path):
     result = _predict(empty, "--out", tmp_path / "out", "--mask-only")
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert result.returncode == 1
-    assert lines == [f"error: {empty}: no person found; give a mask as wall.mask.png or use --mask-dir",
+    assert lines == [f"error: {empty}: no person found; give a mask as wall.mask.png "
+                     "(beside the photo or in --mask-dir)",
                      f"0 of 1 photo(s) done, 1 failed; outputs in {tmp_path / 'out'}"], lines
 
 

@@ -12,6 +12,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 import time
 import urllib.error
 import urllib.request
@@ -113,7 +114,7 @@ def test_a_corrupt_upload_shows_its_message_and_the_server_goes_on(server, brows
 
 
 def test_uploads_are_checked_before_they_are_kept(server):
-    url, _ = server
+    url, process = server
     boundary = "x1x"
     body = (f"--{boundary}\r\nContent-Disposition: form-data; name=\"photo\"; filename=\"../../etc/x.gif\"\r\n"
             f"Content-Type: image/gif\r\n\r\nGIF89a\r\n--{boundary}--\r\n").encode()
@@ -122,6 +123,20 @@ def test_uploads_are_checked_before_they_are_kept(server):
     with pytest.raises(urllib.error.HTTPError) as refused:
         urllib.request.urlopen(request)
     assert refused.value.code == 400 and "not a photo type" in json.loads(refused.value.read())["error"]
+    # A mask that is not a PNG is refused before the photo is kept.
+    folders = list(Path(tempfile.gettempdir()).glob(f"relief-serve-{process.pid}-*"))
+    before = set(folders[0].iterdir())
+    body = b"".join([
+        f"--{boundary}\r\nContent-Disposition: form-data; name=\"photo\"; filename=\"p.png\"\r\n\r\n".encode()
+        + PHOTO.read_bytes() + b"\r\n",
+        f"--{boundary}\r\nContent-Disposition: form-data; name=\"mask\"; filename=\"m.jpg\"\r\n\r\n".encode()
+        + b"JFIF not a png\r\n", f"--{boundary}--\r\n".encode()])
+    request = urllib.request.Request(f"{url}/api/jobs", data=body, method="POST",
+                                     headers={"Content-Type": f"multipart/form-data; boundary={boundary}"})
+    with pytest.raises(urllib.error.HTTPError) as refused:
+        urllib.request.urlopen(request)
+    assert refused.value.code == 400 and "must be a PNG" in json.loads(refused.value.read())["error"]
+    assert set(folders[0].iterdir()) == before
 
 
 def _post_photo(url: str, path: Path, **fields) -> dict:
@@ -197,3 +212,128 @@ def test_an_uploaded_mask_is_used_as_the_photos_sidecar(server, tmp_path):
     assert job["status"] == "done" and job["report"]["mask_source"].startswith("sidecar:")
     used = np.asarray(Image.open(io.BytesIO(urllib.request.urlopen(url + job["files"]["mask"]).read()))) > 127
     assert np.array_equal(used, mask > 0)
+
+
+def _request(url: str, path: str, *, data: bytes | None = None, headers: dict | None = None, method: str = "GET"):
+    """(status, JSON body) of one request, errors included."""
+    request = urllib.request.Request(url + path, data=data, method=method, headers=headers or {})
+    try:
+        with urllib.request.urlopen(request) as response:
+            return response.status, json.loads(response.read())
+    except urllib.error.HTTPError as error:
+        return error.code, json.loads(error.read())
+
+
+def test_a_rebinding_host_and_cross_site_requests_are_refused(server):
+    url, _ = server
+    status, body = _request(url, "/api/defaults", headers={"Host": "attacker.example:7860"})
+    assert status == 421 and "attacker.example" in body["error"]
+    for headers in ({"Origin": "http://attacker.example"}, {"Sec-Fetch-Site": "cross-site"}):
+        status, body = _request(url, "/api/jobs", data=b"x", method="POST",
+                                headers={"Content-Type": "multipart/form-data; boundary=b", **headers})
+        assert status == 403 and "another web site" in body["error"]
+    # The page's own requests pass: same origin, and the browser says so.
+    host = url.split("//")[1]
+    status, _ = _request(url, "/api/defaults", headers={"Origin": f"http://{host}", "Sec-Fetch-Site": "same-origin"})
+    assert status == 200
+
+
+def test_export_takes_json_only(server):
+    url, _ = server
+    job = _until_done(url, _post_photo(url, PHOTO)["id"])
+    status, body = _request(url, f"/api/jobs/{job['id']}/export", data=b'{"base_mm": 2}', method="POST",
+                            headers={"Content-Type": "text/plain"})
+    assert status == 415 and "JSON" in body["error"]
+    # Reports name files, never the server's folders.
+    assert "/" not in job["report"]["photo"] and "/" not in job["report"]["mask_file"]
+    assert "relief-serve-" not in json.dumps(job["report"])
+
+
+def test_a_chunked_upload_over_the_limit_is_refused_while_it_streams():
+    import http.client
+
+    from browser import start_server
+
+    process, url = start_server("--max-upload-mb", "1")
+    try:
+        host, port = url.split("//")[1].split(":")
+        connection = http.client.HTTPConnection(host, int(port), timeout=60)
+        connection.putrequest("POST", "/api/jobs")
+        connection.putheader("Content-Type", "multipart/form-data; boundary=b0")
+        connection.putheader("Transfer-Encoding", "chunked")  # no Content-Length to check
+        connection.endheaders()
+        head = b'--b0\r\nContent-Disposition: form-data; name="photo"; filename="big.png"\r\n\r\n'
+        sent = 0
+        try:
+            for block in [head] + [b"\0" * 65536] * 48:  # 3 MB
+                connection.send(f"{len(block):x}\r\n".encode() + block + b"\r\n")
+                sent += len(block)
+            connection.send(b"0\r\n\r\n")
+        except (BrokenPipeError, ConnectionResetError):
+            pass  # the server stopped reading at the limit
+        response = connection.getresponse()
+        assert response.status == 413 and "limit of 1 MB" in json.loads(response.read())["error"]
+        folders = list(Path(tempfile.gettempdir()).glob(f"relief-serve-{process.pid}-*"))
+        assert folders and not any(folders[0].iterdir())  # nothing of it was kept
+    finally:
+        process.terminate()
+        process.wait(timeout=30)
+
+
+def test_the_server_survives_a_job_that_kills_its_worker(server):
+    import signal as signals
+
+    from browser import children
+
+    url, process = server
+    job = _post_photo(url, PHOTO)
+    workers = []
+    for _ in range(600):  # the job is running once its worker process is there
+        workers = [pid for pid in children(process.pid) if b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes()]
+        if workers and _request(url, f"/api/jobs/{job['id']}")[1]["status"] == "running":
+            break
+        time.sleep(0.05)
+    assert workers
+    os.kill(workers[0], signals.SIGSEGV)  # what a native crash in a detector does
+    crashed = _until_done(url, job["id"])
+    assert crashed["status"] == "failed" and "worker stopped" in crashed["message"]
+    assert "signal 11" in crashed["message"] and process.poll() is None
+    again = _until_done(url, _post_photo(url, PHOTO)["id"])  # a new worker takes the next photo
+    assert again["status"] == "done"
+
+
+def test_sigterm_removes_the_temporary_folder_and_a_new_server_the_stale_ones(tmp_path):
+    import signal as signals
+
+    from browser import start_server
+
+    stale = Path(tempfile.gettempdir()) / "relief-serve-999999999-stale"  # no such process
+    stale.mkdir(exist_ok=True)
+    (stale / "photo.png").write_bytes(b"left by a killed server")
+    process, url = start_server()
+    try:
+        assert not stale.exists()
+        job = _until_done(url, _post_photo(url, PHOTO)["id"])
+        assert job["status"] == "done"
+        folders = list(Path(tempfile.gettempdir()).glob(f"relief-serve-{process.pid}-*"))
+        assert len(folders) == 1 and any(folders[0].iterdir())
+    finally:
+        process.send_signal(signals.SIGTERM)
+        process.wait(timeout=30)
+    assert not folders[0].exists()
+
+
+def test_memory_stays_flat_over_30_jobs():
+    from browser import memory_bytes, start_server
+
+    process, url = start_server()
+    try:
+        sizes = []
+        for number in range(30):
+            assert _until_done(url, _post_photo(url, PHOTO)["id"])["status"] == "done"
+            if number in (4, 29):
+                sizes.append(memory_bytes(process.pid))
+        assert sizes[1] <= 1.10 * sizes[0], f"{sizes[0] / 1e6:.0f} MB after 5 jobs, {sizes[1] / 1e6:.0f} MB after 30"
+    finally:
+        process.terminate()
+        process.wait(timeout=30)

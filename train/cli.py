@@ -12,9 +12,10 @@ import click
 from relief.cli.common import (
     device_option,
     out_option,
-    positive,
     prepare_out,
     resolve_device,
+    setting_options,
+    settings_from_cli,
     shards_or_exit,
     verbosity_options,
     write_report,
@@ -32,103 +33,18 @@ from train.losses import LossParams
 @click.option("--epochs", help="Override epoch counts: N for every stage, or per stage as snet-l2=60,dnet=20.")
 @click.option("--snet", default="snet", help="SNet variant (relief.networks.VARIANTS).")
 @click.option("--dnet", default="dnet", help="DNet variant.")
-@click.option("--lr", type=click.FloatRange(min=0, min_open=True), default=TrainConfig.lr, help="Adam's learning rate.")
-@click.option(
-    "--batch-size", type=click.IntRange(min=1), default=TrainConfig.batch_size, help="Crops per step and process."
-)
-@click.option("--crop", type=click.IntRange(min=16), default=TrainConfig.crop, help="Square training crop, pixels.")
-@click.option(
-    "--workers", type=click.IntRange(min=0), default=TrainConfig.workers, help="Data-loader worker processes."
-)
-@click.option(
-    "--seed", type=int, default=TrainConfig.seed, help="Every random choice of the run (order, crops, jitter, weights)."
-)
-@click.option(
-    "--val-every", type=click.IntRange(min=0), default=TrainConfig.val_every, help="Hold out every N-th scene."
-)
-@click.option("--val-data", type=click.Path(exists=True, file_okay=False, path_type=Path),
-              help="Validate on this shard folder instead (then every scene of DATA trains; --val-every is unused).")
-@click.option(
-    "--patience",
-    type=click.IntRange(min=1),
-    default=TrainConfig.patience,
-    help="Epochs without validation gain before a stage stops.",
-)
-@click.option(
-    "--checkpoint-every",
-    type=click.IntRange(min=1),
-    default=TrainConfig.checkpoint_every,
-    help="Steps between checkpoints.",
-)
-@click.option(
-    "--log-every",
-    type=click.IntRange(min=1),
-    default=TrainConfig.log_every,
-    help="Steps between logged losses (images every 10 logs).",
-)
-@click.option(
-    "--alpha",
-    type=click.FloatRange(min=0, min_open=True),
-    default=LossParams.alpha,
-    help="Phi1's strength (structure target).",
-)
-@click.option(
-    "--alpha1",
-    type=click.FloatRange(min=0, min_open=True),
-    default=LossParams.alpha1,
-    help="Phi2's lower band edge (detail target).",
-)
-@click.option(
-    "--alpha2",
-    type=click.FloatRange(min=0, min_open=True),
-    default=LossParams.alpha2,
-    help="Phi2's upper band edge (above --alpha1).",
-)
-@click.option(
-    "--eta",
-    type=click.FloatRange(min=0, min_open=True),
-    default=LossParams.eta,
-    help="The normal loss' z component (steepness of its normals).",
-)
+@setting_options(TrainConfig)
+@setting_options(LossParams)
 @device_option
 @click.option("--max-steps", type=click.IntRange(min=1), help="Stop after this many steps (resume later).")
 @verbosity_options
-def main(
-    data,
-    run_dir,
-    resume,
-    stages,
-    epochs,
-    snet,
-    dnet,
-    lr,
-    batch_size,
-    crop,
-    workers,
-    seed,
-    val_every,
-    val_data,
-    patience,
-    checkpoint_every,
-    log_every,
-    alpha,
-    alpha1,
-    alpha2,
-    eta,
-    device,
-    max_steps,
-    quiet,
-    verbose,
-):
+def main(data, run_dir, resume, stages, epochs, snet, dnet, device, max_steps, quiet, verbose, **params):
     """Train the structure network (L2s, then L1s and Ln fine-tuning) and the detail network on
     the shards in DATA (a `datagen build --out` folder); checkpoints, logs and models go to --out."""
     from relief.networks import VARIANTS
     from train.trainer import ConfigMismatch, train
 
-    for name, value in (("--lr", lr), ("--alpha", alpha), ("--alpha1", alpha1), ("--alpha2", alpha2), ("--eta", eta)):
-        positive(name, value, allow_none=False)
-    if not alpha1 < alpha2:
-        raise click.UsageError(f"--alpha1 must be below --alpha2, got {alpha1} and {alpha2}")
+    loss = settings_from_cli(LossParams, params)
     for name, variant in (("--snet", snet), ("--dnet", dnet)):
         if variant not in VARIANTS:
             raise click.UsageError(f"{name}: unknown network variant {variant!r}; choose from {', '.join(VARIANTS)}")
@@ -142,17 +58,18 @@ def main(
     chosen = []
     for name in wanted:
         stage = known[name]
-        stage = replace(
-            stage, network=snet if stage.network == "snet" else dnet, epochs=per_stage.get(name, stage.epochs)
-        )
+        network = snet if stage.network == "snet" else dnet
+        stage = replace(stage, network=network, epochs=per_stage.get(name, stage.epochs))
         if stage.init_from and stage.init_from not in wanted:
             stage = replace(stage, init_from=None)
         chosen.append(stage)
-    config = TrainConfig(data=str(Path(data).resolve()), stages=tuple(chosen), lr=lr, batch_size=batch_size, crop=crop,
-                         workers=workers, seed=seed, val_every=val_every,
-                         val_data=str(Path(val_data).resolve()) if val_data else None, patience=patience,
-                         checkpoint_every=checkpoint_every, log_every=log_every,
-                         loss=LossParams(alpha=alpha, alpha1=alpha1, alpha2=alpha2, eta=eta))
+    config = settings_from_cli(TrainConfig, params, data=str(Path(data).resolve()), stages=tuple(chosen), loss=loss)
+    val_data = config.val_data
+    if not config.val_every and not val_data:
+        raise click.UsageError("--val-every 0 holds out no scene, so nothing would validate; give --val-every N "
+                               "(every N-th scene validates) or --val-data DIR")
+    if val_data:
+        config = replace(config, val_data=str(Path(val_data).resolve()))
     prepare_out(run_dir)
     shards_or_exit(Path(data), "trained")
     if val_data:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 
+from relief.settings import check, setting
 from train.losses import LossParams
 
 
@@ -62,18 +63,29 @@ class TrainConfig:
 
     data: str
     stages: tuple[Stage, ...] = PAPER_STAGES
-    lr: float = 2e-4
-    batch_size: int = 8
-    crop: int = 256
-    workers: int = 2
-    seed: int = 0
-    val_every: int = 10
-    val_data: str | None = None
-    patience: int = 3
-    checkpoint_every: int = 200
-    log_every: int = 20
+    lr: float = setting(2e-4, kind="float", low=0, low_open=True, high=1.0, help="Adam's learning rate.")
+    batch_size: int = setting(8, kind="int", low=1, high=4096, help="Crops per step and process.")
+    crop: int = setting(256, kind="int", unit="px", low=16, high=8192, help="Square training crop.")
+    workers: int = setting(2, kind="int", low=0, high=256, help="Data-loader worker processes.")
+    seed: int = setting(
+        0, kind="int", low=0, high=2**32 - 1, help="Every random choice of the run (order, crops, jitter, weights)."
+    )
+    val_every: int = setting(10, kind="int", low=0, high=1_000_000, help="Hold out every N-th scene (0: none).")
+    val_data: str | None = setting(None, kind="path", folder=True, optional=True,
+                                   help="Validate on this shard folder instead (then every scene of DATA trains; "
+                                        "--val-every is unused).")
+    patience: int = setting(
+        3, kind="int", low=1, high=1000, help="Epochs without validation gain before a stage stops."
+    )
+    checkpoint_every: int = setting(200, kind="int", low=1, high=10**9, help="Steps between checkpoints.")
+    log_every: int = setting(
+        20, kind="int", low=1, high=10**9, help="Steps between logged losses (images every 10 logs)."
+    )
     shuffle_buffer: int = 32
     loss: LossParams = field(default_factory=LossParams)
+
+    def __post_init__(self):
+        check(self)
 
     def as_dict(self) -> dict:
         return asdict(self)

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import torch
 
 from relief import torch_ops as T
+from relief.settings import SettingError, check, setting, settings
 
 
 @dataclass(frozen=True)
@@ -30,10 +31,17 @@ class LossParams:
         eta: the normal's z component, setting how steep the normals of the normal loss are.
     """
 
-    alpha: float = 4.0
-    alpha1: float = 2.0
-    alpha2: float = 12.0
-    eta: float = 1.0
+    alpha: float = setting(4.0, kind="float", low=0, low_open=True, help="Phi1's strength (structure target).")
+    alpha1: float = setting(2.0, kind="float", low=0, low_open=True, help="Phi2's lower band edge (detail target).")
+    alpha2: float = setting(12.0, kind="float", low=0, low_open=True, help="Phi2's upper band edge (above --alpha1).")
+    eta: float = setting(1.0, kind="float", low=0, low_open=True,
+                         help="The normal loss' z component (steepness of its normals).")
+
+    def __post_init__(self):
+        check(self)
+        if not self.alpha1 < self.alpha2:
+            alpha1 = next(s for s in settings(self) if s.name == "alpha1")
+            raise SettingError(alpha1, f"must be below alpha2 ({self.alpha2:g})", self.alpha1)
 
 
 def structure_target(height: torch.Tensor, params: LossParams) -> tuple[torch.Tensor, torch.Tensor]:

@@ -304,7 +304,10 @@ def validate(model, stage: Stage, split: Split, config: TrainConfig, device: str
         count += 1
     model.train()
     if count == 0:
-        raise ValueError(f"{config.data}: no validation items; lower --val-every or add scenes")
+        if not config.val_every and not config.val_data:
+            raise ValueError(f"{config.data}: no validation items: --val-every 0 holds out no scene; give "
+                             "--val-every N (every N-th scene validates) or --val-data DIR")
+        raise ValueError(f"{config.data}: no validation items; lower --val-every, add scenes or give --val-data DIR")
     return total / count
 
 

@@ -7,10 +7,14 @@ with one line naming the option and the fix.
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import json
 import math
 import os
+import signal
 import sys
+import threading
 from dataclasses import replace
 from pathlib import Path
 
@@ -19,6 +23,7 @@ import click
 from relief import __version__
 from relief.atomic import PARTIAL_MARK, partial_writer_alive, write_bytes_atomic
 from relief.export import ExportOptions
+from relief.io import InputError
 from relief.logs import third_party_quiet  # noqa: F401 - re-exported for the commands
 from relief.settings import Setting, SettingError, from_text, settings
 
@@ -236,5 +241,53 @@ def show_progress(quiet: bool, count: int) -> bool:
 
 
 def fail(message: str) -> None:
-    """One error line on stderr."""
-    click.echo(f"error: {message}", err=True)
+    """One error line on stderr (control characters in it escaped: it stays one line)."""
+    click.echo(f"error: {one_line(message)}", err=True)
+
+
+def one_line(text: str) -> str:
+    """``text`` with newlines and other control characters escaped, so that a file name
+    holding them cannot split a message or forge another line.
+
+    >>> one_line("a\\nb.jpg: bad")
+    'a\\\\nb.jpg: bad'
+    """
+    return "".join(repr(c)[1:-1] if (ord(c) < 32 or ord(c) == 127) else c for c in str(text))
+
+
+def error_text(error: BaseException, path: Path) -> str:
+    """The one-line message for an input that failed: its own for a bad input, a reason and a
+    fix for a write that failed, the error's type and text for anything unforeseen."""
+    if isinstance(error, OSError) and not isinstance(error, InputError):
+        reason = {errno.ENOSPC: "the disk is full; free space or choose another --out",
+                  errno.EDQUOT: "the disk quota is exhausted; free space or choose another --out",
+                  errno.ENAMETOOLONG: "an output's name is too long for the file system; give the input a shorter name",
+                  errno.EACCES: "permission denied; choose a folder you can write to as --out",
+                  errno.EROFS: "the file system is read-only; choose another --out"}.get(error.errno)
+        text = f"cannot write the outputs ({reason or (error.strerror or error)})"
+        if reason is None:
+            text += "; free space or choose another --out"
+    elif isinstance(error, ValueError):
+        text = str(error)
+    else:
+        text = f"failed unexpectedly ({type(error).__name__}: {error}); please report it with this photo"
+    return text if text.startswith(str(path)) else f"{path}: {text}"
+
+
+@contextlib.contextmanager
+def interrupt_exits():
+    """Ctrl-C (SIGINT) and SIGTERM end a command with one line and the shell's exit codes
+    (130 and 143), after the work in progress has removed its partial outputs."""
+    def terminate(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, terminate) if threading.current_thread() is threading.main_thread() \
+        else None
+    try:
+        yield
+    except KeyboardInterrupt:
+        click.echo("interrupted: the outputs written so far are complete; run again to do the rest", err=True)
+        sys.exit(130)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)

@@ -18,11 +18,14 @@ import numpy as np
 from tqdm import tqdm
 
 from relief import __version__
-from relief.atomic import write_bytes_atomic
+from relief.atomic import recording_writes, remove_written, write_bytes_atomic
 from relief.cli.common import (
     CONTEXT,
+    error_text,
     export_from,
     export_options,
+    interrupt_exits,
+    one_line,
     out_option,
     prepare_out,
     setting_options,
@@ -35,12 +38,14 @@ from relief.core import depth_to_height, relief_from_height
 from relief.export import ExportOptions, export_relief
 from relief.io import InputError, read_height_map, read_mask
 from relief.masks import MASK_SUFFIX, sidecar_mask_path
-from relief.outputs import remove_outputs
+from relief.outputs import export_files
 from relief.settings import check, setting
 
 # Without a known pixel size, the map's value range is assumed to span this share of the
 # image's long side: a bust or figure about as deep as a quarter of the picture is wide.
 ASSUMED_RANGE_SHARE = 0.25
+COMMAND = "relief-from-depth"
+REPORT = f"{COMMAND}.json"
 
 
 @dataclass(frozen=True)
@@ -116,36 +121,49 @@ def run(inputs: list[Path], out_dir: Path, config: FromDepthConfig, *, mask_path
     and a map that fails leaves none of its outputs."""
     out_dir.mkdir(parents=True, exist_ok=True)
     failed, results, stems = 0, {}, {}
+    inputs_and_masks = {p.resolve() for p in inputs if p.exists()}
+    inputs_and_masks |= {m.resolve() for p in inputs if (m := sidecar_mask_path(p, None)) is not None}
+    if mask_path is not None:
+        inputs_and_masks.add(mask_path.resolve())
+    report_file = (out_dir / REPORT).resolve()
     progress = tqdm(inputs, unit="map", disable=not show_progress(quiet, len(inputs)), file=sys.stderr)
     for path in progress:
         started = time.perf_counter()
+        written = []
         try:
             if path.stem in stems and stems[path.stem] != path:
                 raise InputError(f"{path}: has the same name as {stems[path.stem]}, whose outputs it would overwrite; "
                                  "rename one of them")
             stems[path.stem] = path
-            relief, notes = relief_for_file(path, config, mask_path=mask_path)
-            solve_seconds = time.perf_counter() - started
-            report = export_relief(relief, out_dir, path.stem, config.export)
-            summary = {**notes, **report.as_dict(), "version": __version__}
-            summary["seconds"] = {"relief": solve_seconds, **report.seconds}
-            write_bytes_atomic(out_dir / f"{path.stem}.json", json.dumps(summary, indent=2).encode())
-        except (InputError, ValueError, OSError) as error:
+            for output in export_files(out_dir, path.stem, config.export.formats):
+                if output.resolve() in inputs_and_masks or output.resolve() == report_file:
+                    raise InputError(f"{path}: its output {output.name} would overwrite "
+                                     f"{'the run report' if output.resolve() == report_file else 'an input'}; "
+                                     "rename the input or choose another --out")
+            with recording_writes() as written:
+                relief, notes = relief_for_file(path, config, mask_path=mask_path)
+                solve_seconds = time.perf_counter() - started
+                report = export_relief(relief, out_dir, path.stem, config.export)
+                summary = {**notes, **report.as_dict(), "version": __version__}
+                summary["seconds"] = {"relief": solve_seconds, **report.seconds}
+                write_bytes_atomic(out_dir / f"{path.stem}.json", json.dumps(summary, indent=2).encode())
+        except KeyboardInterrupt:
+            remove_written(written)  # the map in progress leaves nothing half done
+            raise
+        except Exception as error:  # one map's failure, whatever it is, never stops the others
             failed += 1
-            if stems.get(path.stem) == path:
-                remove_outputs(out_dir, path.stem)
-            text = str(error) if not isinstance(error, OSError) else \
-                f"cannot write the outputs ({error.strerror or error}); free space or choose another --out"
-            message = text if text.startswith(str(path)) else f"{path}: {text}"
-            tqdm.write(f"error: {message}", file=sys.stderr)
+            remove_written(written)
+            message = error_text(error, path)
+            tqdm.write(f"error: {one_line(message)}", file=sys.stderr)
             results[str(path)] = {"status": "failed", "error": message}
             continue
         if "warning" in notes:
-            tqdm.write(f"warning: {path}: {notes['warning']}", file=sys.stderr)
+            warning = f"{path}: {notes['warning']}"
+            tqdm.write(f"warning: {one_line(warning)}", file=sys.stderr)
         results[str(path)] = {"status": "done", "report": str(out_dir / f"{path.stem}.json")}
     line = f"{len(inputs) - failed} of {len(inputs)} map(s) done, {failed} failed; outputs in {out_dir}"
     try:
-        write_report(out_dir, "relief-from-depth", {"config": asdict(config), "inputs": results, "summary": line})
+        write_report(out_dir, COMMAND, {"config": asdict(config), "inputs": results, "summary": line})
     except OSError as error:
         tqdm.write(
             f"error: {out_dir}: cannot write the run report ({error.strerror or error}); free space", file=sys.stderr
@@ -177,5 +195,6 @@ def main(inputs, out_dir, mask_path, quiet, verbose, **params):
     export = export_from(params)
     config = settings_from_cli(FromDepthConfig, params, export=export)
     prepare_out(out_dir)
-    failed = run(list(inputs), out_dir, config, mask_path=mask_path, quiet=quiet)
+    with interrupt_exits():
+        failed = run(list(inputs), out_dir, config, mask_path=mask_path, quiet=quiet)
     sys.exit(1 if failed else 0)

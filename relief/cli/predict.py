@@ -17,12 +17,16 @@ import numpy as np
 from PIL import Image
 from tqdm import tqdm
 
+from relief.atomic import recording_writes, remove_written
 from relief.cli.common import (
     CONTEXT,
     device_option,
+    error_text,
     export_from,
     export_options,
     fail,
+    interrupt_exits,
+    one_line,
     out_option,
     prepare_out,
     resolve_device,
@@ -33,15 +37,16 @@ from relief.cli.common import (
     verbosity_options,
     write_report,
 )
-from relief.io import InputError
 from relief.logs import quiet_process
 from relief.model import ModelError
 from relief.photos import read_photo
-from relief.pipeline import SHEET_NAME, PhotoRunner, collect_photos, remove_outputs
+from relief.pipeline import SHEET_NAME, PhotoRunner, check_outputs, collect_photos
 from relief.predict import PredictConfig
 from relief.sheets import contact_sheet
 
 SHEET_THUMB = 200
+COMMAND = "relief-predict"
+REPORT = f"{COMMAND}.json"
 
 
 def sheet_of_results(rows: list[tuple[Path, Path, Path]], out: Path) -> None:
@@ -63,14 +68,19 @@ def main(inputs, out_dir, device, quiet, verbose, **params):
     # The preview is always written: the contact sheet shows it.
     export = export_from(params, always=("preview",))
     config = settings_from_cli(PredictConfig, params, device=resolve_device(device), export=export)
-    photos, problems = collect_photos(list(inputs))
+    collected, problems = collect_photos(list(inputs))
+    photos, clashes = check_outputs(collected, out_dir, config, run_files=(SHEET_NAME, REPORT))
+    problems += clashes
     prepare_out(out_dir)
-    with quiet_process(verbose):
-        sys.exit(_run_photos(photos, problems, out_dir, config, quiet=quiet, verbose=verbose))
+    with quiet_process(verbose), interrupt_exits():
+        sys.exit(_run_photos(photos, problems, out_dir, config, quiet=quiet, verbose=verbose,
+                             inputs={photo.resolve() for photo in collected}))
 
 
-def _run_photos(photos, problems, out_dir: Path, config: PredictConfig, *, quiet: bool, verbose: bool) -> int:
-    """The batch after validation; returns the exit code."""
+def _run_photos(photos, problems, out_dir: Path, config: PredictConfig, *, quiet: bool, verbose: bool,
+                inputs: set[Path]) -> int:
+    """The batch after validation; returns the exit code. ``inputs``: every photo given,
+    refused ones too (none is ever overwritten)."""
     try:
         with third_party_quiet(verbose):
             runner = PhotoRunner(config, verbose=verbose)
@@ -83,24 +93,31 @@ def _run_photos(photos, problems, out_dir: Path, config: PredictConfig, *, quiet
         results[message.split(": ", 1)[0]] = {"status": "failed", "error": message}
     bar = tqdm(photos, unit="photo", disable=not show_progress(quiet, len(photos)), file=sys.stderr, dynamic_ncols=True)
     for photo in bar:
-        try:
-            result = runner.run(photo, out_dir)
-        except (InputError, ValueError, OSError) as error:
-            failed += 1
-            remove_outputs(out_dir, photo.stem)
-            text = str(error) if not isinstance(error, OSError) else \
-                f"cannot write the outputs ({error.strerror or error}); free space or choose another --out"
-            tqdm.write(f"error: {text if text.startswith(str(photo)) else f'{photo}: {text}'}", file=sys.stderr)
-            results[str(photo)] = {"status": "failed", "error": text}
-            continue
+        with recording_writes() as written:
+            try:
+                result = runner.run(photo, out_dir)
+            except KeyboardInterrupt:
+                remove_written(written)  # the photo in progress leaves nothing half done
+                raise
+            except Exception as error:  # one photo's failure, whatever it is, never stops the others
+                failed += 1
+                remove_written(written)
+                text = error_text(error, photo)
+                tqdm.write(f"error: {one_line(text)}", file=sys.stderr)
+                results[str(photo)] = {"status": "failed", "error": text}
+                continue
+        for warning in result.warnings:
+            tqdm.write(f"warning: {one_line(f'{photo}: {warning}')}", file=sys.stderr)
         results[str(photo)] = {"status": "done", "report": str(out_dir / f"{photo.stem}.json")}
         shown = result.instances_file if config.mask_only else result.export.files["preview"]
         done.append((photo, Path(result.mask_file), Path(shown)))
     summary = f"{len(done)} of {len(photos) + len(problems)} photo(s) done, {failed} failed; outputs in {out_dir}"
     try:
-        if done:
+        if done and (out_dir / SHEET_NAME).resolve() in inputs:
+            click.echo(f"warning: {one_line(out_dir / SHEET_NAME)}: not written, a photo has that name", err=True)
+        elif done:
             sheet_of_results(done, out_dir / SHEET_NAME)
-        write_report(out_dir, "relief-predict", {"config": asdict(config), "model": runner.model_id,
+        write_report(out_dir, COMMAND, {"config": asdict(config), "model": runner.model_id,
                                                  "photos": results, "summary": summary})
     except OSError as error:
         fail(f"{out_dir}: cannot write the contact sheet or report ({error.strerror or error}); free space")
