@@ -25,7 +25,7 @@ import numpy as np
 
 from datagen.bodies import PersonMesh
 from datagen.config import RenderSettings
-from datagen.scene import Camera, Light, Material, PhotoLight, Scene, View
+from datagen.scene import Camera, Light, Material, PhotoLight, Print, Scene, View
 from datagen.tonemap import tonemap_photo
 from relief.exr import read_exr
 
@@ -131,7 +131,8 @@ class Renderer:
         for index, (spec, person) in enumerate(zip(scene.persons, people), start=1):
             for part, (vertices, faces) in person.parts.items():
                 if len(faces):
-                    material = _material(f"p{index}-{part}", spec.materials[part], made)
+                    material = _material(f"p{index}-{part}", spec.materials[part], made,
+                                         chest=person.chest if part == "top" else None)
                     _mesh_object(f"p{index}-{part}", vertices, faces, material, index, made)
 
     def _render_view(self, scene: Scene, view_index: int, view: View, made: list) -> dict:
@@ -360,7 +361,7 @@ def _mesh_object(name: str, vertices: np.ndarray, faces: np.ndarray, material, p
     return obj
 
 
-def _material(name: str, spec: Material, made: list):
+def _material(name: str, spec: Material, made: list, *, chest: np.ndarray | None = None):
     material = bpy.data.materials.new(name)
     made.append(material)
     tree = material.node_tree
@@ -373,7 +374,82 @@ def _material(name: str, spec: Material, made: list):
         bsdf.inputs["Subsurface Scale"].default_value = spec.subsurface_scale_m
     if spec.pattern != "solid":
         _pattern(tree, bsdf, spec)
+    if spec.print is not None and chest is not None:
+        _print(tree, bsdf, spec.print, chest, name, made)
     return material
+
+
+# A print covers the chest's front: surfaces within this distance of the chest frame's plane
+# that face out of the chest (a sleeve held in front is further out and keeps its fabric).
+PRINT_SLAB_M = 0.06
+PRINT_FACING = 0.25
+
+
+def _print(tree, bsdf, spec: Print, chest: np.ndarray, name: str, made: list) -> None:
+    """Project the print's picture along the chest frame's out axis onto the garment, over
+    its fabric colour: colour only (the geometry and the height target are untouched)."""
+    from datagen.prints import print_image
+
+    pixels = print_image(spec)
+    rows, cols = pixels.shape[:2]
+    image = bpy.data.images.new(f"{name}-print", cols, rows, alpha=True)
+    made.append(image)
+    image.pixels.foreach_set((pixels[::-1].astype(np.float32) / 255.0).ravel())  # Blender's rows run upwards
+    nodes, links = tree.nodes, tree.links
+    coords = nodes.new("ShaderNodeTexCoord")
+    geometry = nodes.new("ShaderNodeNewGeometry")
+    origin, left, up, out = chest[:3, 3], chest[:3, 0], chest[:3, 1], chest[:3, 2]
+    offset = nodes.new("ShaderNodeVectorMath")
+    offset.operation = "SUBTRACT"
+    links.new(coords.outputs["Object"], offset.inputs[0])
+    offset.inputs[1].default_value = tuple(origin)
+    height_m = spec.width_m * rows / cols
+
+    def along(axis, scale: float, shift: float):
+        dot = nodes.new("ShaderNodeVectorMath")
+        dot.operation = "DOT_PRODUCT"
+        links.new(offset.outputs["Vector"], dot.inputs[0])
+        dot.inputs[1].default_value = tuple(axis / scale)
+        add = nodes.new("ShaderNodeMath")
+        add.operation = "ADD"
+        links.new(dot.outputs["Value"], add.inputs[0])
+        add.inputs[1].default_value = shift
+        return add.outputs["Value"]
+
+    uv = nodes.new("ShaderNodeCombineXYZ")
+    links.new(along(left, spec.width_m, 0.5), uv.inputs["X"])
+    links.new(along(up, height_m, 0.5), uv.inputs["Y"])
+    texture = nodes.new("ShaderNodeTexImage")
+    texture.image, texture.extension, texture.interpolation = image, "CLIP", "Cubic"
+    links.new(uv.outputs["Vector"], texture.inputs["Vector"])
+    # Where the print lands: its alpha, on surfaces facing out of the chest, near its plane.
+    facing = nodes.new("ShaderNodeVectorMath")
+    facing.operation = "DOT_PRODUCT"
+    links.new(geometry.outputs["Normal"], facing.inputs[0])
+    facing.inputs[1].default_value = tuple(out)
+    in_front = _threshold(nodes, links, facing.outputs["Value"], PRINT_FACING)
+    depth = nodes.new("ShaderNodeMath")
+    depth.operation = "ABSOLUTE"
+    links.new(along(out, 1.0, 0.0), depth.inputs[0])
+    near = _threshold(nodes, links, depth.outputs["Value"], PRINT_SLAB_M, invert=True)
+    cover = nodes.new("ShaderNodeMath")
+    cover.operation = "MULTIPLY"
+    links.new(texture.outputs["Alpha"], cover.inputs[0])
+    links.new(in_front, cover.inputs[1])
+    cover_near = nodes.new("ShaderNodeMath")
+    cover_near.operation = "MULTIPLY"
+    links.new(cover.outputs["Value"], cover_near.inputs[0])
+    links.new(near, cover_near.inputs[1])
+    mix = nodes.new("ShaderNodeMix")
+    mix.data_type = "RGBA"
+    links.new(cover_near.outputs["Value"], mix.inputs["Factor"])
+    base = bsdf.inputs["Base Color"]
+    if base.is_linked:
+        links.new(base.links[0].from_socket, mix.inputs["A"])
+    else:
+        mix.inputs["A"].default_value = base.default_value
+    links.new(texture.outputs["Color"], mix.inputs["B"])
+    links.new(mix.outputs["Result"], base)
 
 
 def _pattern(tree, bsdf, spec: Material) -> None:

@@ -42,11 +42,15 @@ class PersonMesh:
         parts: material name -> ``((N, 3) float32 vertices, (F, 3) int32 triangles)``.
         pose_index: which of the person's candidate poses was used.
         head_top_m: the height of the top of the head (hair excluded), for framing.
+        chest: ``(4, 4)`` world frame on the front of the chest, below the shoulders by the
+            top's print offset: columns the person's left (a viewer's right), up, out of the
+            chest, and the origin; where a print is projected (None without a print).
     """
 
     parts: dict[str, tuple[np.ndarray, np.ndarray]]
     pose_index: int
     head_top_m: float
+    chest: np.ndarray | None = None
 
     @property
     def vertices(self) -> np.ndarray:
@@ -108,7 +112,16 @@ class BodyModel:
                                      spec.position_m)
         placed = {name: ((v @ rotation.T + shift).astype(np.float32), f) for name, (v, f) in parts.items()}
         head_top = float((skull @ rotation.T + shift)[:, 2].max())
-        return PersonMesh(placed, index, head_top)
+        chest = None
+        printed = spec.materials["top"].print
+        if printed is not None:
+            spine = self.bone_labels.index("spine03")
+            torso = out["bone_poses"][0, spine].numpy() @ np.linalg.inv(out["rest_bone_poses"][0, spine].numpy())
+            chest = _chest_frame(rest, self.topology, torso, printed.below_shoulders_m)
+            placement = np.eye(4)
+            placement[:3, :3], placement[:3, 3] = rotation, shift
+            chest = placement @ chest
+        return PersonMesh(placed, index, head_top, chest)
 
     def _pose_matrices(self, pose: dict[str, list[float]]) -> dict:
         torch = self._torch
@@ -130,6 +143,21 @@ def check_clearance(people: list[PersonMesh], *, min_gap_m: float = 0.01) -> Non
             distance, _ = tree.query(people[j].vertices, distance_upper_bound=min_gap_m)
             if np.isfinite(distance).any():
                 raise PlacementError(f"persons {i + 1} and {j + 1} touch or interpenetrate")
+
+
+def _chest_frame(rest: np.ndarray, topology, torso: np.ndarray, below_m: float) -> np.ndarray:
+    """The posed frame of a print on the chest: rest-pose axes (left +X, up +Z, out -Y, as
+    anny's body faces -Y) at the front of the torso ``below_m`` under the shoulders, carried
+    by the spine bone's rest-to-posed ``torso`` transform."""
+    shoulders = (topology.joint(rest, "l-shoulder") + topology.joint(rest, "r-shoulder")) / 2
+    z = shoulders[2] - below_m
+    body = rest[np.unique(topology.groups["body"])]
+    front = body[(np.abs(body[:, 0]) < 0.06) & (np.abs(body[:, 2] - z) < 0.03)]
+    y = float(front[:, 1].min()) if len(front) else float(shoulders[1]) - 0.12
+    frame = np.eye(4)
+    frame[:3, 0], frame[:3, 1], frame[:3, 2] = (1.0, 0.0, 0.0), (0.0, 0.0, 1.0), (0.0, -1.0, 0.0)
+    frame[:3, 3] = (0.0, y, z)
+    return torso @ frame
 
 
 def _family(bone: str) -> str:

@@ -130,6 +130,17 @@ class PropsRecipe:
 
 
 @dataclass(frozen=True)
+class PrintsRecipe:
+    """Prints on tops (recipe v3): graphics that are colour, not geometry."""
+
+    probability: float
+    kind_weights: Weights
+    width_m: Range
+    height_below_shoulders_m: Range
+    ink_value: Range
+
+
+@dataclass(frozen=True)
 class CameraRecipe:
     views: int
     sensor_mm: float
@@ -181,10 +192,14 @@ class Recipe:
     camera: CameraRecipe
     framings: dict[str, Framing]
     lights: LightsRecipe
+    # Optional sections (recipe v3); absent ones are left out of the record, so that a
+    # recipe without them keeps its digest.
+    prints: PrintsRecipe | None = None
 
     def as_dict(self) -> dict:
         """Plain JSON types (tuples become lists), as recorded in build.json and shards."""
-        return json.loads(json.dumps(asdict(self)))
+        record = json.loads(json.dumps(asdict(self)))
+        return {key: value for key, value in record.items() if not (key in _OPTIONAL and value is None)}
 
 
 def recipe_sha256(recipe: Recipe) -> str:
@@ -204,7 +219,8 @@ def recipe_differences(old: dict, new: dict, prefix: str = "") -> list[str]:
     return lines
 
 
-_SECTIONS = {f.name: f.type for f in dataclasses.fields(Recipe) if f.name not in ("name", "framings")}
+_OPTIONAL = {f.name for f in dataclasses.fields(Recipe) if f.default is None}
+_SECTIONS = {f.name: f.type for f in dataclasses.fields(Recipe) if f.name not in ("name", "framings", *_OPTIONAL)}
 
 
 def load_recipe(name_or_path: str | Path) -> Recipe:
@@ -238,9 +254,17 @@ def load_recipe(name_or_path: str | Path) -> Recipe:
         raise ValueError(f"{path}: missing key [framings]; compare with blender_scenes/default.toml")
     sections["framings"] = {name: _section(Framing, table, f"{path}: [framings] {name}")
                             for name, table in raw["framings"].items()}
+    for section in _OPTIONAL:
+        if section in raw:
+            sections[section] = _section(_optional_type(hints[section]), raw[section], f"{path}: [{section}]")
     recipe = Recipe(name=str(raw["name"]), **sections)
     _check(recipe, path)
     return recipe
+
+
+def _optional_type(hint):
+    """``X | None`` -> ``X``."""
+    return next(arg for arg in typing.get_args(hint) if arg is not type(None))
 
 
 def _section(cls, table: dict, where: str):

@@ -8,11 +8,27 @@ Pure Python: no bpy, no torch.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from datagen.poses import sample_pose
 from datagen.recipe import Recipe
-from datagen.scene import Backdrop, Garment, Ground, Hair, Light, Material, Person, PhotoLight, Prop, Scene, Shot, View
+from datagen.scene import (
+    Backdrop,
+    Garment,
+    Ground,
+    Hair,
+    Light,
+    Material,
+    Person,
+    PhotoLight,
+    Print,
+    Prop,
+    Scene,
+    Shot,
+    View,
+)
 
 # Candidate poses per person: the body module takes the first that does not intersect itself.
 POSE_CANDIDATES = 6
@@ -200,7 +216,38 @@ def _sample_materials(rng: np.random.Generator, recipe: Recipe, top: Garment, bo
     }
     shoe = np.array(parts["bottom"].colour) * materials.shoe_darkening
     parts["shoes"] = Material(_rgb(shoe), materials.shoe_roughness)
+    # Recipe v3's prints draw their numbers last, so that a recipe without them keeps every
+    # other draw of v2.
+    if recipe.prints is not None and rng.random() < recipe.prints.probability:
+        parts["top"] = replace(parts["top"], print=_sample_print(rng, recipe, parts["top"]))
     return parts
+
+
+WORDS = ("RUN", "CITY", "TEAM", "LOVE", "NORTH", "WILD", "CLUB", "FREE", "SURF", "ROCK", "GAME", "TOUR", "CREW",
+         "BASIC", "ORIGINAL", "ATHLETIC", "VINTAGE", "SUMMER", "NEW YORK", "PARIS", "TOKYO", "BERLIN", "COLLEGE")
+
+
+def _sample_print(rng: np.random.Generator, recipe: Recipe, fabric: Material) -> Print:
+    """A print on a top: its kind, words, inks that stand out from the fabric, size and place."""
+    prints = recipe.prints
+    kind = _choice(rng, prints.kind_weights)
+    if kind == "number":
+        text = str(int(rng.integers(0, 100)))
+    elif kind == "logo":
+        text = "".join(chr(int(c)) for c in rng.integers(65, 91, int(rng.integers(1, 4))))
+    else:
+        words = [WORDS[int(i)] for i in rng.choice(len(WORDS), int(rng.integers(1, 3)), replace=False)]
+        text = " ".join(words) if rng.random() < 0.6 else "".join(
+            chr(int(c)) for c in rng.integers(65, 91, int(rng.integers(3, 9))))
+    base = float(np.mean(fabric.colour))
+    inks = []
+    for _ in range(int(rng.integers(1, 4))):
+        # Light ink on dark fabric and dark on light, with a hue of its own.
+        value = _u(rng, prints.ink_value)
+        value = value if base < 0.2 else 1.0 - value
+        inks.append(_rgb(_hsv_to_rgb(rng.uniform(0, 1), rng.uniform(0, 0.9), max(0.03, min(0.95, value)))))
+    return Print(kind=kind, text=text, ink=tuple(inks), width_m=_u(rng, prints.width_m),
+                 below_shoulders_m=_u(rng, prints.height_below_shoulders_m), seed=int(rng.integers(0, 2**31 - 1)))
 
 
 def _fabric(rng: np.random.Generator, recipe: Recipe, *, denim_bias: bool = False) -> Material:

@@ -18,12 +18,36 @@ RGB = tuple[float, float, float]
 
 
 @dataclass(frozen=True)
+class Print:
+    """A graphic printed on a garment's front: colour only, no geometry (recipe v3).
+
+    Attributes:
+        kind: ``text`` (words), ``number`` (a sports number), ``logo`` (a letter mark in a
+            shape), ``photo`` (a picture of blobs and gradients) or ``graphic`` (bold shapes
+            and bands); drawn by :func:`datagen.prints.print_image` from ``seed``.
+        text: the words or digits of ``text``, ``number`` and ``logo``.
+        ink: the print's colours (1-3), linear RGB.
+        width_m: the print's width on the chest; its height follows its picture.
+        below_shoulders_m: how far below the shoulders its centre sits.
+        seed: every other random choice of the picture (font, layout, shapes).
+    """
+
+    kind: str
+    text: str
+    ink: tuple[RGB, ...]
+    width_m: float
+    below_shoulders_m: float
+    seed: int
+
+
+@dataclass(frozen=True)
 class Material:
     """A Principled BSDF: colour, roughness, optional subsurface scattering and fabric pattern.
 
     ``pattern`` is ``solid``, ``stripes``, ``checks``, ``print``, ``denim`` or ``knit``: a
     procedural texture mixing ``colour`` and ``pattern_colour`` with a repeat of
-    ``pattern_scale_m`` metres, turned by ``pattern_angle_deg``.
+    ``pattern_scale_m`` metres, turned by ``pattern_angle_deg``. ``print``: a graphic on the
+    front of a top (:class:`Print`), over the fabric.
     """
 
     colour: RGB
@@ -35,6 +59,7 @@ class Material:
     pattern_colour: RGB = (0.0, 0.0, 0.0)
     pattern_scale_m: float = 0.02
     pattern_angle_deg: float = 0.0
+    print: Print | None = None
 
 
 @dataclass(frozen=True)

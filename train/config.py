@@ -57,6 +57,7 @@ class TrainConfig:
         patience: validations without improvement before a stage stops early.
         checkpoint_every: steps between checkpoints (and at the end of every epoch).
         log_every: steps between TensorBoard scalars; images every 10 logs.
+        augmentation: the photometric augmentation of :mod:`train.augment` (``colour`` or ``camera``).
         shuffle_buffer: samples mixed in each worker's shuffle buffer.
         loss: the loss constants.
     """
@@ -81,6 +82,10 @@ class TrainConfig:
     log_every: int = setting(
         20, kind="int", low=1, high=10**9, help="Steps between logged losses (images every 10 logs)."
     )
+    augmentation: str = setting("camera", kind="choice", choices=("colour", "camera"),
+                                help="Photometric augmentation of the training photos: colour (exposure, white "
+                                     "balance, saturation, contrast) or camera (also tone curve, vignetting, "
+                                     "chromatic aberration, sensor noise, sharpening halos, JPEG).")
     shuffle_buffer: int = 32
     loss: LossParams = field(default_factory=LossParams)
 

@@ -27,6 +27,7 @@ from relief.core import dome_height
 from relief.core.resample import photo_to_float
 from relief.predict import network_tensor
 from relief.shards import decode_sample, iter_raw_samples, list_shards, missing_members, photo_splits, read_index
+from train.augment import augment
 
 
 @dataclass(frozen=True)
@@ -99,12 +100,14 @@ def count_samples(shards: list[Path]) -> int:
     return sum(len(read_index(s)["samples"]) for s in shards)
 
 
-def make_item(members: dict[str, bytes], key: str, photo: int, *, crop: int, rng: np.random.Generator | None) -> dict:
+def make_item(members: dict[str, bytes], key: str, photo: int, *, crop: int, rng: np.random.Generator | None,
+              augmentation: str = "camera") -> dict:
     """Decode one sample and build a training item for one of its photos.
 
     Returns:
         ``input`` (4, C, C) float32 (masked photo in [0, 1] and mask), ``dome`` (1, C, C) the
         mask's dome (of the whole view, then cropped: what a prior network sees at prediction),
+        augmented by :func:`train.augment.augment` (``augmentation``: its style) in training,
         ``height`` (1, C, C) target in pixel units, ``mask`` (1, C, C) float32. ``rng`` None: centre crop, no
         flip, no jitter (validation).
     """
@@ -124,7 +127,7 @@ def make_item(members: dict[str, bytes], key: str, photo: int, *, crop: int, rng
     if rng is not None:
         if rng.random() < 0.5:
             image, mask, height, dome = image[:, ::-1], mask[:, ::-1], height[:, ::-1], dome[:, ::-1]
-        image = _jitter(image, rng)
+        image = augment(image, rng, style=augmentation)
     # The network input exactly as prediction builds it (relief.predict.network_tensor).
     return {
         "input": network_tensor(image, mask)[0],
@@ -132,17 +135,6 @@ def make_item(members: dict[str, bytes], key: str, photo: int, *, crop: int, rng
         "height": torch.from_numpy(np.ascontiguousarray(height)[None]),
         "mask": torch.from_numpy(np.ascontiguousarray(mask)[None]),
     }
-
-
-def _jitter(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Exposure (in linear light), brightness, contrast, saturation and white balance jitter."""
-    linear = image ** 2.2 * rng.uniform(0.6, 1.6) * rng.uniform(0.9, 1.1, 3)
-    image = np.clip(linear, 0, 1) ** (1 / 2.2)
-    grey = image.mean(axis=2, keepdims=True)
-    image = grey + (image - grey) * rng.uniform(0.7, 1.3)  # saturation
-    mean = image.mean()
-    image = mean + (image - mean) * rng.uniform(0.8, 1.2)  # contrast
-    return np.clip(image, 0.0, 1.0).astype(np.float32)
 
 
 class CorruptCounter:
@@ -164,8 +156,9 @@ class TrainStream(IterableDataset):
     """The training items of one process; call :meth:`set_epoch` before each epoch."""
 
     def __init__(self, split: Split, *, crop: int, batch_size: int, seed: int, workers: int,
-                 rank: int = 0, world: int = 1, shuffle_buffer: int = 32):
+                 rank: int = 0, world: int = 1, shuffle_buffer: int = 32, augmentation: str = "camera"):
         self.split, self.crop, self.batch_size, self.seed = split, crop, batch_size, seed
+        self.augmentation = augmentation
         self.workers, self.rank, self.world, self.shuffle_buffer = max(workers, 1), rank, world, shuffle_buffer
         total = count_samples(split.train_shards)
         per_worker = total // (self.workers * world)
@@ -202,7 +195,8 @@ class TrainStream(IterableDataset):
             if number < skipped:
                 continue
             rng = np.random.default_rng([self.seed, self.epoch, g, 2, number])
-            item = make_item(members, key, photos[int(rng.integers(len(photos)))], crop=self.crop, rng=rng)
+            item = make_item(members, key, photos[int(rng.integers(len(photos)))], crop=self.crop, rng=rng,
+                             augmentation=self.augmentation)
             item["corrupt"] = torch.tensor(corrupt.take())
             yield item
 

@@ -157,7 +157,8 @@ def _train_stage(run: Run, current: StageRun, budget: StepBudget) -> bool:
     """Epochs until the stage's count or early stopping; False when the step budget ran out first."""
     config, state = run.config, current.state
     stream = TrainStream(run.split, crop=config.crop, batch_size=config.batch_size, seed=config.seed + current.index,
-                         workers=config.workers, rank=run.rank, world=run.world, shuffle_buffer=config.shuffle_buffer)
+                         workers=config.workers, rank=run.rank, world=run.world, shuffle_buffer=config.shuffle_buffer,
+                         augmentation=config.augmentation)
     while state.epoch < current.stage.epochs and state.bad_epochs < config.patience:
         if not _train_epoch(run, current, stream, budget):
             _checkpoint(run, current)

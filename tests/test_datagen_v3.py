@@ -1,0 +1,73 @@
+"""datagen v3 with real (tiny) renders: prints are colour, not geometry."""
+
+import dataclasses
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("bpy")
+pytestmark = pytest.mark.slow
+
+RECIPE = Path(__file__).resolve().parents[1] / "blender_scenes" / "v3.toml"
+
+
+@pytest.fixture(scope="module")
+def bodies():
+    from datagen.bodies import BodyModel
+
+    return BodyModel()
+
+
+@pytest.fixture(scope="module")
+def lights():
+    from datagen.lights import resolve_lights, verify_files
+    from relief.manifest import load_manifest
+
+    entries = load_manifest()
+    return resolve_lights(entries, verify_files(entries), split="train")
+
+
+def _factory(bodies, lights, tmp_path, resolution=96):
+    from datagen.config import BuildConfig, RenderSettings
+    from datagen.factory import SceneFactory
+    from datagen.recipe import load_recipe
+
+    text = RECIPE.read_text().replace("count_weights = { 1 = 0.40, 2 = 0.35, 3 = 0.25 }", "count_weights = { 1 = 1.0 }")
+    for name in ("full_body", "knees_up", "head_shoulders"):
+        text = re.sub(rf"^{name} = {{ weight = [0-9.]+", f"{name} = {{ weight = 0.0", text, flags=re.M)
+    (tmp_path / "v3-waist.toml").write_text(text)
+    config = BuildConfig(scenes=1, render=RenderSettings(resolution=resolution, samples=1, denoise=False))
+    return SceneFactory(config, load_recipe(tmp_path / "v3-waist.toml"), lights, bodies=bodies)
+
+
+def test_a_print_changes_the_photo_but_not_the_height_target(bodies, lights, tmp_path):
+    from datagen.scene import Print
+    from relief.core import height_target
+
+    factory = _factory(bodies, lights, tmp_path)
+    description, (person,) = factory.describe(4, views=2, photos_per_view=1)
+    spec = description.persons[0]
+    plain = dataclasses.replace(spec.materials["top"], print=None, pattern="solid", colour=(0.05, 0.05, 0.06))
+    printed = dataclasses.replace(plain, print=Print("text", "TEAM CITY", ((0.9, 0.85, 0.1), (0.8, 0.05, 0.05)),
+                                                     0.24, 0.15, 3))
+    views = {}
+    for name, top in (("plain", plain), ("printed", printed)):
+        person_spec = dataclasses.replace(spec, materials={**spec.materials, "top": top})
+        scene = dataclasses.replace(description, persons=(person_spec,))
+        mesh = bodies.person(person_spec)
+        assert (mesh.chest is not None) == (top.print is not None)
+        views[name] = list(factory.renderer.render(scene, [mesh]))
+    focal = description.views[0].camera.K[0][0]
+    changed = []
+    for plain_view, printed_view in zip(views["plain"], views["printed"]):
+        np.testing.assert_array_equal(plain_view["depth"], printed_view["depth"])
+        np.testing.assert_array_equal(plain_view["mask"], printed_view["mask"])
+        mask = plain_view["mask"] > 0
+        np.testing.assert_array_equal(height_target(plain_view["depth"], mask, focal),
+                                      height_target(printed_view["depth"], mask, focal))
+        difference = np.abs(plain_view["photos"][0].astype(int) - printed_view["photos"][0].astype(int)).max(axis=2)
+        changed.append(int((difference > 40).sum()))
+    # The print shows where the chest faces the camera, and only on the person.
+    assert max(changed) > 20, changed
