@@ -65,7 +65,9 @@ def test_phi2_passes_a_middle_band_and_suppresses_both_ends():
     assert out[peak] > 0.5
     assert out[0] == 0.0 and out[1] < 1e-3 * out[peak]
     assert out[-1] < 1e-12
-    assert (np.diff(out[: peak + 1]) >= 0).all() and (np.diff(out[peak:]) <= 0).all()
+    # Monotonic on both sides, up to rounding: far out both S terms are 1 to the last bit,
+    # and numpy's vectorised tanh leaves a 1e-32 wobble there on some processors.
+    assert (np.diff(out[: peak + 1]) >= -1e-15).all() and (np.diff(out[peak:]) <= 1e-15).all()
     nx, _ = phi2(-m, np.zeros_like(m), 1.0, 8.0)
     np.testing.assert_allclose(nx, -out, atol=1e-15)
 
