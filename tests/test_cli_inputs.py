@@ -342,7 +342,8 @@ def test_ctrl_c_ends_with_130_and_leaves_only_complete_outputs(tmp_path):
     import signal
     import time
 
-    photos = [_photo(tmp_path / "in", f"p{k}.png") for k in range(40)]
+    # A batch long enough (about a minute) that the signal always lands inside it.
+    photos = [_photo(tmp_path / "in", f"p{k:03d}.png", size=(480, 640)) for k in range(150)]
     out = tmp_path / "out"
     process = subprocess.Popen([str(BIN / "relief-predict"), *map(str, photos), "--out", str(out), "--formats",
                                 "exr,stl"], stderr=subprocess.PIPE, text=True)
