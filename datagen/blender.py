@@ -141,14 +141,27 @@ class Renderer:
                              "call datagen.cameras.frame_views first")
         camera = self._camera(view.camera, made)
         out: dict = {"photos": []}
+        blurred = view.camera.blurred
         for photo_index, photo in enumerate(view.photos):
             self._set_world(photo, made)
             self.scene.cycles.seed = (scene.render_seed + 1009 * view_index + 31 * photo_index) % (2**31)
+            if photo_index == 0 and blurred:
+                # The targets come from a sharp pinhole render: a lens or a shaken camera
+                # would blur the depth at every edge, which no relief should learn.
+                self._blur(camera, view.camera, on=False)
+                out.update(self._data_passes(self._render(), camera))
+                self._blur(camera, view.camera, on=True)
             passes = self._render()
-            if photo_index == 0:
+            if photo_index == 0 and not blurred:
                 out.update(self._data_passes(passes, camera))
             out["photos"].append(tonemap_photo(passes["combined"], key=photo.exposure_key))
+        self._blur(camera, view.camera, on=False)
         return out
+
+    def _blur(self, camera, spec: Camera, *, on: bool) -> None:
+        """Depth of field and motion blur of the view on or off (see :class:`datagen.scene.Camera`)."""
+        camera.data.dof.use_dof = on and spec.fstop is not None
+        self.scene.render.use_motion_blur = on and spec.shutter > 0 and any(spec.shake_deg)
 
     def _render(self) -> dict[str, np.ndarray]:
         path = self._tmp / "render.exr"
@@ -186,9 +199,29 @@ class Renderer:
         made.append(camera)
         self.scene.collection.objects.link(camera)
         camera.matrix_world = mathutils.Matrix((np.array(spec.cam_to_world) @ np.diag([1.0, -1.0, -1.0, 1.0])).tolist())
+        if spec.fstop is not None:
+            data.dof.focus_distance, data.dof.aperture_fstop = spec.focus_m, spec.fstop
+        if spec.shutter > 0 and any(spec.shake_deg):
+            self._shake(camera, spec, made)
         self.scene.camera = camera
         bpy.context.view_layer.update()
         return camera
+
+    def _shake(self, camera, spec: Camera, made: list) -> None:
+        """Keyframes that turn the camera by ``shake_deg`` (pitch, yaw, about its own axes)
+        from frame 1 to 2; the exposure opens at frame 1 and lasts ``shutter`` frames."""
+        start = camera.matrix_world.copy()
+        turn = (mathutils.Matrix.Rotation(math.radians(spec.shake_deg[0]), 4, "X")
+                @ mathutils.Matrix.Rotation(math.radians(spec.shake_deg[1]), 4, "Y"))
+        for frame, matrix in ((1, start), (2, start @ turn)):
+            camera.matrix_world = matrix
+            camera.keyframe_insert("location", frame=frame)
+            camera.keyframe_insert("rotation_euler", frame=frame)
+        camera.matrix_world = start
+        made.append(camera.animation_data.action)
+        self.scene.frame_set(1)
+        self.scene.render.motion_blur_position = "START"
+        self.scene.render.motion_blur_shutter = spec.shutter
 
     def _set_world(self, photo: PhotoLight, made: list) -> None:
         light = photo.light

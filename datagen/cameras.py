@@ -65,7 +65,9 @@ def place_camera(shot: Shot, centre: np.ndarray, radius: float, resolution: int)
     position[2] = max(position[2], shot.min_height_m)
     return Camera(resolution=resolution, focal_mm=shot.focal_mm, sensor_mm=shot.sensor_mm,
                   K=_tuples(intrinsics(shot.focal_mm, shot.sensor_mm, resolution)),
-                  cam_to_world=_tuples(look_at(position, target, shot.roll_deg)), clip_m=shot.clip_m)
+                  cam_to_world=_tuples(look_at(position, target, shot.roll_deg)), clip_m=shot.clip_m,
+                  fstop=shot.fstop, focus_m=float(np.linalg.norm(target - position)) if shot.fstop else None,
+                  shake_deg=shot.shake_deg, shutter=shot.shutter)
 
 
 def framed_points(shot: Shot, persons: list) -> np.ndarray:

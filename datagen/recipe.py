@@ -141,6 +141,17 @@ class PrintsRecipe:
 
 
 @dataclass(frozen=True)
+class BlurRecipe:
+    """Cameras like phones (recipe v3): depth of field and a little camera shake."""
+
+    dof_probability: float
+    fstop: Range
+    shake_probability: float
+    shake_deg: Range
+    shutter: Range
+
+
+@dataclass(frozen=True)
 class CameraRecipe:
     views: int
     sensor_mm: float
@@ -195,6 +206,7 @@ class Recipe:
     # Optional sections (recipe v3); absent ones are left out of the record, so that a
     # recipe without them keeps its digest.
     prints: PrintsRecipe | None = None
+    blur: BlurRecipe | None = None
 
     def as_dict(self) -> dict:
         """Plain JSON types (tuples become lists), as recorded in build.json and shards."""

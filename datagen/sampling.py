@@ -321,6 +321,13 @@ def _sample_view(rng: np.random.Generator, recipe: Recipe, lights: list[Light], 
                    exposure_key=_u(rng, light_recipe.exposure_key))
         for i in picks
     )
+    blur = recipe.blur
+    if blur is not None:  # recipe v3; its draws come last so that v2 recipes keep theirs
+        fstop = _u(rng, blur.fstop) if rng.random() < blur.dof_probability else None
+        shaken = rng.random() < blur.shake_probability
+        shake = tuple(float(v) for v in rng.uniform(-1, 1, 2) * _u(rng, blur.shake_deg))
+        shutter = _u(rng, blur.shutter)
+        shot = replace(shot, fstop=fstop, shake_deg=shake if shaken else (0.0, 0.0), shutter=shutter if shaken else 0.0)
     return View(shot=shot, photos=photo_lights)
 
 

@@ -210,7 +210,9 @@ class Shot:
     persons ``subjects`` (indices into the scene's persons). The camera looks at
     ``c + look_at_jitter * r`` from azimuth/elevation, at the distance at which the sphere
     spans ``1 / margin`` of the image, rolled by ``roll_deg``, never lower than
-    ``min_height_m``.
+    ``min_height_m``. Recipe v3: ``fstop`` (None: all in focus) sets a depth of field
+    focused on the framed persons; ``shake_deg`` (pitch, yaw) turns the camera during the
+    exposure of ``shutter`` frames (motion blur).
     """
 
     framing: str
@@ -226,6 +228,9 @@ class Shot:
     roll_deg: float
     min_height_m: float
     clip_m: tuple[float, float]
+    fstop: float | None = None
+    shake_deg: tuple[float, float] = (0.0, 0.0)
+    shutter: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -238,6 +243,8 @@ class Camera:
         K: 3x3 OpenCV intrinsics, pixels (top-left pixel centre at (0, 0)).
         cam_to_world: 4x4, OpenCV camera axes (x right, y down, z forward), metres.
         clip_m: near and far clipping distances.
+        fstop, focus_m: depth of field (None: a pinhole, all in focus).
+        shake_deg, shutter: camera shake during the exposure (pitch, yaw; frames).
     """
 
     resolution: int
@@ -246,6 +253,15 @@ class Camera:
     K: tuple[tuple[float, ...], ...]
     cam_to_world: tuple[tuple[float, ...], ...]
     clip_m: tuple[float, float]
+    fstop: float | None = None
+    focus_m: float | None = None
+    shake_deg: tuple[float, float] = (0.0, 0.0)
+    shutter: float = 0.0
+
+    @property
+    def blurred(self) -> bool:
+        """Whether the photos are rendered with a lens or motion blur (the data passes never are)."""
+        return self.fstop is not None or (self.shutter > 0 and any(self.shake_deg))
 
 
 @dataclass(frozen=True)

@@ -71,3 +71,28 @@ def test_a_print_changes_the_photo_but_not_the_height_target(bodies, lights, tmp
         changed.append(int((difference > 40).sum()))
     # The print shows where the chest faces the camera, and only on the person.
     assert max(changed) > 20, changed
+
+
+def test_lens_and_motion_blur_soften_the_photo_but_not_the_data_passes(bodies, lights, tmp_path):
+    from datagen.config import BuildConfig, RenderSettings
+    from datagen.factory import SceneFactory
+
+    factory = _factory(bodies, lights, tmp_path)
+    sharp_factory = SceneFactory(BuildConfig(scenes=1, render=RenderSettings(resolution=96, samples=8, denoise=True)),
+                                 factory.recipe, lights, bodies=bodies)
+    description, people = sharp_factory.describe(4, views=1, photos_per_view=1)
+    (view,) = description.views
+    renders = {}
+    for name, camera in (("sharp", dataclasses.replace(view.camera, fstop=None, shake_deg=(0.0, 0.0), shutter=0.0)),
+                         ("blurred", dataclasses.replace(view.camera, fstop=1.2, focus_m=view.camera.focus_m or 3.0,
+                                                         shake_deg=(0.8, -0.8), shutter=1.0))):
+        scene = description.with_views((dataclasses.replace(view, camera=camera),))
+        (renders[name],) = sharp_factory.renderer.render(scene, people)
+    sharp, blurred = renders["sharp"], renders["blurred"]
+    for key in ("depth", "mask", "normals", "albedo"):
+        np.testing.assert_array_equal(sharp[key], blurred[key])
+
+    def detail(photo):
+        grey = photo.astype(float).mean(axis=2)
+        return np.abs(np.diff(grey, axis=0)).mean() + np.abs(np.diff(grey, axis=1)).mean()
+    assert detail(blurred["photos"][0]) < 0.8 * detail(sharp["photos"][0])
