@@ -586,7 +586,9 @@ def _corner_wall(backdrop) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _prop_mesh(prop) -> tuple[np.ndarray, np.ndarray]:
-    """A box or a 16-sided column standing on the ground, turned and placed."""
+    """A prop's mesh standing on the ground, turned and placed (see :class:`datagen.scene.Prop`)."""
+    if prop.shape in ("table", "railing", "counter"):
+        return _assembly(prop)
     if prop.shape == "box":
         x, y = prop.width_m / 2, prop.depth_m / 2
         corners = np.array([[-x, -y], [x, -y], [x, y], [-x, y]])
@@ -604,6 +606,34 @@ def _prop_mesh(prop) -> tuple[np.ndarray, np.ndarray]:
         faces += [(a, b, n + b), (a, n + b, n + a)]
     faces += [(n, n + k, n + k + 1) for k in range(1, n - 1)]  # the top
     return vertices, np.array(faces, np.int32)
+
+
+def _assembly(prop) -> tuple[np.ndarray, np.ndarray]:
+    """A table (top and four legs), a railing (posts and two rails) or a counter (one block),
+    as boxes ``(x, y, bottom, width, depth, height)`` in the prop's frame, turned and placed."""
+    w, d, h = prop.width_m, prop.depth_m, prop.height_m
+    if prop.shape == "table":
+        leg = 0.05
+        boxes = [(0.0, 0.0, h - 0.04, w, d, 0.04)]
+        boxes += [(sx * (w / 2 - 0.08), sy * (d / 2 - 0.08), 0.0, leg, leg, h - 0.04)
+                  for sx in (-1, 1) for sy in (-1, 1)]
+    elif prop.shape == "railing":
+        posts = max(2, int(w / 1.2) + 1)
+        boxes = [(x, 0.0, 0.0, 0.05, 0.05, h) for x in np.linspace(-w / 2, w / 2, posts)]
+        boxes += [(0.0, 0.0, h - 0.05, w, 0.06, 0.05), (0.0, 0.0, h * 0.45, w, 0.04, 0.04)]
+    else:
+        boxes = [(0.0, 0.0, 0.0, w, d, h)]
+    yaw = math.radians(prop.yaw_deg)
+    turn = np.array([[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0], [0, 0, 1]])
+    vertices, faces = [], []
+    for x, y, bottom, bw, bd, bh in boxes:
+        corners = np.array([[sx, sy, sz] for sz in (0, 1) for sy in (-0.5, 0.5) for sx in (-0.5, 0.5)])
+        points = corners * [bw, bd, bh] + [x, y, bottom]
+        start = sum(len(v) for v in vertices)
+        vertices.append(points @ turn.T + [prop.position_m[0], prop.position_m[1], 0.0])
+        quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+        faces += [(start + q[0], start + q[i], start + q[i + 1]) for q in quads for i in (1, 2)]
+    return np.concatenate(vertices).astype(np.float32), np.array(faces, np.int32)
 
 
 def _split_passes(channels: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

@@ -141,6 +141,18 @@ class PrintsRecipe:
 
 
 @dataclass(frozen=True)
+class OccludersRecipe:
+    """Things in front of the persons (recipe v3): tables, railings, counters."""
+
+    probability: float
+    kind_weights: Weights
+    gap_m: Range
+    height_m: dict[str, list]
+    albedo: Range
+    roughness: Range
+
+
+@dataclass(frozen=True)
 class BlurRecipe:
     """Cameras like phones (recipe v3): depth of field and a little camera shake."""
 
@@ -207,6 +219,7 @@ class Recipe:
     # recipe without them keeps its digest.
     prints: PrintsRecipe | None = None
     blur: BlurRecipe | None = None
+    occluders: OccludersRecipe | None = None
 
     def as_dict(self) -> dict:
         """Plain JSON types (tuples become lists), as recorded in build.json and shards."""

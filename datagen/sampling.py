@@ -94,6 +94,8 @@ def sample_scene(seed: int, scene: int, recipe: Recipe, lights: list[Light], *, 
     sampled_views = tuple(
         _sample_view(rng, recipe, lights, photos_per_view, azimuths, len(persons)) for _ in range(views)
     )
+    if recipe.occluders is not None and rng.random() < recipe.occluders.probability:  # v3; drawn last
+        props = props + (_sample_occluder(rng, recipe, persons),)
     return Scene(seed=int(seed), scene=int(scene), attempt=int(attempt), recipe=recipe.name, render_seed=render_seed,
                  persons=tuple(persons), ground=ground, backdrop=backdrop, views=sampled_views, props=props)
 
@@ -128,6 +130,25 @@ def _sample_props(rng: np.random.Generator, recipe: Recipe, persons: list[Person
             props.append(Prop(shape, position, width, depth, height, _u(rng, (0.0, 360.0)),
                               Material(_grey(rng, props_recipe.albedo), _u(rng, props_recipe.roughness))))
     return tuple(props)
+
+
+def _sample_occluder(rng: np.random.Generator, recipe: Recipe, persons: list[Person]) -> Prop:
+    """A table, railing or counter across the front of the group (the persons face -y), a
+    gap in front of the nearest footprint, as wide as the group and more."""
+    occluders = recipe.occluders
+    kind = _choice(rng, occluders.kind_weights)
+    left = min(p.position_m[0] - p.footprint_m for p in persons)
+    right = max(p.position_m[0] + p.footprint_m for p in persons)
+    front = min(p.position_m[1] - p.footprint_m for p in persons)
+    depth = {"table": rng.uniform(0.6, 0.9), "railing": 0.06, "counter": rng.uniform(0.4, 0.6)}[kind]
+    width = (right - left) + rng.uniform(0.4, 2.0 if kind == "railing" else 1.0)
+    centre = ((left + right) / 2 + rng.uniform(-0.2, 0.2), front - _u(rng, occluders.gap_m) - depth / 2)
+    colour = _grey(rng, occluders.albedo)
+    if kind != "railing" and rng.random() < 0.6:  # wood
+        colour = _rgb(np.clip(np.array([0.55, 0.35, 0.2]) * rng.uniform(0.4, 1.2) * rng.uniform(0.9, 1.1, 3), 0, 1))
+    return Prop(kind, (round(float(centre[0]), 5), round(float(centre[1]), 5)), float(width), float(depth),
+                _u(rng, occluders.height_m[kind]), _u(rng, (-8.0, 8.0)),
+                Material(colour, _u(rng, occluders.roughness)))
 
 
 def _sample_person(rng: np.random.Generator, recipe: Recipe) -> dict:

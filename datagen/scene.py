@@ -169,7 +169,12 @@ class Backdrop:
 
 @dataclass(frozen=True)
 class Prop:
-    """A box or a column standing on the ground: centre (x, y), size, turn, material."""
+    """A thing standing on the ground: centre (x, y), size, turn, material.
+
+    ``shape``: ``box`` or ``column`` (around and behind the group), or, in front of it
+    (recipe v3, hiding part of the persons; never part of a person's mask): ``table`` (a
+    top on four legs), ``railing`` (posts and two rails) or ``counter`` (a solid block).
+    """
 
     shape: str
     position_m: tuple[float, float]

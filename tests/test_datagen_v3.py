@@ -96,3 +96,29 @@ def test_lens_and_motion_blur_soften_the_photo_but_not_the_data_passes(bodies, l
         grey = photo.astype(float).mean(axis=2)
         return np.abs(np.diff(grey, axis=0)).mean() + np.abs(np.diff(grey, axis=1)).mean()
     assert detail(blurred["photos"][0]) < 0.8 * detail(sharp["photos"][0])
+
+
+def test_an_occluder_in_front_is_kept_out_of_the_mask_and_the_target(bodies, lights, tmp_path):
+    from datagen.cameras import frame_views
+    from datagen.sampling import _sample_occluder
+    from relief.core import height_target
+
+    factory = _factory(bodies, lights, tmp_path)
+    description, people = factory.describe(4, views=1, photos_per_view=1)
+    (view,) = description.views
+    # A sharp view from straight in front (azimuth 0: the persons face -y), a little above.
+    shot = dataclasses.replace(view.shot, azimuth_deg=0.0, elevation_deg=8.0, look_at_jitter=(0.0, 0.0, 0.0),
+                               fstop=None, shake_deg=(0.0, 0.0), shutter=0.0)
+    framed = frame_views(description.with_views((dataclasses.replace(view, shot=shot, camera=None),)), people, 96)
+    front = framed.views[0].camera
+    counter = _sample_occluder(np.random.default_rng(3), factory.recipe, list(description.persons))
+    counter = dataclasses.replace(counter, shape="counter", height_m=1.1)
+    assert np.array(front.cam_to_world)[1, 3] < counter.position_m[1]  # the camera is in front of it
+    scenes = {"open": framed, "hidden": dataclasses.replace(framed, props=framed.props + (counter,))}
+    renders = {name: next(iter(factory.renderer.render(scene, people))) for name, scene in scenes.items()}
+    shown, hidden = renders["open"]["mask"] > 0, renders["hidden"]["mask"] > 0
+    assert not (hidden & ~shown).any()  # the counter adds nothing to the persons
+    assert (shown & ~hidden).sum() > 0.1 * shown.sum()  # and hides a good part of them
+    focal = front.K[0][0]
+    target = height_target(renders["hidden"]["depth"], hidden, focal)
+    assert (target[~hidden] == 0).all()
