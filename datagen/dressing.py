@@ -109,8 +109,14 @@ def _face_regions(hair: Hair, rest: np.ndarray, topology: Topology):
         brows |= head_faces & front & ((d[:, 0] / 0.024) ** 2 + (d[:, 2] / 0.0055) ** 2 < 1)
     chin = rest[np.unique(body[head_faces])][:, 2].min()
     ears = (eyes[0][2] + eyes[1][2]) / 2 - 0.03
+    # A beard follows the jaw: below the mouth, and up the cheeks beside it to the cheekbones;
+    # it leaves the lips, the nose and the skin between them free (v2's covered the mouth and
+    # nose like a muzzle).
+    below_mouth = d_mouth[:, 2] < -0.012
+    cheeks = (np.abs(d_mouth[:, 0]) > 0.035) & (d_mouth[:, 2] < 0.03)
     beard = (head_faces & (centroid[:, 2] < ears) & (centroid[:, 2] > chin - 0.01)
-             & (centroid[:, 1] < mouth[1] + 0.07) & ~lips & (np.linalg.norm(d_mouth, axis=1) > 0.012))
+             & (centroid[:, 1] < mouth[1] + 0.07) & ~lips & (np.linalg.norm(d_mouth, axis=1) > 0.012)
+             & (below_mouth | cheeks))
     return body[~lips], body[lips], body[brows], body[beard]
 
 

@@ -122,3 +122,26 @@ def test_an_occluder_in_front_is_kept_out_of_the_mask_and_the_target(bodies, lig
     focal = front.K[0][0]
     target = height_target(renders["hidden"]["depth"], hidden, focal)
     assert (target[~hidden] == 0).all()
+
+
+def test_a_beard_follows_the_jaw_and_leaves_the_mouth_and_nose_free(bodies):
+    from datagen.dressing import _face_regions
+    from datagen.scene import Hair
+
+    torch = bodies._torch
+    phenotype = {k: torch.tensor([0.6], dtype=torch.float64)
+                 for k in ("gender", "age", "muscle", "weight", "height", "proportions")}
+    with torch.no_grad():
+        pose = bodies._pose_matrices({"head": (0.0, 0.0, 0.0)})
+        rest = bodies.model(pose_parameters=pose, phenotype_kwargs=phenotype)["rest_vertices"][0].numpy()
+    topology = bodies.topology
+    hair = Hair(style="short", length=0.7, volume_m=0.01, curl_m=0.0, extra="none", beard_m=0.01, headwear="none",
+                seed=1)
+    _, lips, _, beard = _face_regions(hair, rest, topology)
+    mouth = topology.joint(rest, "mouth")
+    centres = rest[beard].mean(axis=1) - mouth
+    assert len(beard) > 100 and len(lips) > 10
+    # Nothing on the lips or in front of the nose and the upper lip (above the mouth, near the middle).
+    assert np.linalg.norm(centres, axis=1).min() > 0.012
+    assert not ((np.abs(centres[:, 0]) < 0.035) & (centres[:, 2] > -0.012)).any()
+    assert (centres[:, 2] < -0.03).sum() > 0.3 * len(beard)  # most of it on the chin and jaw
