@@ -12,6 +12,25 @@ settings.register_profile("photo2relief", deadline=None)
 settings.load_profile("photo2relief")
 
 
+@pytest.fixture(scope="session")
+def bodies():
+    """anny with its proxy shells, built once for every render test (needs the datagen extra)."""
+    pytest.importorskip("bpy")
+    from datagen.bodies import BodyModel
+
+    return BodyModel()
+
+
+@pytest.fixture(scope="session")
+def verified_lights():
+    """The training-split lights with their verified files (the fetched HDRIs)."""
+    from datagen.lights import resolve_lights, verify_files
+    from relief.manifest import load_manifest
+
+    entries = load_manifest()
+    return resolve_lights(entries, verify_files(entries), split="train")
+
+
 def make_sample(key: str, seed: int, *, size=(24, 32), photos=2) -> Sample:
     """A sample with random contents in every field, as a renderer would write it."""
     rng = np.random.default_rng(seed)

@@ -16,19 +16,8 @@ FRAMINGS = ("full_body", "knees_up", "waist_up", "head_shoulders")
 
 
 @pytest.fixture(scope="module")
-def bodies():
-    from datagen.bodies import BodyModel
-
-    return BodyModel()
-
-
-@pytest.fixture(scope="module")
-def lights():
-    from datagen.lights import resolve_lights, verify_files
-    from relief.manifest import load_manifest
-
-    entries = load_manifest()
-    return resolve_lights(entries, verify_files(entries), split="train")
+def lights(verified_lights):
+    return verified_lights
 
 
 def _recipe(tmp_path, framing: str):

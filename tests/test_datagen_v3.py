@@ -14,19 +14,8 @@ RECIPE = Path(__file__).resolve().parents[1] / "blender_scenes" / "v3.toml"
 
 
 @pytest.fixture(scope="module")
-def bodies():
-    from datagen.bodies import BodyModel
-
-    return BodyModel()
-
-
-@pytest.fixture(scope="module")
-def lights():
-    from datagen.lights import resolve_lights, verify_files
-    from relief.manifest import load_manifest
-
-    entries = load_manifest()
-    return resolve_lights(entries, verify_files(entries), split="train")
+def lights(verified_lights):
+    return verified_lights
 
 
 def _factory(bodies, lights, tmp_path, resolution=96):

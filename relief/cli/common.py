@@ -21,7 +21,7 @@ from pathlib import Path
 import click
 
 from relief import __version__
-from relief.atomic import PARTIAL_MARK, partial_writer_alive, write_bytes_atomic
+from relief.atomic import PARTIAL_MARK, partial_writer_alive, recording_writes, remove_written, write_bytes_atomic
 from relief.export import ExportOptions
 from relief.io import InputError
 from relief.logs import third_party_quiet  # noqa: F401 - re-exported for the commands
@@ -272,6 +272,30 @@ def error_text(error: BaseException, path: Path) -> str:
     else:
         text = f"failed unexpectedly ({type(error).__name__}: {error}); please report it with this photo"
     return text if text.startswith(str(path)) else f"{path}: {text}"
+
+
+# What :func:`run_input` returns for an input that failed.
+FAILED = object()
+
+
+def run_input(path: Path, work, results: dict):
+    """``work()`` for one input of a batch, its writes recorded: its value, or :data:`FAILED`
+    after removing what it wrote, printing its one error line and recording it in
+    ``results``. Ctrl-C removes the partial files too and goes on up."""
+    from tqdm import tqdm
+
+    with recording_writes() as written:
+        try:
+            return work()
+        except KeyboardInterrupt:
+            remove_written(written)  # the input in progress leaves nothing half done
+            raise
+        except Exception as error:  # one input's failure, whatever it is, never stops the others
+            remove_written(written)
+            text = error_text(error, path)
+            tqdm.write(f"error: {one_line(text)}", file=sys.stderr)
+            results[str(path)] = {"status": "failed", "error": text}
+            return FAILED
 
 
 @contextlib.contextmanager

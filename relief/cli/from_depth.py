@@ -18,16 +18,17 @@ import numpy as np
 from tqdm import tqdm
 
 from relief import __version__
-from relief.atomic import recording_writes, remove_written, write_bytes_atomic
+from relief.atomic import write_bytes_atomic
 from relief.cli.common import (
     CONTEXT,
-    error_text,
+    FAILED,
     export_from,
     export_options,
     interrupt_exits,
     one_line,
     out_option,
     prepare_out,
+    run_input,
     setting_options,
     settings_from_cli,
     show_progress,
@@ -128,9 +129,8 @@ def run(inputs: list[Path], out_dir: Path, config: FromDepthConfig, *, mask_path
     report_file = (out_dir / REPORT).resolve()
     progress = tqdm(inputs, unit="map", disable=not show_progress(quiet, len(inputs)), file=sys.stderr)
     for path in progress:
-        started = time.perf_counter()
-        written = []
-        try:
+        def work(path=path):
+            started = time.perf_counter()
             if path.stem in stems and stems[path.stem] != path:
                 raise InputError(f"{path}: has the same name as {stems[path.stem]}, whose outputs it would overwrite; "
                                  "rename one of them")
@@ -140,22 +140,17 @@ def run(inputs: list[Path], out_dir: Path, config: FromDepthConfig, *, mask_path
                     raise InputError(f"{path}: its output {output.name} would overwrite "
                                      f"{'the run report' if output.resolve() == report_file else 'an input'}; "
                                      "rename the input or choose another --out")
-            with recording_writes() as written:
-                relief, notes = relief_for_file(path, config, mask_path=mask_path)
-                solve_seconds = time.perf_counter() - started
-                report = export_relief(relief, out_dir, path.stem, config.export)
-                summary = {**notes, **report.as_dict(), "version": __version__}
-                summary["seconds"] = {"relief": solve_seconds, **report.seconds}
-                write_bytes_atomic(out_dir / f"{path.stem}.json", json.dumps(summary, indent=2).encode())
-        except KeyboardInterrupt:
-            remove_written(written)  # the map in progress leaves nothing half done
-            raise
-        except Exception as error:  # one map's failure, whatever it is, never stops the others
+            relief, notes = relief_for_file(path, config, mask_path=mask_path)
+            solve_seconds = time.perf_counter() - started
+            report = export_relief(relief, out_dir, path.stem, config.export)
+            summary = {**notes, **report.as_dict(), "version": __version__}
+            summary["seconds"] = {"relief": solve_seconds, **report.seconds}
+            write_bytes_atomic(out_dir / f"{path.stem}.json", json.dumps(summary, indent=2).encode())
+            return notes
+
+        notes = run_input(path, work, results)
+        if notes is FAILED:
             failed += 1
-            remove_written(written)
-            message = error_text(error, path)
-            tqdm.write(f"error: {one_line(message)}", file=sys.stderr)
-            results[str(path)] = {"status": "failed", "error": message}
             continue
         if "warning" in notes:
             warning = f"{path}: {notes['warning']}"

@@ -17,11 +17,10 @@ import numpy as np
 from PIL import Image
 from tqdm import tqdm
 
-from relief.atomic import recording_writes, remove_written
 from relief.cli.common import (
     CONTEXT,
+    FAILED,
     device_option,
-    error_text,
     export_from,
     export_options,
     fail,
@@ -30,6 +29,7 @@ from relief.cli.common import (
     out_option,
     prepare_out,
     resolve_device,
+    run_input,
     setting_options,
     settings_from_cli,
     show_progress,
@@ -93,19 +93,10 @@ def _run_photos(photos, problems, out_dir: Path, config: PredictConfig, *, quiet
         results[message.split(": ", 1)[0]] = {"status": "failed", "error": message}
     bar = tqdm(photos, unit="photo", disable=not show_progress(quiet, len(photos)), file=sys.stderr, dynamic_ncols=True)
     for photo in bar:
-        with recording_writes() as written:
-            try:
-                result = runner.run(photo, out_dir)
-            except KeyboardInterrupt:
-                remove_written(written)  # the photo in progress leaves nothing half done
-                raise
-            except Exception as error:  # one photo's failure, whatever it is, never stops the others
-                failed += 1
-                remove_written(written)
-                text = error_text(error, photo)
-                tqdm.write(f"error: {one_line(text)}", file=sys.stderr)
-                results[str(photo)] = {"status": "failed", "error": text}
-                continue
+        result = run_input(photo, lambda photo=photo: runner.run(photo, out_dir), results)
+        if result is FAILED:
+            failed += 1
+            continue
         for warning in result.warnings:
             tqdm.write(f"warning: {one_line(f'{photo}: {warning}')}", file=sys.stderr)
         results[str(photo)] = {"status": "done", "report": str(out_dir / f"{photo.stem}.json")}
