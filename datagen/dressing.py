@@ -23,10 +23,12 @@ from datagen.garments import (
     cut_shell,
     displaced,
     drape_folds,
+    hair_mass,
     ring_folds,
     ring_level,
     smooth,
     subdivide,
+    vertex_normals,
     wrinkles,
 )
 from datagen.scene import Garment, Hair, Person
@@ -41,6 +43,8 @@ FEET = ("foot", "toe")
 SKIRT_OFFSET_M = 0.012  # the skirt proxy hangs over the top's hem; further out than the top
 SHOE_EASE_M = 0.004
 HAIR_BASE_M = 0.003
+# Hair at least this thick becomes one closed mass (:func:`datagen.garments.hair_mass`).
+MASS_MIN_THICKNESS_M = 0.007
 
 
 @dataclass
@@ -236,13 +240,7 @@ def _head_parts(hair: Hair, rest, posed, topology: Topology, head: np.ndarray) -
     if hair.style != "bald":
         keep = z >= ring_level(rest[np.unique(proxy)][:, 2], low + hair.length * (high - low), gap=0.004) - 0.001
         shell = smooth(subdivide(cut_shell(rest, posed, proxy[keep]), 2))
-        r = shell.rest
-        strands = drape_folds(r, crown, np.array([0.0, 0.0, -1.0]), count=36.0, phase=rng.uniform(0, 6.3),
-                              start=0.0, length=0.12)
-        bottom = np.clip((crown[2] - r[:, 2]) / 0.25, 0, 1)  # more volume further down (bobs, long hair)
-        offset = (HAIR_BASE_M + hair.volume_m * (0.6 + 0.6 * bottom) + 0.001 * strands
-                  + hair.curl_m * wrinkles(r, rng, waves=10, wavelength=(0.015, 0.04)))
-        out["hair"] = (displaced(shell, np.maximum(offset, 0.001)), shell.faces)
+        out["hair"] = _hair_mass(hair, shell, crown, topology, rest, posed, rng)
         if hair.extra != "none":
             back = crown + np.array([0.0, 0.085, -0.04 if hair.extra == "ponytail" else 0.0])
             extra = _ponytail(back, rng) if hair.extra == "ponytail" else _sphere(back, rng.uniform(0.035, 0.05))
@@ -252,6 +250,42 @@ def _head_parts(hair: Hair, rest, posed, topology: Topology, head: np.ndarray) -
     if hair.headwear != "none":
         out["headwear"] = _headwear(hair, rest, posed, proxy, z, topology, crown, head, rng)
     return out
+
+
+def _hair_mass(hair: Hair, shell: Shell, crown: np.ndarray, topology: Topology, rest: np.ndarray, posed: np.ndarray,
+               rng):
+    """The hair as one closed mass around the cut proxy (:func:`datagen.garments.hair_mass`),
+    thicker further down (bobs, long hair), curled, and posed with the proxy it grew from."""
+    r = shell.rest
+    bottom = np.clip((crown[2] - r[:, 2]) / 0.25, 0, 1)
+    thickness = HAIR_BASE_M + hair.volume_m * (0.6 + 0.6 * bottom)
+    from scipy.spatial import cKDTree
+
+    proxy_points = cKDTree(r)
+    if thickness.max() < MASS_MIN_THICKNESS_M:
+        # Close-cropped hair lies on the scalp: the head's own skin under the proxy, pushed
+        # out (the proxy's cards have gaps; the skin has none).
+        body = topology.groups["body"]
+        on_head = np.isin(topology.bone_family[body[:, 0]], ["head"])
+        under, _ = proxy_points.query(rest[body].mean(axis=1))
+        scalp = smooth(subdivide(cut_shell(rest, posed, body[on_head & (under < 0.02)])))
+        offset = HAIR_BASE_M + hair.volume_m + hair.curl_m * wrinkles(scalp.rest, rng, waves=10,
+                                                                       wavelength=(0.015, 0.04))
+        return displaced(scalp, np.maximum(offset, 0.001)), scalp.faces
+    eye = (topology.joint(rest, "l-eye") + topology.joint(rest, "r-eye")) / 2
+
+    def face_opening(points):
+        return (points[:, 1] < eye[1] + 0.05) & (points[:, 2] < eye[2] + 0.045) & (np.abs(points[:, 0]) < 0.08)
+
+    # Voxels a third of the thickness (2-4 mm): thin styles stay whole, thick ones stay cheap.
+    voxel = float(np.clip(thickness.max() / 3, 0.002, 0.004))
+    vertices, faces = hair_mass(r, np.maximum(thickness, 1.5 * voxel), exclude=face_opening, voxel_m=voxel)
+    if hair.curl_m > 0:
+        vertices = vertices + hair.curl_m * wrinkles(vertices, rng, waves=10, wavelength=(0.015, 0.04))[:, None] \
+            * vertex_normals(vertices, faces)
+    # Posed with the proxy: each vertex moves as the nearest proxy point does.
+    _, nearest = proxy_points.query(vertices)
+    return (vertices + shell.posed[nearest] - r[nearest]).astype(np.float32), faces.astype(np.int32)
 
 
 def _hair_proxy(rest, topology: Topology) -> np.ndarray:

@@ -168,3 +168,42 @@ def wrinkles(rest: np.ndarray, rng: np.random.Generator, *, waves: int = 6, wave
 def displaced(shell: Shell, offset: np.ndarray) -> np.ndarray:
     """Posed vertices pushed out along their posed normals by ``offset`` (metres)."""
     return shell.posed + offset[:, None] * vertex_normals(shell.posed, shell.faces)
+
+
+def hair_mass(rest_points: np.ndarray, thickness: np.ndarray, *, exclude=None, voxel_m: float = 0.004,
+              smoothing: float = 1.5) -> tuple[np.ndarray, np.ndarray]:
+    """A closed, smooth volume around a hair proxy: ``(vertices (N, 3), faces (F, 3))``, rest frame.
+
+    anny's hair proxy is a set of cards with gaps between them; displaced, they stay strips
+    whose edges zig-zag in the depth. Here every point of the proxy claims the space within
+    its ``thickness`` (metres, per point), the claims are joined on a voxel grid, smoothed
+    (a Gaussian of ``smoothing`` voxels) and meshed at half occupancy (marching cubes), which
+    gives one mass without gaps or card edges. ``exclude(points) -> bool`` removes space
+    (the face opening). Marching cubes closes the surface where the grid's margin leaves
+    room, so the mass is watertight.
+
+    Args:
+        rest_points: ``(P, 3)`` points sampled on the proxy, metres.
+        thickness: ``(P,)`` how far from each point the hair reaches, metres.
+    """
+    from scipy.ndimage import gaussian_filter
+    from scipy.spatial import cKDTree
+    from skimage.measure import marching_cubes
+
+    margin = float(thickness.max()) + 4 * voxel_m
+    low = rest_points.min(axis=0) - margin
+    shape = np.ceil((rest_points.max(axis=0) + margin - low) / voxel_m).astype(int) + 1
+    axes = [low[k] + voxel_m * np.arange(shape[k]) for k in range(3)]
+    centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    distance, nearest = cKDTree(rest_points).query(centres, distance_upper_bound=margin)
+    inside = np.zeros(len(centres), bool)
+    found = np.isfinite(distance)
+    inside[found] = distance[found] <= thickness[nearest[found]]
+    if exclude is not None:
+        inside &= ~exclude(centres)
+    field = gaussian_filter(inside.reshape(shape).astype(np.float32), smoothing)
+    field[[0, -1], :, :] = field[:, [0, -1], :] = field[:, :, [0, -1]] = 0.0  # closed at the grid's edge
+    vertices, faces, _, _ = marching_cubes(field, level=0.5, spacing=(voxel_m,) * 3)
+    # marching_cubes orients faces towards lower values with this library's convention: flip
+    # them so that normals point out of the mass.
+    return (vertices + low).astype(np.float64), faces[:, ::-1].astype(np.int64)

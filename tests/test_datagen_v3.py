@@ -134,3 +134,39 @@ def test_a_beard_follows_the_jaw_and_leaves_the_mouth_and_nose_free(bodies):
     assert np.linalg.norm(centres, axis=1).min() > 0.012
     assert not ((np.abs(centres[:, 0]) < 0.035) & (centres[:, 2] > -0.012)).any()
     assert (centres[:, 2] < -0.03).sum() > 0.3 * len(beard)  # most of it on the chin and jaw
+
+
+@pytest.mark.parametrize("style, volume_m", [("long_straight", 0.015), ("bob", 0.018), ("short", 0.009)])
+def test_hair_is_one_closed_mass_without_card_edges(bodies, lights, style, volume_m):
+    import trimesh
+
+    from datagen.recipe import load_recipe
+    from datagen.sampling import sample_scene
+
+    spec = sample_scene(0, 1, load_recipe(RECIPE), lights).persons[0]
+    length = {"long_straight": 0.2, "bob": 0.6, "short": 0.73}[style]
+    hair = dataclasses.replace(spec.hair, style=style, length=length, volume_m=volume_m, curl_m=0.0, extra="none",
+                               headwear="none")
+    vertices, faces = bodies.person(dataclasses.replace(spec, hair=hair)).parts["hair"]
+    mesh = trimesh.Trimesh(vertices, faces, process=False)  # as the renderer gets it
+    # Closed: no boundary edge, where a card's edge would step down to what is behind it.
+    assert mesh.is_watertight and mesh.is_winding_consistent
+    assert len(mesh.split(only_watertight=False)) <= 3  # one mass (and at most a strand or two apart)
+
+
+def test_close_cropped_hair_lies_on_the_scalp_without_gaps(bodies, lights):
+    import trimesh
+
+    from datagen.recipe import load_recipe
+    from datagen.sampling import sample_scene
+
+    spec = sample_scene(0, 1, load_recipe(RECIPE), lights).persons[0]
+    hair = dataclasses.replace(spec.hair, style="buzz", length=0.79, volume_m=0.003, curl_m=0.0, extra="none",
+                               headwear="none")
+    vertices, faces = bodies.person(dataclasses.replace(spec, hair=hair)).parts["hair"]
+    mesh = trimesh.Trimesh(vertices, faces, process=True)
+    # One piece with a single outline (the hairline), not a set of cards.
+    assert len(mesh.split(only_watertight=False)) == 1
+    outline = trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1)
+    loops = len(trimesh.graph.connected_components(mesh.edges_sorted[outline]))
+    assert loops <= 2, loops
