@@ -3,7 +3,7 @@ memory over 20 scenes, person-pixel shares per framing, and the time a full buil
 
 Everything runs through :class:`datagen.factory.SceneFactory`, the build's own code.
 
-1. Cost: scenes 0-2 of seed 0 (default recipe), 20 views x 3 photos each at 256x256 with the
+1. Cost: scenes 0-2 of seed 0 (``--recipe``, default: the default recipe), 20 views x 3 photos each at 256x256 with the
    default render settings, and one scene at 512x512. CPU-core-seconds (user + system of all
    threads) per photo, everything included, split into describing the scene (sampling,
    posing, dressing, framing), building it in Blender, and rendering. Goal: at most 2.5
@@ -15,7 +15,7 @@ Everything runs through :class:`datagen.factory.SceneFactory`, the build's own c
    memory after each, and its growth from scene 2 to scene 20 (goal: under 5%).
 4. Person-pixel share per framing over the views of part 1.
 
-    python benchmarks/datagen_cost.py [--skip-quality] [--machines N]
+    python benchmarks/datagen_cost.py [--recipe default|v3|PATH] [--skip-quality] [--machines N]
 """
 
 from __future__ import annotations
@@ -139,9 +139,11 @@ def memory(bodies, recipe, lights) -> list[float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--skip-quality", action="store_true")
+    parser.add_argument("--recipe", default="default", help="The recipe to measure (default, v3, or a TOML path).")
     parser.add_argument("--machines", type=int, default=8, help="N for the extrapolation to N machines.")
     args = parser.parse_args()
-    recipe = load_recipe("default")
+    recipe = load_recipe(args.recipe)
+    print(f"recipe: {recipe.name}")
     entries = load_manifest()
     lights = resolve_lights(entries, verify_files(entries), split="train")
     bodies = BodyModel()

@@ -71,7 +71,8 @@ def dress(spec: Person, pose: dict, rest: np.ndarray, posed: np.ndarray, topolog
     skin_faces, lips, brows, beard = _face_regions(spec.hair, rest, topology)
     add("skin", *_compact(posed, skin_faces))
     add("lips", *_compact(posed, lips))
-    add("eyes", *_compact(posed, np.concatenate([topology.groups["helper-l-eye"], topology.groups["helper-r-eye"]])))
+    for name, (vertices, faces) in _eye_parts(rest, posed, topology).items():
+        add(name, vertices, faces)
     if len(brows):
         shell = cut_shell(rest, posed, brows)
         add("brows", displaced(shell, np.full(len(shell.rest), 0.0012)), shell.faces)
@@ -95,6 +96,27 @@ def dress(spec: Person, pose: dict, rest: np.ndarray, posed: np.ndarray, topolog
 def _compact(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     shell = cut_shell(vertices, vertices, faces)
     return shell.posed, shell.faces
+
+
+# The iris and the pupil: cones around each eye's forward axis (rest pose: the body faces -y),
+# half-angles in degrees; an adult iris is about 12 mm across on a 24 mm eyeball.
+IRIS_DEG, PUPIL_DEG = 32.0, 12.0
+
+
+def _eye_parts(rest: np.ndarray, posed: np.ndarray, topology: Topology) -> dict:
+    """Each eyeball split into sclera (``eyes``), ``iris`` and ``pupil`` faces (subdivided,
+    so that the iris is round), posed with the eyes."""
+    out: dict[str, list] = {"eyes": [], "iris": [], "pupil": []}
+    for side in ("l", "r"):
+        shell = subdivide(cut_shell(rest, posed, topology.groups[f"helper-{side}-eye"]), 2)
+        centre = shell.rest.mean(axis=0)
+        direction = shell.rest[shell.faces].mean(axis=1) - centre
+        cosine = -direction[:, 1] / np.maximum(np.linalg.norm(direction, axis=1), 1e-9)
+        pupil = cosine > np.cos(np.radians(PUPIL_DEG))
+        iris = (cosine > np.cos(np.radians(IRIS_DEG))) & ~pupil
+        for name, chosen in (("eyes", ~(iris | pupil)), ("iris", iris), ("pupil", pupil)):
+            out[name].append(_compact(shell.posed, shell.faces[chosen]))
+    return {name: _join(pieces) for name, pieces in out.items()}
 
 
 def _face_regions(hair: Hair, rest: np.ndarray, topology: Topology):

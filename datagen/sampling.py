@@ -237,12 +237,19 @@ def _sample_materials(rng: np.random.Generator, recipe: Recipe, top: Garment, bo
     }
     shoe = np.array(parts["bottom"].colour) * materials.shoe_darkening
     parts["shoes"] = Material(_rgb(shoe), materials.shoe_roughness)
+    # Eyes: the recipe's sclera ("eyes"), an iris of a common colour and a black pupil, glossy.
+    parts["iris"] = Material(_rgb(IRIS_COLOURS[int(rng.integers(len(IRIS_COLOURS)))] * rng.uniform(0.8, 1.2)), 0.1)
+    parts["pupil"] = Material((0.01, 0.01, 0.012), 0.05)
     # Recipe v3's prints draw their numbers last, so that a recipe without them keeps every
     # other draw of v2.
     if recipe.prints is not None and rng.random() < recipe.prints.probability:
         parts["top"] = replace(parts["top"], print=_sample_print(rng, recipe, parts["top"]))
     return parts
 
+
+# Iris colours (linear RGB): dark and light brown, hazel, green, grey, blue.
+IRIS_COLOURS = np.array([(0.05, 0.025, 0.012), (0.13, 0.06, 0.025), (0.16, 0.12, 0.04), (0.08, 0.12, 0.05),
+                         (0.16, 0.17, 0.17), (0.09, 0.16, 0.28)])
 
 WORDS = ("RUN", "CITY", "TEAM", "LOVE", "NORTH", "WILD", "CLUB", "FREE", "SURF", "ROCK", "GAME", "TOUR", "CREW",
          "BASIC", "ORIGINAL", "ATHLETIC", "VINTAGE", "SUMMER", "NEW YORK", "PARIS", "TOKYO", "BERLIN", "COLLEGE")

@@ -170,3 +170,17 @@ def test_close_cropped_hair_lies_on_the_scalp_without_gaps(bodies, lights):
     outline = trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1)
     loops = len(trimesh.graph.connected_components(mesh.edges_sorted[outline]))
     assert loops <= 2, loops
+
+
+def test_eyes_have_an_iris_and_a_pupil_looking_forward(bodies, lights):
+    from datagen.recipe import load_recipe
+    from datagen.sampling import sample_scene
+
+    spec = dataclasses.replace(sample_scene(0, 1, load_recipe(RECIPE), lights).persons[0], yaw_deg=0.0)
+    parts = bodies.person(spec).parts
+    assert {"eyes", "iris", "pupil"} <= set(parts) and spec.materials["pupil"].colour < spec.materials["eyes"].colour
+    sclera, iris, pupil = (parts[name][0] for name in ("eyes", "iris", "pupil"))
+    # Two eyes; the pupils in front (the body faces -y) of the irises, the irises of the whites.
+    assert pupil[:, 0].min() < sclera[:, 0].mean() < pupil[:, 0].max()
+    assert pupil[:, 1].mean() < iris[:, 1].mean() < sclera[:, 1].mean()
+    assert len(parts["iris"][1]) > len(parts["pupil"][1]) > 8
