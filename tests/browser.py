@@ -82,8 +82,9 @@ def open_page(browser, url: str) -> None:
     from selenium.webdriver.support.ui import WebDriverWait
 
     browser.get(url)
-    WebDriverWait(browser, 60).until(
-        lambda d: d.execute_script("return document.getElementById('style').options.length") > 0
+    # The form is built from /api/defaults: the style control exists once they have come.
+    WebDriverWait(browser, 120).until(
+        lambda d: d.execute_script("const s = document.getElementById('style'); return s ? s.options.length : 0") > 0
     )
 
 

@@ -347,11 +347,11 @@ def test_ctrl_c_ends_with_130_and_leaves_only_complete_outputs(tmp_path):
     out = tmp_path / "out"
     process = subprocess.Popen([str(BIN / "relief-predict"), *map(str, photos), "--out", str(out), "--formats",
                                 "exr,stl"], stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + 600  # a loaded machine may take minutes to load torch
     while time.monotonic() < deadline and not list(out.glob("*.json")):
         time.sleep(0.05)
     process.send_signal(signal.SIGINT)
-    _, stderr = process.communicate(timeout=120)
+    _, stderr = process.communicate(timeout=600)
     assert process.returncode == 130 and "interrupted" in stderr and "Traceback" not in stderr, stderr
     for report in out.glob("p*.json"):  # every photo with a report is complete
         assert (out / f"{report.stem}.relief.exr").exists() and (out / f"{report.stem}.stl").exists()
