@@ -15,7 +15,7 @@ Everything runs through :class:`datagen.factory.SceneFactory`, the build's own c
    memory after each, and its growth from scene 2 to scene 20 (goal: under 5%).
 4. Person-pixel share per framing over the views of part 1.
 
-    python benchmarks/datagen_cost.py [--recipe default|v3|PATH] [--skip-quality] [--machines N]
+    python benchmarks/datagen_cost.py [--recipe default|v3|PATH] [--skip-quality] [--quick] [--machines N]
 """
 
 from __future__ import annotations
@@ -141,6 +141,8 @@ def main() -> None:
     parser.add_argument("--skip-quality", action="store_true")
     parser.add_argument("--recipe", default="default", help="The recipe to measure (default, v3, or a TOML path).")
     parser.add_argument("--machines", type=int, default=8, help="N for the extrapolation to N machines.")
+    parser.add_argument("--quick", action="store_true",
+                        help="only the 256x256 cost, on scene 0 (to compare recipes in one sitting)")
     args = parser.parse_args()
     recipe = load_recipe(args.recipe)
     print(f"recipe: {recipe.name}")
@@ -149,7 +151,7 @@ def main() -> None:
     bodies = BodyModel()
     print(f"machine: {os.cpu_count()} cores; default settings: {RenderSettings()}")
 
-    r = cost(bodies, recipe, lights, 256, (0, 1, 2))
+    r = cost(bodies, recipe, lights, 256, (0,) if args.quick else (0, 1, 2))
     split = ", ".join(f"{k} {v:.2f}" for k, v in r["split_per_photo"].items())
     print(f"256x256, {r['scenes']} scenes, {r['photos']} photos: {r['cpu_per_photo']:.2f} CPU-core-s per photo "
           f"(goal <= 2.5, ratio {r['cpu_per_photo'] / 2.5:.2f}); {split}; {r['wall_per_photo']:.2f} s wall per photo")
@@ -167,6 +169,8 @@ def main() -> None:
         f"{hours / args.machines:.1f} h on {args.machines} such machines (--shard-index/--shard-count), "
         f"{500 * 60 * r['cpu_per_photo'] / 3600:.1f} CPU-core-hours"
     )
+    if args.quick:
+        return
     r512 = cost(bodies, recipe, lights, 512, (0,))
     print(f"512x512, 1 scene, {r512['photos']} photos: {r512['cpu_per_photo']:.2f} CPU-core-s per photo, "
           f"{r512['wall_per_photo']:.2f} s wall per photo")
