@@ -345,8 +345,12 @@ def test_ctrl_c_ends_with_130_and_leaves_only_complete_outputs(tmp_path):
     # A batch long enough (about a minute) that the signal always lands inside it.
     photos = [_photo(tmp_path / "in", f"p{k:03d}.png", size=(480, 640)) for k in range(150)]
     out = tmp_path / "out"
+    # A shell's background jobs inherit SIGINT ignored (as when the suite itself runs under
+    # nohup ... &), and Python then keeps ignoring it: the command gets the default back, as
+    # from a terminal.
     process = subprocess.Popen([str(BIN / "relief-predict"), *map(str, photos), "--out", str(out), "--formats",
-                                "exr,stl"], stderr=subprocess.PIPE, text=True)
+                                "exr,stl"], stderr=subprocess.PIPE, text=True,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 600  # a loaded machine may take minutes to load torch
     while time.monotonic() < deadline and not list(out.glob("*.json")):
         time.sleep(0.05)
