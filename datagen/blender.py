@@ -128,12 +128,29 @@ class Renderer:
                 _mesh_object("corner", *_corner_wall(backdrop), _material("corner", backdrop.material, made), 0, made)
         for index, prop in enumerate(scene.props):
             _mesh_object(f"prop{index}", *_prop_mesh(prop), _material(f"prop{index}", prop.material, made), 0, made)
+        materials = {}
         for index, (spec, person) in enumerate(zip(scene.persons, people), start=1):
             for part, (vertices, faces) in person.parts.items():
                 if len(faces):
                     material = _material(f"p{index}-{part}", spec.materials[part], made,
                                          chest=person.chest if part == "top" else None)
+                    materials[index, part] = material
                     _mesh_object(f"p{index}-{part}", vertices, faces, material, index, made)
+        for number, bystander in enumerate(scene.bystanders):
+            # The same meshes and materials placed by the object's transform, so that its
+            # shading (object coordinates) and prints stay where they were; id 0: no mask.
+            index = bystander.source + 1
+            centre = np.array([*scene.persons[bystander.source].position_m, 0.0])
+            turn = math.radians(bystander.yaw_deg)
+            rotation = np.array([[math.cos(turn), -math.sin(turn), 0.0], [math.sin(turn), math.cos(turn), 0.0],
+                                 [0.0, 0.0, 1.0]])
+            transform = np.eye(4)
+            transform[:3, :3] = rotation
+            transform[:3, 3] = centre - rotation @ centre + np.array([*bystander.offset_m, 0.0])
+            for part, (vertices, faces) in people[bystander.source].parts.items():
+                if len(faces):
+                    obj = _mesh_object(f"b{number}-{part}", vertices, faces, materials[index, part], 0, made)
+                    obj.matrix_world = mathutils.Matrix(transform.tolist())
 
     def _render_view(self, scene: Scene, view_index: int, view: View, made: list) -> dict:
         if view.camera is None or view.camera.resolution != self.settings.resolution:
@@ -409,7 +426,73 @@ def _material(name: str, spec: Material, made: list, *, chest: np.ndarray | None
         _pattern(tree, bsdf, spec)
     if spec.print is not None and chest is not None:
         _print(tree, bsdf, spec.print, chest, name, made)
+    if spec.skin is not None:
+        _skin(tree, bsdf, spec)
     return material
+
+
+def _skin(tree, bsdf, spec: Material) -> None:
+    """Pores (a bump on the shading normal), red blotches, freckles and oily patches on
+    object coordinates: shading only, the mesh and the height target stay the plain skin's."""
+    look = spec.skin
+    nodes, links = tree.nodes, tree.links
+    coords = nodes.new("ShaderNodeTexCoord")
+    where = (look.seed % 100003) / 97.0  # the person's place in the 4D noise
+
+    def noise(per_m: float, detail: float, shift: float):
+        texture = nodes.new("ShaderNodeTexNoise")
+        texture.noise_dimensions = "4D"
+        texture.inputs["Scale"].default_value = per_m
+        texture.inputs["Detail"].default_value = detail
+        texture.inputs["W"].default_value = where + shift
+        links.new(coords.outputs["Object"], texture.inputs["Vector"])
+        return texture.outputs["Fac"]
+
+    def mix(factor, first, second):
+        node = nodes.new("ShaderNodeMixRGB")
+        if isinstance(factor, float):
+            node.inputs["Fac"].default_value = factor
+        else:
+            links.new(factor, node.inputs["Fac"])
+        for socket, value in (("Color1", first), ("Color2", second)):
+            if isinstance(value, tuple):
+                node.inputs[socket].default_value = (*value, 1.0)
+            else:
+                links.new(value, node.inputs[socket])
+        return node.outputs["Color"]
+
+    bump = nodes.new("ShaderNodeBump")
+    bump.inputs["Strength"].default_value = look.pore_depth
+    bump.inputs["Distance"].default_value = look.pore_scale_m
+    links.new(noise(1.0 / look.pore_scale_m, 2.0, 0.0), bump.inputs["Height"])
+    links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
+    colour = spec.colour
+    red = (min(1.0, colour[0] * 1.15), colour[1] * 0.65, colour[2] * 0.65)
+    # Blotches a few centimetres across, present on about half the skin.
+    blotches = nodes.new("ShaderNodeMapRange")
+    blotches.inputs["From Min"].default_value, blotches.inputs["From Max"].default_value = 0.45, 0.75
+    blotches.inputs["To Max"].default_value = look.redness
+    links.new(noise(12.0, 3.0, 1.0), blotches.inputs["Value"])
+    base = mix(blotches.outputs["Result"], colour, red)
+    if look.freckles > 0:
+        # Dots of 2-4 mm, where a coarser noise lets them (they cluster).
+        dots = nodes.new("ShaderNodeTexVoronoi")
+        dots.inputs["Scale"].default_value = 220.0
+        links.new(coords.outputs["Object"], dots.inputs["Vector"])
+        spot = _threshold(nodes, links, dots.outputs["Distance"], 0.28, invert=True)
+        allowed = _threshold(nodes, links, noise(6.0, 2.0, 2.0), 1.0 - look.freckles)
+        both = nodes.new("ShaderNodeMath")
+        both.operation = "MULTIPLY"
+        links.new(spot, both.inputs[0])
+        links.new(allowed, both.inputs[1])
+        brown = (colour[0] * 0.55, colour[1] * 0.4, colour[2] * 0.3)
+        base = mix(both.outputs["Value"], base, brown)
+    links.new(base, bsdf.inputs["Base Color"])
+    rough = nodes.new("ShaderNodeMapRange")
+    rough.inputs["To Min"].default_value = max(0.05, spec.roughness - look.roughness_variation)
+    rough.inputs["To Max"].default_value = min(1.0, spec.roughness + look.roughness_variation)
+    links.new(noise(25.0, 2.0, 3.0), rough.inputs["Value"])
+    links.new(rough.outputs["Result"], bsdf.inputs["Roughness"])
 
 
 # A print covers the chest's front: surfaces within this distance of the chest frame's plane

@@ -153,6 +153,32 @@ class OccludersRecipe:
 
 
 @dataclass(frozen=True)
+class SkinRecipe:
+    """Skin and make-up that photos show (recipe v3): shading only, never geometry."""
+
+    pore_scale_m: Range
+    pore_depth: Range
+    redness: Range
+    freckle_probability: float
+    freckles: Range
+    roughness_variation: Range
+    makeup_probability: float
+    lipstick_value: Range
+    # Shoes in a colour of their own (else the trousers' colour, darker).
+    shoe_colour_probability: float
+
+
+@dataclass(frozen=True)
+class BystandersRecipe:
+    """People in the background (recipe v3), outside every mask."""
+
+    probability: float
+    count: Range
+    behind_m: Range
+    across_m: Range
+
+
+@dataclass(frozen=True)
 class BlurRecipe:
     """Cameras like phones (recipe v3): depth of field and a little camera shake."""
 
@@ -220,6 +246,8 @@ class Recipe:
     prints: PrintsRecipe | None = None
     blur: BlurRecipe | None = None
     occluders: OccludersRecipe | None = None
+    skin: SkinRecipe | None = None
+    bystanders: BystandersRecipe | None = None
 
     def as_dict(self) -> dict:
         """Plain JSON types (tuples become lists), as recorded in build.json and shards."""

@@ -16,6 +16,7 @@ from datagen.poses import sample_pose
 from datagen.recipe import Recipe
 from datagen.scene import (
     Backdrop,
+    Bystander,
     Garment,
     Ground,
     Hair,
@@ -27,6 +28,7 @@ from datagen.scene import (
     Prop,
     Scene,
     Shot,
+    SkinLook,
     View,
 )
 
@@ -96,8 +98,12 @@ def sample_scene(seed: int, scene: int, recipe: Recipe, lights: list[Light], *, 
     )
     if recipe.occluders is not None and rng.random() < recipe.occluders.probability:  # v3; drawn last
         props = props + (_sample_occluder(rng, recipe, persons),)
+    bystanders = ()
+    if recipe.bystanders is not None and rng.random() < recipe.bystanders.probability:  # v3; drawn last
+        bystanders = _sample_bystanders(rng, recipe, persons, backdrop)
     return Scene(seed=int(seed), scene=int(scene), attempt=int(attempt), recipe=recipe.name, render_seed=render_seed,
-                 persons=tuple(persons), ground=ground, backdrop=backdrop, views=sampled_views, props=props)
+                 persons=tuple(persons), ground=ground, backdrop=backdrop, views=sampled_views, props=props,
+                 bystanders=bystanders)
 
 
 def _surface(rng: np.random.Generator, albedo, roughness: float, patterns: dict, scale) -> Material:
@@ -173,7 +179,8 @@ def _sample_person(rng: np.random.Generator, recipe: Recipe) -> dict:
     hair = _sample_hair(rng, recipe, man=adult and phenotype["gender"] > 0.5)
     return {"age_group": group, "phenotype": {k: round(v, 5) for k, v in phenotype.items()}, "pose_family": family,
             "pose_candidates": pose_candidates, "yaw_deg": _u(rng, persons.yaw_deg), "top": top, "bottom": bottom,
-            "hair": hair, "materials": _sample_materials(rng, recipe, top, bottom, hair)}
+            "hair": hair, "materials": _sample_materials(rng, recipe, top, bottom, hair,
+                                                          woman=group != "child" and phenotype["gender"] < 0.5)}
 
 
 def _sample_garment(rng: np.random.Generator, recipe: Recipe, layer: str, *, over: Garment | None = None) -> Garment:
@@ -208,7 +215,8 @@ def _sample_hair(rng: np.random.Generator, recipe: Recipe, *, man: bool) -> Hair
                 held=_choice(rng, hair.held_weights), held_side=str(rng.choice(["L", "R"])))
 
 
-def _sample_materials(rng: np.random.Generator, recipe: Recipe, top: Garment, bottom: Garment, hair: Hair) -> dict:
+def _sample_materials(rng: np.random.Generator, recipe: Recipe, top: Garment, bottom: Garment, hair: Hair, *,
+                      woman: bool = False) -> dict:
     """Every part's material: skin tone, fabrics with patterns, hair colour for hair, brows and beard."""
     materials = recipe.materials
     skin_colour = np.clip(SKIN_TONES[rng.integers(len(SKIN_TONES))] * rng.uniform(*materials.skin_jitter, 3), 0.02, 0.9)
@@ -244,7 +252,48 @@ def _sample_materials(rng: np.random.Generator, recipe: Recipe, top: Garment, bo
     # other draw of v2.
     if recipe.prints is not None and rng.random() < recipe.prints.probability:
         parts["top"] = replace(parts["top"], print=_sample_print(rng, recipe, parts["top"]))
+    if recipe.skin is not None:
+        _sample_skin(rng, recipe, parts, woman=woman)
     return parts
+
+
+def _sample_skin(rng: np.random.Generator, recipe: Recipe, parts: dict, *, woman: bool) -> None:
+    """Recipe v3's skin texture, make-up and shoe colours, in place (drawn after everything else)."""
+    skin = recipe.skin
+    look = SkinLook(pore_scale_m=_u(rng, skin.pore_scale_m), pore_depth=_u(rng, skin.pore_depth),
+                    redness=_u(rng, skin.redness),
+                    freckles=_u(rng, skin.freckles) if rng.random() < skin.freckle_probability else 0.0,
+                    roughness_variation=_u(rng, skin.roughness_variation), seed=int(rng.integers(0, 2**31 - 1)))
+    parts["skin"] = replace(parts["skin"], skin=look)
+    lips = replace(parts["lips"], skin=replace(look, freckles=0.0))
+    if woman and rng.random() < skin.makeup_probability:
+        # A lipstick: a red to pink to brown of its own, glossier than lips.
+        colour = _hsv_to_rgb(rng.uniform(-0.05, 0.05) % 1.0, rng.uniform(0.5, 0.9), _u(rng, skin.lipstick_value))
+        lips = replace(lips, colour=_rgb(colour), roughness=lips.roughness * 0.6, subsurface=0.0)
+    parts["lips"] = lips
+    if rng.random() < skin.shoe_colour_probability:
+        colour = _garment_colour(rng, recipe.materials)
+        parts["shoes"] = replace(parts["shoes"], colour=colour)
+
+
+def _sample_bystanders(rng: np.random.Generator, recipe: Recipe, persons: list[Person],
+                       backdrop: Backdrop | None) -> tuple[Bystander, ...]:
+    """People in the background: copies of the scene's persons behind the group (+y), in
+    front of a wall if there is one; none when the wall leaves no room."""
+    spec = recipe.bystanders
+    back = max(p.position_m[1] + p.footprint_m for p in persons)
+    room = spec.behind_m[1] if backdrop is None else min(spec.behind_m[1], backdrop.distance_m - back - 0.6)
+    count = int(rng.integers(int(spec.count[0]), int(spec.count[1]) + 1))
+    bystanders = []
+    for _ in range(count):
+        source = int(rng.integers(len(persons)))
+        behind, across, yaw = _u(rng, spec.behind_m), _u(rng, spec.across_m), _u(rng, (-180.0, 180.0))
+        if behind > room:
+            continue
+        x, y = persons[source].position_m
+        offset = (across - x, back + behind - y)
+        bystanders.append(Bystander(source, (round(float(offset[0]), 5), round(float(offset[1]), 5)), float(yaw)))
+    return tuple(bystanders)
 
 
 # Iris colours (linear RGB): dark and light brown, hazel, green, grey, blue.

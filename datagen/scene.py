@@ -41,13 +41,35 @@ class Print:
 
 
 @dataclass(frozen=True)
+class SkinLook:
+    """What photos show of skin and no geometry holds (recipe v3), drawn per person.
+
+    Attributes:
+        pore_scale_m: the pores' size (a fine noise on the shading normal, not on the mesh).
+        pore_depth: the strength of that bump, 0-1.
+        redness: how far blotches (cheeks, nose, knuckles) go towards a red tint, 0-1.
+        freckles: how much of the skin freckled dots cover, 0 = none.
+        roughness_variation: the roughness' swing about its mean (oily and matte patches).
+        seed: where in the noise the person's skin lies.
+    """
+
+    pore_scale_m: float
+    pore_depth: float
+    redness: float
+    freckles: float
+    roughness_variation: float
+    seed: int
+
+
+@dataclass(frozen=True)
 class Material:
     """A Principled BSDF: colour, roughness, optional subsurface scattering and fabric pattern.
 
     ``pattern`` is ``solid``, ``stripes``, ``checks``, ``print``, ``denim`` or ``knit``: a
     procedural texture mixing ``colour`` and ``pattern_colour`` with a repeat of
     ``pattern_scale_m`` metres, turned by ``pattern_angle_deg``. ``print``: a graphic on the
-    front of a top (:class:`Print`), over the fabric.
+    front of a top (:class:`Print`), over the fabric. ``skin``: pores, redness and
+    freckles (:class:`SkinLook`), for skin and lips.
     """
 
     colour: RGB
@@ -60,6 +82,7 @@ class Material:
     pattern_scale_m: float = 0.02
     pattern_angle_deg: float = 0.0
     print: Print | None = None
+    skin: SkinLook | None = None
 
 
 @dataclass(frozen=True)
@@ -279,6 +302,17 @@ class View:
 
 
 @dataclass(frozen=True)
+class Bystander:
+    """Somebody in the background (recipe v3): a copy of person ``source``'s meshes (0-based),
+    turned by ``yaw_deg`` about its own centre and moved by ``offset_m`` (x, y), never in a
+    mask (id 0), out of focus where the view has a depth of field."""
+
+    source: int
+    offset_m: tuple[float, float]
+    yaw_deg: float
+
+
+@dataclass(frozen=True)
 class Scene:
     """Everything about one scene attempt; ``render_seed`` seeds Cycles."""
 
@@ -292,6 +326,7 @@ class Scene:
     backdrop: Backdrop | None
     views: tuple[View, ...]
     props: tuple[Prop, ...] = ()
+    bystanders: tuple[Bystander, ...] = ()
 
     def with_views(self, views: tuple[View, ...]) -> "Scene":
         return replace(self, views=tuple(views))

@@ -184,3 +184,100 @@ def test_eyes_have_an_iris_and_a_pupil_looking_forward(bodies, lights):
     assert pupil[:, 0].min() < sclera[:, 0].mean() < pupil[:, 0].max()
     assert pupil[:, 1].mean() < iris[:, 1].mean() < sclera[:, 1].mean()
     assert len(parts["iris"][1]) > len(parts["pupil"][1]) > 8
+
+
+def test_skin_texture_and_make_up_change_the_photo_but_not_the_target(bodies, lights, tmp_path):
+    from datagen.scene import SkinLook
+
+    factory = _factory(bodies, lights, tmp_path)
+    description, (person,) = factory.describe(4, views=1, photos_per_view=1)
+    spec = description.persons[0]
+    plain = {part: dataclasses.replace(spec.materials[part], skin=None) for part in ("skin", "lips")}
+    look = SkinLook(pore_scale_m=0.001, pore_depth=0.3, redness=0.4, freckles=0.5, roughness_variation=0.3, seed=5)
+    textured = {"skin": dataclasses.replace(plain["skin"], skin=look),
+                "lips": dataclasses.replace(plain["lips"], colour=(0.3, 0.02, 0.04), skin=look)}
+    renders = {}
+    for name, parts in (("plain", plain), ("textured", textured)):
+        scene = dataclasses.replace(description, persons=(dataclasses.replace(spec, materials={**spec.materials,
+                                                                                              **parts}),))
+        renders[name] = next(iter(factory.renderer.render(scene, [person])))
+    np.testing.assert_array_equal(renders["plain"]["depth"], renders["textured"]["depth"])
+    np.testing.assert_array_equal(renders["plain"]["mask"], renders["textured"]["mask"])
+    difference = np.abs(renders["plain"]["photos"][0].astype(int) - renders["textured"]["photos"][0].astype(int))
+    assert (difference.max(axis=2) > 12).sum() > 10
+
+
+def test_bystanders_stand_behind_the_group_outside_every_mask(bodies, lights, tmp_path):
+    from datagen.recipe import load_recipe
+    from datagen.sampling import sample_scene
+    from datagen.scene import Bystander
+
+    recipe = load_recipe(RECIPE)
+    drawn = [sample_scene(0, scene, recipe, lights) for scene in range(40)]
+    with_bystanders = [scene for scene in drawn if scene.bystanders]
+    assert 4 <= len(with_bystanders) <= 24  # about 30% of scenes
+    for scene in with_bystanders:
+        back = max(p.position_m[1] for p in scene.persons)
+        for bystander in scene.bystanders:
+            y = scene.persons[bystander.source].position_m[1] + bystander.offset_m[1]
+            assert y > back + 2.0
+            if scene.backdrop is not None:
+                assert y < scene.backdrop.distance_m
+
+    factory = _factory(bodies, lights, tmp_path)
+    description, people = factory.describe(4, views=1, photos_per_view=1)
+    view = description.views[0]
+    alone = dataclasses.replace(description, views=(dataclasses.replace(view, camera=view.camera),), bystanders=())
+    # Somebody 3 m behind the person, a little to the side, facing the camera's way.
+    crowd = dataclasses.replace(alone, bystanders=(Bystander(0, (0.5, 3.0), 20.0),), backdrop=None)
+    alone = dataclasses.replace(alone, backdrop=None)
+    renders = {name: next(iter(factory.renderer.render(scene, people))) for name, scene in
+               (("alone", alone), ("crowd", crowd))}
+    np.testing.assert_array_equal(renders["alone"]["mask"], renders["crowd"]["mask"])
+    person = renders["alone"]["mask"] > 0
+    changed = (renders["alone"]["depth"] != renders["crowd"]["depth"]) & ~person
+    assert changed.sum() > 20  # the bystander shows, behind the person and outside the mask
+    assert (renders["crowd"]["depth"][changed] > 2.0 + renders["alone"]["depth"][person].min()).all()
+
+
+def test_hair_depth_is_one_region_without_steps(bodies, lights, tmp_path):
+    from scipy import ndimage
+
+    from datagen.cameras import frame_views
+
+    factory = _factory(bodies, lights, tmp_path, resolution=128)
+    description, _ = factory.describe(4, views=1, photos_per_view=1)
+    spec = description.persons[0]
+    volume = 0.018
+    hair = dataclasses.replace(spec.hair, style="bob", length=0.6, volume_m=volume, curl_m=0.0, extra="none",
+                               headwear="none", beard_m=0.0)
+    spec = dataclasses.replace(spec, hair=hair)
+    bald = dataclasses.replace(spec, hair=dataclasses.replace(hair, style="bald", volume_m=0.0, length=1.0))
+    (view,) = description.views
+    jumps = []
+    for azimuth in (0.0, 60.0, 150.0):
+        shot = dataclasses.replace(view.shot, azimuth_deg=azimuth, elevation_deg=5.0, framing="head_shoulders",
+                                   subjects=(0,), cut=0.76, margin=1.0, roll_deg=0.0, look_at_jitter=(0.0, 0.0, 0.0),
+                                   fstop=None, shake_deg=(0.0, 0.0), shutter=0.0)
+        depth, framed = {}, None
+        for name, person_spec in (("hair", spec), ("bald", bald)):
+            scene = dataclasses.replace(description, persons=(person_spec,), props=(), backdrop=None,
+                                        views=(dataclasses.replace(view, shot=shot, camera=None),))
+            people = [bodies.person(person_spec)]
+            # Both from the camera framed on the person with hair.
+            framed = frame_views(scene, people, 128) if framed is None else dataclasses.replace(
+                scene, views=framed.views)
+            render = next(iter(factory.renderer.render(framed, people)))
+            depth[name] = np.where(render["mask"] > 0, render["depth"], np.inf)
+        person = np.isfinite(depth["hair"])
+        on_hair = person & ~(depth["hair"] > depth["bald"] - 0.002)
+        # One region (a strand apart at most), not cards with the body showing between them.
+        assert ndimage.label(on_hair)[1] <= 2
+        # Pairs of 4-neighbours on the hair: no step (a card's edge over what is behind it).
+        for a, b in ((np.s_[:-1], np.s_[1:]), (np.s_[:, :-1], np.s_[:, 1:])):
+            both = on_hair[a] & on_hair[b]
+            jumps.append(np.abs(depth["hair"][a] - depth["hair"][b])[both])
+    jumps = np.concatenate(jumps)
+    assert len(jumps) > 300
+    # At 128 px a pixel spans about 6 mm, so a slope across the head's side steps a centimetre or two.
+    assert np.quantile(jumps, 0.98) < 2 * volume, np.quantile(jumps, [0.5, 0.9, 0.98, 1])
