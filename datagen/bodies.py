@@ -73,7 +73,9 @@ class BodyModel:
         cache = Path(cache_dir) if cache_dir else CACHE_ROOT / "anny"
         cache.mkdir(parents=True, exist_ok=True)
         anny.paths.set_anny_cache_path(cache)
-        self.model = anny.Anny(topology="anny-full")
+        # With the facial actions (recipe v3's expressions); all zero, the face is exactly
+        # the model's without them.
+        self.model = anny.Anny(topology="anny-full", facial_actions="all")
         self.bone_labels = list(self.model.bone_labels)
         from anny.utils.collision import SelfInterpenetrationModule
 
@@ -90,9 +92,11 @@ class BodyModel:
         """The posed, dressed, placed mesh of one person of a scene description."""
         torch = self._torch
         phenotype = {k: torch.tensor([float(v)], dtype=torch.float64) for k, v in spec.phenotype.items()}
+        expression = {k: torch.tensor([float(v)], dtype=torch.float64) for k, v in spec.expression.items()} or None
         for index, pose in enumerate(spec.pose_candidates):
             with torch.no_grad():
-                out = self.model(pose_parameters=self._pose_matrices(pose), phenotype_kwargs=phenotype)
+                out = self.model(pose_parameters=self._pose_matrices(pose), phenotype_kwargs=phenotype,
+                                 facial_actions=expression)
                 vertices = out["vertices"][0]
                 colliding = int((self._collision.detect_self_intersections(vertices) >= 0).sum())
             if colliding <= MAX_COLLIDING_TRIANGLES:

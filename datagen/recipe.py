@@ -169,6 +169,17 @@ class SkinRecipe:
 
 
 @dataclass(frozen=True)
+class FacesRecipe:
+    """Expressions (recipe v3): anny's facial actions, drawn per person.
+
+    ``expressions``: name -> ``{weight, actions}``, where ``actions`` maps a facial action
+    (or several joined by ``+``, which get the same draw) to its [low, high] range.
+    """
+
+    expressions: dict[str, dict]
+
+
+@dataclass(frozen=True)
 class BystandersRecipe:
     """People in the background (recipe v3), outside every mask."""
 
@@ -248,6 +259,7 @@ class Recipe:
     occluders: OccludersRecipe | None = None
     skin: SkinRecipe | None = None
     bystanders: BystandersRecipe | None = None
+    faces: FacesRecipe | None = None
 
     def as_dict(self) -> dict:
         """Plain JSON types (tuples become lists), as recorded in build.json and shards."""

@@ -177,10 +177,25 @@ def _sample_person(rng: np.random.Generator, recipe: Recipe) -> dict:
     top = _sample_garment(rng, recipe, "top")
     bottom = _sample_garment(rng, recipe, "bottom", over=top)
     hair = _sample_hair(rng, recipe, man=adult and phenotype["gender"] > 0.5)
-    return {"age_group": group, "phenotype": {k: round(v, 5) for k, v in phenotype.items()}, "pose_family": family,
+    person = {"age_group": group, "phenotype": {k: round(v, 5) for k, v in phenotype.items()}, "pose_family": family,
             "pose_candidates": pose_candidates, "yaw_deg": _u(rng, persons.yaw_deg), "top": top, "bottom": bottom,
             "hair": hair, "materials": _sample_materials(rng, recipe, top, bottom, hair,
                                                           woman=group != "child" and phenotype["gender"] < 0.5)}
+    if recipe.faces is not None:  # v3; drawn last
+        person["expression"] = _sample_expression(rng, recipe)
+    return person
+
+
+def _sample_expression(rng: np.random.Generator, recipe: Recipe) -> dict[str, float]:
+    """An expression's facial actions and their weights (anny's names)."""
+    expressions = recipe.faces.expressions
+    entry = expressions[_choice(rng, {name: spec["weight"] for name, spec in expressions.items()})]
+    actions = {}
+    for names, bounds in entry["actions"].items():
+        value = _u(rng, bounds)
+        for name in names.split("+"):
+            actions[name] = value
+    return {name: value for name, value in actions.items() if value > 0}
 
 
 def _sample_garment(rng: np.random.Generator, recipe: Recipe, layer: str, *, over: Garment | None = None) -> Garment:

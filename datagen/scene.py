@@ -156,6 +156,8 @@ class Person:
         materials: part name -> material, for every part a person may have: ``skin``,
             ``lips``, ``eyes``, ``brows``, ``top``, ``bottom``, ``shoes``, ``hair``, ``beard``,
             ``headwear``.
+        expression: anny's facial actions (ARKit-style blend shapes such as ``jawOpen``,
+            ``mouthSmileLeft``) and their weights in [0, 1]; empty: the neutral face (recipe v3).
     """
 
     age_group: str
@@ -169,6 +171,7 @@ class Person:
     bottom: Garment
     hair: Hair
     materials: dict[str, Material]
+    expression: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)

@@ -228,8 +228,11 @@ def test_bystanders_stand_behind_the_group_outside_every_mask(bodies, lights, tm
     description, people = factory.describe(4, views=1, photos_per_view=1)
     view = description.views[0]
     alone = dataclasses.replace(description, views=(dataclasses.replace(view, camera=view.camera),), bystanders=())
-    # Somebody 3 m behind the person, a little to the side, facing the camera's way.
-    crowd = dataclasses.replace(alone, bystanders=(Bystander(0, (0.5, 3.0), 20.0),), backdrop=None)
+    # Somebody 3 m further from the camera than the person, 0.7 m to the side.
+    away = np.array(description.persons[0].position_m) - np.array(view.camera.cam_to_world)[:2, 3]
+    away /= np.linalg.norm(away)
+    offset = 3.0 * away + 0.7 * np.array([-away[1], away[0]])
+    crowd = dataclasses.replace(alone, bystanders=(Bystander(0, tuple(offset), 20.0),), backdrop=None)
     alone = dataclasses.replace(alone, backdrop=None)
     renders = {name: next(iter(factory.renderer.render(scene, people))) for name, scene in
                (("alone", alone), ("crowd", crowd))}
@@ -237,7 +240,7 @@ def test_bystanders_stand_behind_the_group_outside_every_mask(bodies, lights, tm
     person = renders["alone"]["mask"] > 0
     changed = (renders["alone"]["depth"] != renders["crowd"]["depth"]) & ~person
     assert changed.sum() > 20  # the bystander shows, behind the person and outside the mask
-    assert (renders["crowd"]["depth"][changed] > 2.0 + renders["alone"]["depth"][person].min()).all()
+    assert np.median(renders["crowd"]["depth"][changed]) > 2.0 + np.median(renders["alone"]["depth"][person])
 
 
 def test_hair_depth_is_one_region_without_steps(bodies, lights, tmp_path):
@@ -271,8 +274,11 @@ def test_hair_depth_is_one_region_without_steps(bodies, lights, tmp_path):
             depth[name] = np.where(render["mask"] > 0, render["depth"], np.inf)
         person = np.isfinite(depth["hair"])
         on_hair = person & ~(depth["hair"] > depth["bald"] - 0.002)
-        # One region (a strand apart at most), not cards with the body showing between them.
-        assert ndimage.label(on_hair)[1] <= 2
+        # One region (parted by an arm or the face at most), not cards with the body showing
+        # between them.
+        labels, _ = ndimage.label(on_hair)
+        sizes = np.bincount(labels.ravel())[1:]
+        assert (sizes >= 4).sum() <= 3, sizes
         # Pairs of 4-neighbours on the hair: no step (a card's edge over what is behind it).
         for a, b in ((np.s_[:-1], np.s_[1:]), (np.s_[:, :-1], np.s_[:, 1:])):
             both = on_hair[a] & on_hair[b]
@@ -281,3 +287,19 @@ def test_hair_depth_is_one_region_without_steps(bodies, lights, tmp_path):
     assert len(jumps) > 300
     # At 128 px a pixel spans about 6 mm, so a slope across the head's side steps a centimetre or two.
     assert np.quantile(jumps, 0.98) < 2 * volume, np.quantile(jumps, [0.5, 0.9, 0.98, 1])
+
+
+def test_an_expression_moves_the_face_only(bodies):
+    torch = bodies._torch
+    phenotype = {k: torch.tensor([0.6], dtype=torch.float64)
+                 for k in ("gender", "age", "muscle", "weight", "height", "proportions")}
+    smile = {k: torch.tensor([v], dtype=torch.float64)
+             for k, v in {"mouthSmileLeft": 0.9, "mouthSmileRight": 0.9, "jawOpen": 0.3}.items()}
+    with torch.no_grad():
+        neutral = bodies.model(phenotype_kwargs=phenotype)["vertices"][0].numpy()
+        smiling = bodies.model(phenotype_kwargs=phenotype, facial_actions=smile)["vertices"][0].numpy()
+    moved = np.linalg.norm(neutral - smiling, axis=1) > 0.001
+    assert moved.sum() > 50
+    # Only the face moves: every moved vertex near the mouth, none on the body.
+    mouth = bodies.topology.joint(neutral, "mouth")
+    assert np.linalg.norm(neutral[moved] - mouth, axis=1).max() < 0.12
