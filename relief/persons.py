@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from relief.core.outline import refine_instances
 from relief.core.resample import detector_copy, detector_map
 from relief.detectors import Detectors, clip_box
 from relief.labels import renumber
@@ -84,10 +85,10 @@ class PersonSegmenter:
 
     def instances(self, rgb: np.ndarray) -> np.ndarray:
         """``(H, W, 3)`` float RGB in [0, 1] -> ``(H, W)`` uint8 instance mask."""
-        labels, _ = self.detect(rgb)
+        labels, probability = self.detect(rgb)
         numbered = renumber(labels, min_share=MIN_PERSON_SHARE)
-        rows, cols = rgb.shape[:2]
-        return numbered if numbered.shape == (rows, cols) else detector_map(numbered, (cols, rows), nearest=True)
+        # Outlines on the photo's edges at full size, not the detectors' upsampled staircase.
+        return renumber(refine_instances(rgb, numbered, probability), min_share=MIN_PERSON_SHARE)
 
     def detect(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The detectors' persons on the working copy (long side ``DETECTION_SIDE``): instance

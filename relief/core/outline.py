@@ -1,0 +1,156 @@
+"""Outlines that follow the photo: edge-aware refinement of a soft mask.
+
+A detector's person probability comes from a coarse grid (mediapipe's 256 px masks), so its
+outline, upsampled, is a staircase that ignores the photo's edges. :func:`guided_filter`
+(He, Sun and Tang, "Guided Image Filtering", ECCV 2010, the colour-guide form) rebuilds the
+soft mask as a local linear function of the photo's colours: where the photo has an edge
+the mask gets one, where the photo is smooth the mask stays smooth. Thresholding the result
+at 0.5 gives an outline on the photo's edges, smooth between them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def box_mean(values: np.ndarray, radius: int) -> np.ndarray:
+    """The mean over the ``(2 radius + 1)`` square around each pixel, ``(H, W[, C])`` float32;
+    at the borders, over the part of the square inside the image (OpenCV's normalised box
+    filter with reflected borders would bias the border pixels towards their inner ones)."""
+    import cv2
+
+    values = np.asarray(values, np.float32)
+    size = (2 * radius + 1, 2 * radius + 1)
+    total = cv2.boxFilter(values, -1, size, normalize=False, borderType=cv2.BORDER_CONSTANT)
+    count = cv2.boxFilter(np.ones(values.shape[:2], np.float32), -1, size, normalize=False,
+                          borderType=cv2.BORDER_CONSTANT)
+    return total / (count[..., None] if values.ndim == 3 else count)
+
+
+def guided_filter(guide: np.ndarray, source: np.ndarray, radius: int, eps: float = 1e-3, *,
+                  subsample: int = 1) -> np.ndarray:
+    """He et al.'s guided filter with a colour guide.
+
+    Args:
+        guide: ``(H, W, 3)`` the photo, float in [0, 1].
+        source: ``(H, W)`` the soft mask to refine, float in [0, 1].
+        radius: the window's half side, pixels (edges the mask should snap to lie within it).
+        eps: regularisation, in squared guide units: larger keeps more of the source's
+            smoothness, smaller follows weaker photo edges.
+    Returns:
+        ``(H, W)`` float32, the refined mask (not clipped; values leave [0, 1] by a little).
+
+    One pass moves an outline part of the way to the photo's edge (see :func:`snap_mask`):
+
+    >>> import numpy as np
+    >>> photo = np.zeros((40, 40, 3), np.float32); photo[:, 20:] = 1.0   # an edge at column 20
+    >>> coarse = np.zeros((40, 40), np.float32); coarse[:, 16:] = 1.0    # a mask 4 px off it
+    >>> refined = guided_filter(photo, coarse, radius=8, eps=1e-3)
+    >>> int((refined[20] > 0.5).argmax())
+    18
+    """
+    import cv2
+
+    full = np.asarray(guide, np.float32)
+    source = np.asarray(source, np.float32)
+    rows, cols = source.shape
+    guide = full
+    if subsample > 1:  # He and Sun's fast guided filter: the coefficients at a lower resolution
+        small = (max(1, cols // subsample), max(1, rows // subsample))
+        guide = cv2.resize(full, small, interpolation=cv2.INTER_AREA)
+        source = cv2.resize(source, small, interpolation=cv2.INTER_AREA)
+        radius = max(1, round(radius / subsample))
+    mean_i = box_mean(guide, radius)
+    mean_p = box_mean(source, radius)
+    cov_ip = box_mean(guide * source[..., None], radius) - mean_i * mean_p[..., None]
+    # The guide's 3x3 covariance in each window, regularised, inverted in closed form.
+    pairs = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)]
+    c = {(i, j): box_mean(guide[..., i] * guide[..., j], radius) - mean_i[..., i] * mean_i[..., j] for i, j in pairs}
+    for i in range(3):
+        c[i, i] = c[i, i] + eps
+    adjugate = {(0, 0): c[1, 1] * c[2, 2] - c[1, 2] ** 2, (0, 1): c[0, 2] * c[1, 2] - c[0, 1] * c[2, 2],
+                (0, 2): c[0, 1] * c[1, 2] - c[0, 2] * c[1, 1], (1, 1): c[0, 0] * c[2, 2] - c[0, 2] ** 2,
+                (1, 2): c[0, 1] * c[0, 2] - c[0, 0] * c[1, 2], (2, 2): c[0, 0] * c[1, 1] - c[0, 1] ** 2}
+    determinant = c[0, 0] * adjugate[0, 0] + c[0, 1] * adjugate[0, 1] + c[0, 2] * adjugate[0, 2]
+    a = np.stack([sum(adjugate[min(i, j), max(i, j)] * cov_ip[..., j] for j in range(3)) for i in range(3)],
+                 axis=-1) / determinant[..., None]
+    b = mean_p - np.einsum("hwi,hwi->hw", a, mean_i)
+    mean_a, mean_b = box_mean(a, radius), box_mean(b, radius)
+    if subsample > 1:
+        mean_a = cv2.resize(mean_a, (cols, rows), interpolation=cv2.INTER_LINEAR)
+        mean_b = cv2.resize(mean_b, (cols, rows), interpolation=cv2.INTER_LINEAR)
+    return (np.einsum("hwi,hwi->hw", mean_a, full) + mean_b).astype(np.float32)
+
+
+def snap_mask(guide: np.ndarray, soft: np.ndarray, radius: int, eps: float = 1e-3, *,
+              passes: int = 3, subsample: int = 1) -> np.ndarray:
+    """A soft mask moved onto the photo's edges: :func:`guided_filter` ``passes`` times, the
+    outline re-drawn (thresholded at 0.5) between passes, so that an outline up to about
+    ``radius`` / 2 pixels off an edge reaches it; the last pass is left soft.
+
+    Args and shapes as :func:`guided_filter`. Returns ``(H, W)`` float32 in [0, 1].
+
+    >>> import numpy as np
+    >>> photo = np.zeros((40, 40, 3), np.float32); photo[:, 20:] = 1.0
+    >>> coarse = np.zeros((40, 40), np.float32); coarse[:, 16:] = 1.0
+    >>> int((snap_mask(photo, coarse, radius=8)[20] > 0.5).argmax())
+    20
+    >>> coarse = np.zeros((40, 40), np.float32); coarse[:, 23:] = 1.0    # or 3 px inside it
+    >>> int((snap_mask(photo, coarse, radius=8)[20] > 0.5).argmax())
+    20
+    """
+    soft = np.asarray(soft, np.float32)
+    for _ in range(passes - 1):
+        soft = (guided_filter(guide, soft, radius, eps, subsample=subsample) > 0.5).astype(np.float32)
+    return np.clip(guided_filter(guide, soft, radius, eps, subsample=subsample), 0.0, 1.0)
+
+
+def refine_instances(photo: np.ndarray, labels: np.ndarray, probability: np.ndarray, *, side: int = 1024,
+                     radius_share: float = 0.008, eps: float = 1e-3) -> np.ndarray:
+    """Instance ids whose outlines follow the photo's edges, at the photo's full size.
+
+    The persons' soft mask is refined by :func:`snap_mask` at ``side`` pixels on the long
+    side at most (its cost grows with the pixels; the refined soft mask, upsampled bilinearly
+    and thresholded at 0.5, stays smooth at any size), with a window of ``radius_share`` of
+    the long side. Each pixel inside takes the id of the nearest pixel the detectors gave to
+    a person, within three windows of it (farther ones, which only the refinement put
+    inside, stay background).
+
+    Args:
+        photo: ``(H, W, 3)`` float RGB in [0, 1].
+        labels: ``(h, w)`` uint8 instance ids (0 = background), any size.
+        probability: ``(h, w)`` the soft person mask the ids rest on, in [0, 1].
+    Returns:
+        ``(H, W)`` uint8 instance ids.
+    """
+    from scipy.ndimage import distance_transform_edt
+
+    from relief.core.resample import resize_image
+
+    rows, cols = photo.shape[:2]
+    if not labels.any():
+        return np.zeros((rows, cols), np.uint8)
+    scale = min(1.0, side / max(rows, cols))
+    size = (max(1, round(cols * scale)), max(1, round(rows * scale)))
+    guide = np.clip(resize_image(photo, size, method="box" if scale < 1 else "bilinear"), 0.0, 1.0)
+    # Only the kept persons' probability: fragments the ids dropped are not brought back.
+    near = _nearest(labels, size)
+    soft = np.clip(resize_image(probability, size, method="bilinear"), 0.0, 1.0)
+    soft = np.where(near > 0, soft, np.minimum(soft, 0.3))
+    radius = max(2, round(radius_share * max(size)))
+    refined = snap_mask(guide, soft, radius, eps, subsample=2 if radius >= 6 else 1)
+    distance, (nearest_row, nearest_col) = distance_transform_edt(near == 0, return_indices=True)
+    ids = np.where(distance <= 3 * radius, near[nearest_row, nearest_col], 0).astype(np.uint8)
+    if (size[1], size[0]) != (rows, cols):
+        refined = resize_image(refined, (cols, rows), method="bilinear")
+        ids = _nearest(ids, (cols, rows))
+    return np.where(refined > 0.5, ids, 0).astype(np.uint8)
+
+
+def _nearest(labels: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """``labels`` resized to ``size`` = (width, height) by nearest neighbour."""
+    import cv2
+
+    if labels.shape == (size[1], size[0]):
+        return labels
+    return cv2.resize(labels, size, interpolation=cv2.INTER_NEAREST)
