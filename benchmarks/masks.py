@@ -1,7 +1,8 @@
 """Benchmark of the automatic person masks: every person found, each outlined on its own.
 
-Two photo sets with exact instance masks, both from a v2 shard folder (default
-data/v2-256), every photo upscaled to 1024 pixels (the size a user's photo is searched at):
+Three photo sets with exact instance masks, from a shard folder (default data/v3-256),
+every photo upscaled to 1024 pixels (the size a user's photo is searched at; the true
+outlines upsampled smoothly, as the photo's):
 
 1. Rendered photos with 1-3 persons across all framings of the recipe: every 4th view of
    every scene, one of its lights in turn (at least 200 photos).
@@ -11,21 +12,29 @@ data/v2-256), every photo upscaled to 1024 pixels (the size a user's photo is se
 
 A true person counts when at least 0.05% of the photo shows it (a 40x13 pixel person at
 1024 px). Figures per method: persons found (matched one to one to a predicted person with
-IoU >= 0.5), mean instance IoU (over true persons, 0 for one not found), merged persons
+IoU >= 0.5), mean instance IoU (over true persons, 0 for one not found), false persons per
+photo (a predicted person less than half of which lies on true persons), the boundary
+F-score of the persons' outline at 2 pixels, merged persons
 (a predicted person covering 30% or more of two true ones), split persons (a true person
 of whom two predicted persons each cover 20% or more), seconds per photo. Goals: 95% found
-and mean IoU 0.90 on set 1, 85% found on set 2, at most 0.5 s per photo. The previous
-method (IterativePoseSegmenter) runs beside the new one in the same run.
+and mean IoU 0.90 on sets 1 and 3, 85% found on set 2, at most 0.05 false persons per
+photo, boundary F at least 0.8, at most 0.5 s per photo. The new method runs beside itself
+without the outline refinement and the previous iterative pose method (``--methods``).
 
-3. Held-out lights (``--heldout``, default data/v2-heldout): every view of other scenes
+3. Real backgrounds: 1-3 rendered persons (cut out with their exact outlines, pasted with a
+   smooth edge, some cut by the frame) on real photographs without people (OpenCV's sample
+   photos where Debian's opencv-doc is installed, scikit-image's, and perspective views of
+   the light cache's panoramas), half of them with a table top or a railing cut out of
+   another real photo in front, which the true ids exclude.
+4. Held-out lights (``--heldout``, default data/v2-heldout): every view of other scenes
    rendered under the validation lights only, whose backgrounds (HDRIs) sets 1 and 2 do
    not show.
 
 Sets 1 and 2 come from the first 80 shards. (A person network of our own, trained on the
 later ones and scored here once, lost to the detectors alone: docs/training.md.)
 
-    python benchmarks/masks.py [--data DIR] [--scenes 80] [--photos 240] [--crowded 60] [--seed 0]
-                               [--heldout DIR]
+    python benchmarks/masks.py [--data DIR] [--scenes 80] [--photos 240] [--crowded 60] [--real 120]
+                               [--seed 0] [--heldout DIR] [--methods new,unrefined,old]
 """
 
 from __future__ import annotations
@@ -38,7 +47,9 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from relief.persons import PersonSegmenter
+from relief.core.resample import detector_map
+from relief.labels import renumber
+from relief.persons import MIN_PERSON_SHARE, PersonSegmenter
 from relief.shards import iter_samples, list_shards
 from train.crowds import MIN_SHARE, composite, cutouts_and_backgrounds
 
@@ -71,8 +82,144 @@ def crowded_set(shards: list[Path], count: int, seed: int) -> list[tuple[np.ndar
     return [(*composite(backgrounds, cutouts, rng, SIDE), "crowd") for _ in range(count)]
 
 
+OPENCV_PHOTOS = Path("/usr/share/doc/opencv-doc/examples/data")
+# Photos without people: OpenCV's samples (Debian's opencv-doc, where installed) and
+# scikit-image's (in its wheel).
+BACKGROUND_PHOTOS = ("building.jpg", "home.jpg", "leuvenA.jpg", "leuvenB.jpg", "aero1.jpg", "aero3.jpg", "stuff.jpg",
+                     "graf1.png")
+
+
+def real_backgrounds(side: int, rng: np.random.Generator) -> list[np.ndarray]:
+    """Real photographs without people, ``(side, side, 3)`` float32: square crops of the
+    photos above and perspective views of the light cache's panoramas (real photographs of
+    places; at 512 px across 360 degrees they are soft, as a portrait lens' background is)."""
+    import skimage.data
+
+    photos = [skimage.data.coffee(), skimage.data.rocket()]
+    for name in BACKGROUND_PHOTOS:
+        if (OPENCV_PHOTOS / name).exists():
+            photos.append(np.array(Image.open(OPENCV_PHOTOS / name).convert("RGB")))
+    crops = []
+    for photo in photos:
+        rows, cols = photo.shape[:2]
+        size = min(rows, cols)
+        top, left = int(rng.integers(rows - size + 1)), int(rng.integers(cols - size + 1))
+        crops.append(_square(photo[top:top + size, left:left + size], side))
+    for path in sorted((ROOT / ".cache" / "hdri").glob("*.exr")):
+        crops.append(_perspective(path, side, yaw=float(rng.uniform(0, 2 * np.pi))))
+    return crops
+
+
+def _square(photo: np.ndarray, side: int) -> np.ndarray:
+    return np.asarray(Image.fromarray(photo).resize((side, side), Image.Resampling.BICUBIC), np.float32) / 255
+
+
+def _perspective(path: Path, side: int, yaw: float, fov_deg: float = 70.0) -> np.ndarray:
+    """A level view of an equirectangular panorama, tone mapped as the renders are."""
+    import cv2
+    import OpenEXR
+
+    from datagen.tonemap import tonemap_photo
+
+    panorama = OpenEXR.File(str(path)).channels()["RGB"].pixels.astype(np.float32)
+    rows, cols = panorama.shape[:2]
+    half = np.tan(np.radians(fov_deg) / 2)
+    v, u = np.mgrid[0:side, 0:side].astype(np.float32)
+    x, y = (u / (side - 1) * 2 - 1) * half, (1 - v / (side - 1) * 2) * half
+    longitude = yaw + np.arctan2(x, 1.0)
+    latitude = np.arctan2(y, np.hypot(x, 1.0))
+    map_x = ((longitude / (2 * np.pi)) % 1.0) * cols
+    map_y = (0.5 - latitude / np.pi) * rows
+    view = cv2.remap(panorama, map_x.astype(np.float32), map_y.astype(np.float32), cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_WRAP)
+    return tonemap_photo(np.nan_to_num(view), key=0.18).astype(np.float32) / 255
+
+
+def real_background_set(shards: list[Path], count: int, seed: int) -> list[tuple[np.ndarray, np.ndarray, str]]:
+    """Rendered persons (exact outlines, pasted with a smooth edge) on real photographs, 1-3
+    per photo, some cut by the frame, half of the photos with something in front of them (a
+    table top or a railing cut out of another real photo), which the true ids exclude."""
+    rng = np.random.default_rng(seed + 1)
+    cutouts, _ = cutouts_and_backgrounds(shards)
+    backgrounds = real_backgrounds(SIDE, rng)
+    photos = []
+    while len(photos) < count:
+        rgb = backgrounds[int(rng.integers(len(backgrounds)))].copy()
+        ids = np.zeros((SIDE, SIDE), np.uint8)
+        for k in range(1, int(rng.integers(1, 4)) + 1):
+            pixels, person = cutouts[int(rng.integers(len(cutouts)))]
+            height = int(SIDE * rng.uniform(0.35, 0.9))
+            width = max(8, int(person.shape[1] * height / person.shape[0]))
+            if width >= SIDE:
+                continue
+            pixels = np.asarray(Image.fromarray(pixels).resize((width, height), Image.Resampling.BICUBIC),
+                                np.float32) / 255
+            alpha = np.asarray(Image.fromarray(person.astype(np.float32)).resize((width, height),
+                                                                                 Image.Resampling.BILINEAR))
+            top = int(rng.integers(SIDE - height, SIDE - height // 2 + 1)) if rng.random() < 0.4 else SIDE - height
+            left = int(rng.integers(-width // 3, SIDE - 2 * width // 3))
+            _blend(rgb, ids, pixels, np.clip(alpha, 0, 1), top, left, k)
+        if rng.random() < 0.5:
+            _clutter(rgb, ids, backgrounds[int(rng.integers(len(backgrounds)))], rng)
+        ids = renumber(ids, min_share=MIN_SHARE)
+        if ids.max():
+            photos.append((rgb, ids, "real background"))
+    return photos
+
+
+def _blend(rgb, ids, pixels, alpha, top, left, new_id) -> None:
+    rows, cols = alpha.shape
+    r0, c0, r1, c1 = max(0, top), max(0, left), min(SIDE, top + rows), min(SIDE, left + cols)
+    if r1 <= r0 or c1 <= c0:
+        return
+    a = alpha[r0 - top:r1 - top, c0 - left:c1 - left, None]
+    rgb[r0:r1, c0:c1] = a * pixels[r0 - top:r1 - top, c0 - left:c1 - left] + (1 - a) * rgb[r0:r1, c0:c1]
+    ids[r0:r1, c0:c1][a[..., 0] > 0.5] = new_id
+
+
+def _clutter(rgb, ids, texture, rng) -> None:
+    """A table top (a band with a darker edge) or a railing (two rails on posts) across the
+    lower part of the photo, in front of the persons, textured with another real photo."""
+    import cv2
+
+    cover = np.zeros((SIDE, SIDE), np.uint8)
+    top = int(SIDE * rng.uniform(0.55, 0.8))
+    if rng.random() < 0.5:  # a table top seen a little from above, and its front
+        skew = int(SIDE * rng.uniform(0.02, 0.1))
+        band = int(SIDE * rng.uniform(0.08, 0.2))
+        polygon = np.array([(-skew, top + band), (skew, top), (SIDE - skew, top), (SIDE + skew, top + band)], np.int32)
+        cv2.fillPoly(cover, [polygon], 1)
+        cover[top + band:top + band + int(SIDE * 0.05)] = 1
+    else:  # a railing
+        for rail in (top, top + int(SIDE * 0.15)):
+            cover[rail:rail + int(SIDE * 0.02)] = 1
+        for post in range(int(rng.integers(0, 80)), SIDE, int(SIDE * rng.uniform(0.1, 0.25))):
+            cover[top:, post:post + int(SIDE * 0.02)] = 1
+    tint = rng.uniform(0.4, 0.9)
+    soft = cv2.GaussianBlur(cover.astype(np.float32), (3, 3), 0)[..., None]
+    rgb[:] = soft * texture * tint + (1 - soft) * rgb
+    ids[cover > 0] = 0
+
+
+def boundary_f(truth: np.ndarray, predicted: np.ndarray, tolerance: int = 2) -> float:
+    """The boundary F-score of the persons' union: outline pixels of each within
+    ``tolerance`` pixels of the other's (precision, recall), their harmonic mean."""
+    from scipy.ndimage import binary_erosion, distance_transform_edt
+
+    def outline(mask):
+        return mask & ~binary_erosion(mask)
+
+    true_edge, pred_edge = outline(truth > 0), outline(predicted > 0)
+    if not true_edge.any() or not pred_edge.any():
+        return float(true_edge.any() == pred_edge.any())
+    precision = (distance_transform_edt(~true_edge)[pred_edge] <= tolerance).mean()
+    recall = (distance_transform_edt(~pred_edge)[true_edge] <= tolerance).mean()
+    return float(2 * precision * recall / max(precision + recall, 1e-9))
+
+
 def score(truth: np.ndarray, predicted: np.ndarray) -> dict:
-    """Per-photo counts: true persons, found, IoU sum, merged, split."""
+    """Per-photo counts: true persons, found, IoU sum, merged, split, false persons (a
+    predicted person less than half of which lies on true persons) and the boundary F."""
     true_ids = [k for k in np.unique(truth)[1:] if (truth == k).mean() >= MIN_SHARE]
     pred_ids = list(np.unique(predicted)[1:])
     iou = np.zeros((len(true_ids), len(pred_ids)))
@@ -96,12 +243,14 @@ def score(truth: np.ndarray, predicted: np.ndarray) -> dict:
             used.add(j)
     merged = sum(int((cover[:, j] >= 0.3).sum()) for j in range(len(pred_ids)) if (cover[:, j] >= 0.3).sum() >= 2)
     split = int(((cover >= 0.2).sum(axis=1) >= 2).sum())
+    people = truth > 0
+    false = sum(int(((predicted == p) & people).sum() < 0.5 * (predicted == p).sum()) for p in pred_ids)
     return {"persons": len(true_ids), "found": int((best >= 0.5).sum()), "iou": float(best.sum()),
-            "merged": merged, "split": split}
+            "merged": merged, "split": split, "false": false, "boundary": boundary_f(truth, predicted)}
 
 
 def run(method, photos) -> dict:
-    totals = {"persons": 0, "found": 0, "iou": 0.0, "merged": 0, "split": 0}
+    totals = {"persons": 0, "found": 0, "iou": 0.0, "merged": 0, "split": 0, "false": 0, "boundary": 0.0}
     seconds = []
     for rgb, truth, _ in photos:
         started = time.perf_counter()
@@ -112,6 +261,7 @@ def run(method, photos) -> dict:
     persons = max(totals["persons"], 1)
     return {"photos": len(photos), "persons": totals["persons"], "found": totals["found"] / persons,
             "iou": totals["iou"] / persons, "merged": totals["merged"], "split": totals["split"],
+            "false": totals["false"] / max(len(photos), 1), "boundary": totals["boundary"] / max(len(photos), 1),
             "seconds": float(np.median(seconds))}
 
 
@@ -121,14 +271,34 @@ def _up(rgb: np.ndarray) -> np.ndarray:
 
 
 def _up_ids(ids: np.ndarray) -> np.ndarray:
-    return np.array(Image.fromarray(ids).resize((SIDE, SIDE), Image.Resampling.NEAREST))
+    """Ids at SIDE with smooth outlines: each person's mask resized bilinearly as a float,
+    the pixel given to the largest (above 0.5), as the bicubic photo's outline runs."""
+    layers = [np.zeros((SIDE, SIDE), np.float32) + 0.5]
+    keys = [0]
+    for k in np.unique(ids)[1:]:
+        layers.append(np.asarray(Image.fromarray((ids == k).astype(np.float32)).resize((SIDE, SIDE),
+                                                                                      Image.Resampling.BILINEAR)))
+        keys.append(int(k))
+    return np.array(keys, np.uint8)[np.argmax(np.stack(layers), axis=0)]
+
+
+class UnrefinedSegmenter(PersonSegmenter):
+    """The detection-first persons without the outline refinement (the detectors' soft
+    masks thresholded and upsampled), to measure what the refinement gives."""
+
+    def instances(self, rgb: np.ndarray) -> np.ndarray:
+        labels, _ = self.detect(rgb)
+        rows, cols = rgb.shape[:2]
+        return detector_map(renumber(labels, min_share=MIN_PERSON_SHARE), (cols, rows), nearest=True)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", type=Path, default=ROOT / "data" / "v2-256")
+    parser.add_argument("--data", type=Path, default=ROOT / "data" / "v3-256")
     parser.add_argument("--photos", type=int, default=240)
     parser.add_argument("--crowded", type=int, default=60)
+    parser.add_argument("--real", type=int, default=120, help="photos of rendered persons on real backgrounds")
+    parser.add_argument("--methods", default="new,unrefined,old", help="which of new, unrefined, old to run")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--scenes", type=int, default=80,
                         help="use the first N shards only, so that a growing dataset gives the same photos")
@@ -138,7 +308,8 @@ def main() -> None:
     shards = list_shards(args.data)[:args.scenes]
     rendered = rendered_set(shards, args.photos)
     crowded = crowded_set(shards, args.crowded, args.seed)
-    sets = [("rendered", rendered), ("crowded", crowded)]
+    real = real_background_set(shards, args.real, args.seed)
+    sets = [("rendered", rendered), ("crowded", crowded), ("real background", real)]
     if args.heldout is not None and list_shards(args.heldout):
         heldout = rendered_set(list_shards(args.heldout), 1000, every=1)
         sets.append(("held-out lights", heldout))
@@ -149,18 +320,24 @@ def main() -> None:
     print(
         f"machine: {os.cpu_count()} cores; {len(rendered)} rendered photos from {len(shards)} shards of "
         f"{args.data} ({framings}), "
-        f"{len(crowded)} crowded composites; all at {SIDE} px"
+        f"{len(crowded)} crowded composites, {len(real)} on real backgrounds; all at {SIDE} px"
     )
     goals = {"rendered": "goal: found >= 95%, IoU >= 0.90", "crowded": "goal: found >= 85%",
+             "real background": "goal: found >= 95%, IoU >= 0.90",
              "held-out lights": "no goal: backgrounds sets 1 and 2 never show"}
-    methods = [("new (detection first)", PersonSegmenter), ("old (iterative pose)", IterativePoseSegmenter)]
+    known = {"new": ("new (detection first, refined outlines)", PersonSegmenter),
+             "unrefined": ("new without the outline refinement", UnrefinedSegmenter),
+             "old": ("old (iterative pose)", IterativePoseSegmenter)}
+    methods = [known[key] for key in args.methods.split(",")]
     for name, make in methods:
         method = make()
         for label, photos in sets:
             r = run(method, photos)
             print(f"{name}, {label}: {r['photos']} photos, {r['persons']} persons: found {100 * r['found']:.1f}%, "
                   f"mean instance IoU {r['iou']:.3f}, merged {r['merged']}, split {r['split']}, "
-                  f"{r['seconds']:.2f} s per photo (goal <= 0.5 s, ratio {r['seconds'] / 0.5:.2f}); {goals[label]}")
+                  f"false persons {r['false']:.3f} per photo (goal <= 0.05), boundary F at 2 px {r['boundary']:.3f} "
+                  f"(goal >= 0.8), {r['seconds']:.2f} s per photo (goal <= 0.5 s, ratio {r['seconds'] / 0.5:.2f}); "
+                  f"{goals[label]}")
 
 
 if __name__ == "__main__":

@@ -21,7 +21,10 @@ import numpy as np
 from relief.core.resample import detector_copy
 from relief.logs import third_party_quiet
 
-HOG_SIDE = 480  # HOG runs on a smaller copy (its cost grows with the pixels); the tiles find the small persons
+# HOG runs on a copy of this long side: its window is 128 pixels tall, so at 960 it finds
+# persons from about an eighth of the photo's height up (at 480, a quarter; measured on
+# OpenCV's pedestrian video: 5 of 8 pedestrians against none, 0.15 s against 0.06 s).
+HOG_SIDE = 960
 TILES = (3, 2)  # columns, rows of overlapping tiles, each searched for its most prominent person
 TILE_OVERLAP = 0.25  # each tile reaches this share of a tile into its neighbours
 FACE_CONFIDENCE = 0.5
@@ -38,6 +41,7 @@ class Candidate:
 
     box: tuple[int, int, int, int]
     source: str  # "whole photo", "face", "window", "tile" or "hog"
+    face: tuple[float, float, float, float] | None = None  # a face candidate's face box (x0, y0, x1, y1)
 
 
 def load_mediapipe():
@@ -114,7 +118,7 @@ class Detectors:
             x, y, w, h = box.xmin * cols, box.ymin * rows, box.width * cols, box.height * rows
             # A body below a face: about 3 face widths across and 8 face heights down.
             candidates.append(Candidate(clip_box((x - 1.6 * w, y - 0.8 * h, x + 2.6 * w, y + 8.0 * h), cols, rows),
-                                        "face"))
+                                        "face", face=(x, y, x + w, y + h)))
         for left in (0.0, 0.3, 0.6):
             candidates.append(Candidate(clip_box((left * cols, 0, (left + 0.4) * cols, rows), cols, rows), "window"))
         width, height = cols / TILES[0], rows / TILES[1]

@@ -44,6 +44,8 @@ CLOSE_UP_SHARE = 0.03  # a selfie-segmentation region this large and this sure i
 CLOSE_UP_CONFIDENCE = 0.8
 SEARCH_REGIONS = 4  # unexplained segmentation regions searched again, largest first
 SEARCH_MIN_SHARE = 0.002
+NEAR_SHARE = 0.02  # a region this share of the photo's long side from a found person is beside them
+REACH = 0.35  # a person's pixels lie within this share of its skeleton's spread from its bones
 
 
 @dataclass
@@ -55,6 +57,10 @@ class Person:
     indices: np.ndarray
     probability: np.ndarray  # (rows, cols) float32 of the working copy
     confidence: float
+    # Every landmark the pose model placed, seen or not, in or out of the photo, (33, 2)
+    # pixels: the whole skeleton, for how far the person may reach (a bust's hips are below
+    # the frame, and its chest is between them and the shoulders).
+    skeleton: np.ndarray | None = None
 
     def torso(self) -> float:
         """The person's scale: the spread of its visible landmarks, pixels."""
@@ -96,8 +102,10 @@ class PersonSegmenter:
         probability ``(h, w)`` float32 in [0, 1] they rest on."""
         work, _ = detector_copy(rgb, DETECTION_SIDE)
         persons: list[Person] = []
-        for candidate in self._detectors.candidates(work):
-            self._add(persons, self._person_in(work, candidate.box, whole=candidate.source == "tile"))
+        candidates = self._detectors.candidates(work)
+        faces = [candidate.face for candidate in candidates if candidate.face is not None]
+        for candidate in candidates:
+            self._add(persons, self._whole_person_in(work, candidate.box))
         selfie = self._detectors.selfie(work)
         rows, cols = work.shape[:2]
         bones = self._detectors.bones
@@ -114,23 +122,33 @@ class PersonSegmenter:
         probability = np.max([person.probability for person in persons], axis=0) if persons \
             else np.zeros((rows, cols), np.float32)
         if selfie is not None:
-            close_up = self._add_close_ups(selfie, labels)
+            close_up = self._add_close_ups(selfie, labels, faces)
             probability = np.where(close_up, selfie, probability)
         return labels, probability.astype(np.float32)
 
     @staticmethod
-    def _add_close_ups(probability: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    def _add_close_ups(probability: np.ndarray, labels: np.ndarray, faces: list) -> np.ndarray:
         """Persons the pose model cannot place (close-ups seen from the side or the back,
-        bodies cut by the frame): large regions of the selfie segmentation that no found
-        person covers become persons of their own, in place. Returns where they were added."""
-        from scipy.ndimage import label
+        bodies cut by the frame): large, sure regions of the selfie segmentation that no
+        found person covers become persons of their own, in place, if the face detector
+        found a face in them or they stand apart from every found person (a region touching
+        one without a face is a helmet, a bag or a chair beside them). Returns where they
+        were added."""
+        from scipy.ndimage import binary_dilation, label
 
         regions, count = label((probability > 0.5) & (labels == 0))
         added = np.zeros(labels.shape, bool)
         next_id = int(labels.max()) + 1
+        rows, cols = labels.shape
+        centres = [(min(rows - 1, int((y0 + y1) / 2)), min(cols - 1, int((x0 + x1) / 2))) for x0, y0, x1, y1 in faces]
+        # Near a found person, a region without a face is something of theirs or beside them.
+        near_found = binary_dilation(labels > 0, iterations=max(2, round(NEAR_SHARE * max(rows, cols))))
         for index in range(1, count + 1):
             region = regions == index
-            if region.mean() >= CLOSE_UP_SHARE and probability[region].mean() >= CLOSE_UP_CONFIDENCE and next_id < 255:
+            has_face = any(region[max(0, r), max(0, c)] for r, c in centres)
+            explained = has_face or not (region & near_found).any()
+            if explained and region.mean() >= CLOSE_UP_SHARE and probability[region].mean() >= CLOSE_UP_CONFIDENCE \
+                    and next_id < 255:
                 labels[region] = next_id
                 added |= region
                 next_id += 1
@@ -141,10 +159,30 @@ class PersonSegmenter:
         labels = self.instances(rgb)
         return labels > 0, int(labels.max())
 
+    def _whole_person_in(self, work: np.ndarray, box) -> Person | None:
+        """The person in ``box``, whole: one whose outline reaches an edge of the box inside
+        the photo is looked for again in a box grown by half on each side, and refused if it
+        still reaches one (it is a part of someone larger, cut by the box into a tile-edge
+        rectangle; the other candidates find that person whole)."""
+        try:
+            return self._person_in(work, box, whole=True)
+        except _CutByBox:
+            pass
+        x0, y0, x1, y1 = box
+        rows, cols = work.shape[:2]
+        grown = clip_box((x0 - 0.5 * (x1 - x0), y0 - 0.5 * (y1 - y0), x1 + 0.5 * (x1 - x0), y1 + 0.5 * (y1 - y0)),
+                         cols, rows)
+        if grown == tuple(box):
+            return None
+        try:
+            return self._person_in(work, grown, whole=True)
+        except _CutByBox:
+            return None
+
     def _person_in(self, work: np.ndarray, box, free: np.ndarray | None = None, whole: bool = False) -> Person | None:
         """The person the pose model finds in ``box`` of the working copy, or None. With
-        ``whole``, a person whose outline reaches an edge of the box inside the photo is
-        refused: it is a part of someone larger, whom the other candidates find whole."""
+        ``whole``, a person whose outline reaches an edge of the box inside the photo raises
+        :class:`_CutByBox`."""
         x0, y0, x1, y1 = box
         crop = work[y0:y1, x0:x1]
         if min(crop.shape[:2]) < 16:
@@ -158,8 +196,9 @@ class PersonSegmenter:
         if free is not None:
             probability = np.where(free[y0:y1, x0:x1], probability, 0.0)
         if whole and _reaches_inner_edge(probability > 0.5, box, work.shape[:2]):
-            return None
+            raise _CutByBox
         points, indices = [], []
+        skeleton = np.array([(x0 + point.x * cols, y0 + point.y * rows) for point in result.pose_landmarks.landmark])
         for index, point in enumerate(result.pose_landmarks.landmark):
             if point.visibility >= 0.5 and 0 <= point.x < 1 and 0 <= point.y < 1 and \
                     probability[int(point.y * rows), int(point.x * cols)] > 0.5:
@@ -173,7 +212,7 @@ class PersonSegmenter:
         confidence = float(probability[probability > 0.5].mean())
         if confidence < MIN_CONFIDENCE:
             return None
-        return Person(np.array(points), np.array(indices), full, confidence)
+        return Person(np.array(points), np.array(indices), full, confidence, skeleton)
 
     @staticmethod
     def _add(persons: list[Person], person: Person | None) -> None:
@@ -184,12 +223,17 @@ class PersonSegmenter:
             if known.same_as(person):
                 if person.confidence > known.confidence:
                     persons[index] = Person(person.points, person.indices,
-                                            np.maximum(known.probability, person.probability), person.confidence)
+                                            np.maximum(known.probability, person.probability), person.confidence,
+                                            person.skeleton)
                 else:
                     known.probability = np.maximum(known.probability, person.probability)
                 return
         if len(persons) < MAX_PERSONS:
             persons.append(person)
+
+
+class _CutByBox(Exception):
+    """The person found in a box runs into an edge of the box inside the photo."""
 
 
 def _reaches_inner_edge(outline: np.ndarray, box, shape: tuple[int, int], margin: int = 2) -> bool:
@@ -262,7 +306,10 @@ def _partition(persons: list[Person], bones, shape: tuple[int, int]) -> np.ndarr
         distances.append(cv2.distanceTransform(skeleton, cv2.DIST_L2, 3))
         probabilities.append(cv2.resize(person.probability, small, interpolation=cv2.INTER_AREA))
     distance, probability = np.stack(distances), np.stack(probabilities)
-    inside = probability > 0.5
+    # A person reaches only so far from its skeleton (hair, a coat, a bag in the hand): a
+    # table, a crowd or a wall its segmentation runs into beyond that is not the person.
+    reach = np.array([REACH * _spread(person) / step for person in persons])[:, None, None]
+    inside = (probability > 0.5) & (distance <= reach)
     # Among the persons whose segmentation covers a pixel, the nearest skeleton; a pixel
     # covered by none of them is background.
     chosen = np.where(inside, distance, np.inf).argmin(axis=0)
@@ -271,3 +318,12 @@ def _partition(persons: list[Person], bones, shape: tuple[int, int]) -> np.ndarr
     full = detector_map(labels, (cols, rows), nearest=True)
     union = np.max([person.probability for person in persons], axis=0) > 0.5
     return np.where(union, full, 0).astype(np.uint8)
+
+
+def _spread(person: Person) -> float:
+    """A person's size for its reach: the spread of its whole skeleton (every landmark the
+    pose model placed, in or out of the photo; a bust's hips lie below the frame), pixels.
+    (Its torso's length was tried and cut off legs under a long dress, whose landmarks the
+    pose model does not see.)"""
+    points = person.skeleton if person.skeleton is not None else person.points
+    return float(max(np.ptp(points[:, 0]), np.ptp(points[:, 1]), 4.0))
