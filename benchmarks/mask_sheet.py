@@ -3,6 +3,10 @@ colour, one column per method (detection first and the previous iterative pose m
 Prints the persons each finds and its seconds per photo.
 
     python benchmarks/mask_sheet.py examples/photos [MORE PHOTOS OR FOLDERS] --out docs/images/masks-examples.png
+
+Besides files and folders: ``astronaut`` (scikit-image's photo) and ``VIDEO.avi@FRAME`` (a
+frame of a video, e.g. OpenCV's pedestrian video
+``/usr/share/doc/opencv-doc/examples/data/vtest.avi@400``).
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from relief.persons import PersonSegmenter
 from relief.photos import read_photo
 from relief.sheets import contact_sheet
 
+from masks import UnrefinedSegmenter
 from old_masks import IterativePoseSegmenter
 
 COLOURS = np.array([(230, 25, 75), (60, 180, 75), (255, 225, 25), (0, 130, 200), (245, 130, 48), (145, 30, 180),
@@ -33,33 +38,54 @@ def overlay(rgb: np.ndarray, ids: np.ndarray) -> np.ndarray:
     return np.clip(np.rint(out * 255), 0, 255).astype(np.uint8)
 
 
+def load(source: str) -> tuple[str, np.ndarray]:
+    """A photo's name and ``(H, W, 3)`` float RGB from a file, ``astronaut`` or ``VIDEO@FRAME``."""
+    if source == "astronaut":
+        import skimage.data
+
+        return source, skimage.data.astronaut().astype(np.float32) / 255
+    if "@" in source:
+        import cv2
+
+        path, frame = source.rsplit("@", 1)
+        video = cv2.VideoCapture(path)
+        video.set(cv2.CAP_PROP_POS_FRAMES, int(frame))
+        ok, image = video.read()
+        if not ok:
+            raise SystemExit(f"{path}: no frame {frame}")
+        return f"{Path(path).name} frame {frame}", cv2.cvtColor(image, cv2.COLOR_BGR2RGB).astype(np.float32) / 255
+    return Path(source).name, read_photo(Path(source)).rgb
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("photos", nargs="+", type=Path)
+    parser.add_argument("photos", nargs="+")
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--cell", type=int, default=320, help="the tile's long side, pixels")
     args = parser.parse_args()
-    files = []
-    for path in args.photos:
-        files += (
-            sorted(p for p in path.iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg"))
+    sources = []
+    for source in args.photos:
+        path = Path(source)
+        sources += (
+            sorted(str(p) for p in path.iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg"))
             if path.is_dir()
-            else [path]
+            else [source]
         )
-    methods = [("detection first", PersonSegmenter()), ("previous: iterative pose", IterativePoseSegmenter())]
+    methods = [("detection first, refined", PersonSegmenter()), ("without the refinement", UnrefinedSegmenter()),
+               ("previous: iterative pose", IterativePoseSegmenter())]
     rows, labels = [], []
-    for file in files:
-        rgb = read_photo(file).rgb
+    for source in sources:
+        name, rgb = load(source)
         tiles, found = [rgb], []
-        for name, method in methods:
+        for method_name, method in methods:
             started = time.perf_counter()
             ids = method.instances(rgb)
             seconds = time.perf_counter() - started
             tiles.append(overlay(rgb, ids))
             found.append(f"{int(ids.max())}")
-            print(f"{file.name}: {name}: {int(ids.max())} persons, {seconds:.2f} s")
+            print(f"{name}: {method_name}: {int(ids.max())} persons, {seconds:.2f} s")
         rows.append(tiles)
-        labels.append(f"{file.name}: persons found {' / '.join(found)}")
+        labels.append(f"{name}: persons found {' / '.join(found)}")
     contact_sheet(rows, labels, args.out, cell=(args.cell, args.cell),
                   columns=["photo"] + [name for name, _ in methods])
     print(args.out)

@@ -45,6 +45,7 @@ CLOSE_UP_CONFIDENCE = 0.8
 SEARCH_REGIONS = 4  # unexplained segmentation regions searched again, largest first
 SEARCH_MIN_SHARE = 0.002
 NEAR_SHARE = 0.02  # a region this share of the photo's long side from a found person is beside them
+PART_SCALE = 3.0  # a person this many times smaller than one whose outline holds its landmarks is a part of it
 REACH = 0.35  # a person's pixels lie within this share of its skeleton's spread from its bones
 
 
@@ -106,6 +107,7 @@ class PersonSegmenter:
         faces = [candidate.face for candidate in candidates if candidate.face is not None]
         for candidate in candidates:
             self._add(persons, self._whole_person_in(work, candidate.box))
+        persons = _without_parts(persons)
         selfie = self._detectors.selfie(work)
         rows, cols = work.shape[:2]
         bones = self._detectors.bones
@@ -281,6 +283,27 @@ def _unexplained_boxes(probability: np.ndarray, labels: np.ndarray) -> list[tupl
     return [box for _, box in sorted(boxes, reverse=True)]
 
 
+def _without_parts(persons: list[Person]) -> list[Person]:
+    """The persons without those that are a part of another: a person whose visible
+    landmarks lie, most of them, on the outline of a person ``PART_SCALE`` times its size (a
+    tile's crop of a face or a hand, taken by the pose model for a small whole person)."""
+    kept = []
+    for person in persons:
+        inside = False
+        for other in persons:
+            if other is person or _spread(other) < PART_SCALE * _spread(person):
+                continue
+            rows, cols = other.probability.shape
+            x = np.clip(person.points[:, 0].astype(int), 0, cols - 1)
+            y = np.clip(person.points[:, 1].astype(int), 0, rows - 1)
+            if (other.probability[y, x] > 0.5).mean() >= 0.6:
+                inside = True
+                break
+        if not inside:
+            kept.append(person)
+    return kept
+
+
 def _partition(persons: list[Person], bones, shape: tuple[int, int]) -> np.ndarray:
     """Instance ids on the working copy: the union of the persons' segmentations, each
     pixel given to the person whose skeleton is nearest (touching persons, whose
@@ -294,22 +317,27 @@ def _partition(persons: list[Person], bones, shape: tuple[int, int]) -> np.ndarr
     # Distances at a quarter of the working size: the split needs no finer.
     step = 4
     small = (max(1, cols // step), max(1, rows // step))
-    distances, probabilities = [], []
-    for person in persons:
+    def bone_distance(lookup: dict) -> np.ndarray:
         skeleton = np.full((small[1], small[0]), 255, np.uint8)
-        lookup = dict(zip(person.indices.tolist(), person.points / step))
         for a, b in bones:
             if a in lookup and b in lookup:
                 cv2.line(skeleton, tuple(int(v) for v in lookup[a]), tuple(int(v) for v in lookup[b]), 0, 1)
         for point in lookup.values():
             cv2.circle(skeleton, tuple(int(v) for v in point), 1, 0, -1)
-        distances.append(cv2.distanceTransform(skeleton, cv2.DIST_L2, 3))
+        return cv2.distanceTransform(skeleton, cv2.DIST_L2, 3)
+
+    distances, reaches, probabilities = [], [], []
+    for person in persons:
+        visible = bone_distance(dict(zip(person.indices.tolist(), person.points / step)))
+        distances.append(visible)
+        # A person reaches only so far from its whole skeleton (hair, a coat, a bag in the
+        # hand; the legs under a long dress, whose landmarks the pose model places but does
+        # not see): a table, a crowd or a wall its segmentation runs into beyond is not it.
+        whole = visible if person.skeleton is None else bone_distance(dict(enumerate(person.skeleton / step)))
+        reaches.append(whole <= REACH * _spread(person) / step)
         probabilities.append(cv2.resize(person.probability, small, interpolation=cv2.INTER_AREA))
     distance, probability = np.stack(distances), np.stack(probabilities)
-    # A person reaches only so far from its skeleton (hair, a coat, a bag in the hand): a
-    # table, a crowd or a wall its segmentation runs into beyond that is not the person.
-    reach = np.array([REACH * _spread(person) / step for person in persons])[:, None, None]
-    inside = (probability > 0.5) & (distance <= reach)
+    inside = (probability > 0.5) & np.stack(reaches)
     # Among the persons whose segmentation covers a pixel, the nearest skeleton; a pixel
     # covered by none of them is background.
     chosen = np.where(inside, distance, np.inf).argmin(axis=0)

@@ -60,12 +60,16 @@ def guided_filter(guide: np.ndarray, source: np.ndarray, radius: int, eps: float
         guide = cv2.resize(full, small, interpolation=cv2.INTER_AREA)
         source = cv2.resize(source, small, interpolation=cv2.INTER_AREA)
         radius = max(1, round(radius / subsample))
-    mean_i = box_mean(guide, radius)
-    mean_p = box_mean(source, radius)
-    cov_ip = box_mean(guide * source[..., None], radius) - mean_i * mean_p[..., None]
-    # The guide's 3x3 covariance in each window, regularised, inverted in closed form.
+    # Every window mean in one box filter: the guide (3), the source (1), their products (3)
+    # and the guide's products (6).
     pairs = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)]
-    c = {(i, j): box_mean(guide[..., i] * guide[..., j], radius) - mean_i[..., i] * mean_i[..., j] for i, j in pairs}
+    stack = np.concatenate([guide, source[..., None], guide * source[..., None],
+                            np.stack([guide[..., i] * guide[..., j] for i, j in pairs], axis=-1)], axis=-1)
+    means = box_mean(stack, radius)
+    mean_i, mean_p, mean_ip = means[..., 0:3], means[..., 3], means[..., 4:7]
+    cov_ip = mean_ip - mean_i * mean_p[..., None]
+    # The guide's 3x3 covariance in each window, regularised, inverted in closed form.
+    c = {pair: means[..., 7 + n] - mean_i[..., pair[0]] * mean_i[..., pair[1]] for n, pair in enumerate(pairs)}
     for i in range(3):
         c[i, i] = c[i, i] + eps
     adjugate = {(0, 0): c[1, 1] * c[2, 2] - c[1, 2] ** 2, (0, 1): c[0, 2] * c[1, 2] - c[0, 1] * c[2, 2],
@@ -75,10 +79,11 @@ def guided_filter(guide: np.ndarray, source: np.ndarray, radius: int, eps: float
     a = np.stack([sum(adjugate[min(i, j), max(i, j)] * cov_ip[..., j] for j in range(3)) for i in range(3)],
                  axis=-1) / determinant[..., None]
     b = mean_p - np.einsum("hwi,hwi->hw", a, mean_i)
-    mean_a, mean_b = box_mean(a, radius), box_mean(b, radius)
+    coefficients = box_mean(np.concatenate([a, b[..., None]], axis=-1), radius)
+    mean_a, mean_b = coefficients[..., :3], coefficients[..., 3]
     if subsample > 1:
-        mean_a = cv2.resize(mean_a, (cols, rows), interpolation=cv2.INTER_LINEAR)
-        mean_b = cv2.resize(mean_b, (cols, rows), interpolation=cv2.INTER_LINEAR)
+        mean_a = cv2.resize(np.ascontiguousarray(mean_a), (cols, rows), interpolation=cv2.INTER_LINEAR)
+        mean_b = cv2.resize(np.ascontiguousarray(mean_b), (cols, rows), interpolation=cv2.INTER_LINEAR)
     return (np.einsum("hwi,hwi->hw", mean_a, full) + mean_b).astype(np.float32)
 
 
@@ -138,7 +143,7 @@ def refine_instances(photo: np.ndarray, labels: np.ndarray, probability: np.ndar
     soft = np.clip(resize_image(probability, size, method="bilinear"), 0.0, 1.0)
     soft = np.where(near > 0, soft, np.minimum(soft, 0.3))
     radius = max(2, round(radius_share * max(size)))
-    refined = snap_mask(guide, soft, radius, eps, subsample=2 if radius >= 6 else 1)
+    refined = snap_mask(guide, soft, radius, eps, subsample=2 if radius >= 4 else 1)
     distance, (nearest_row, nearest_col) = distance_transform_edt(near == 0, return_indices=True)
     ids = np.where(distance <= 3 * radius, near[nearest_row, nearest_col], 0).astype(np.uint8)
     if (size[1], size[0]) != (rows, cols):

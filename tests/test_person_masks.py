@@ -1,0 +1,107 @@
+"""Person masks on real photos and on rendered persons pasted onto real ones: only persons,
+persons cut by the frame, no tile-edge rectangles, furniture in front kept out (real
+mediapipe and OpenCV models)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+pytestmark = pytest.mark.slow
+PHOTOS = Path(__file__).resolve().parents[1] / "examples" / "photos"
+
+
+@pytest.fixture(scope="module")
+def segmenter():
+    from relief.persons import PersonSegmenter
+
+    return PersonSegmenter()
+
+
+def _photo(name):
+    return np.asarray(Image.open(PHOTOS / name).convert("RGB")).astype(np.float32) / 255
+
+
+def _astronaut():
+    import skimage.data
+
+    return skimage.data.astronaut().astype(np.float32) / 255
+
+
+def _longest_straight_edge(ids: np.ndarray) -> int:
+    """The longest run of a person's outline along one row or column inside the photo (not
+    on its border), pixels: a crop's edge cut into a person shows as a long straight run."""
+    longest = 0
+    for k in np.unique(ids)[1:]:
+        person = ids == k
+        for steps in (np.diff(person.astype(np.int8), axis=0)[1:-1], np.diff(person.astype(np.int8), axis=1)[:, 1:-1]):
+            edge = steps != 0
+            for line in (edge.T if steps.shape[0] < steps.shape[1] else edge):
+                runs = np.diff(np.flatnonzero(np.diff(np.concatenate([[0], line.astype(np.int8), [0]]))))[::2]
+                longest = max(longest, int(runs.max()) if len(runs) else 0)
+    return longest
+
+
+def test_a_helmet_beside_the_astronaut_is_not_a_second_person(segmenter):
+    ids = segmenter.instances(_astronaut())
+    assert ids.max() == 1
+    # The helmet (bottom right) is not hers either.
+    assert (ids[430:, 380:] > 0).mean() < 0.2
+
+
+@pytest.mark.parametrize("photo", ["grace_hopper.jpg", "synthetic-seed117.png", "astronaut"])
+def test_no_person_has_a_tile_edge_rectangle(segmenter, photo):
+    rgb = _astronaut() if photo == "astronaut" else _photo(photo)
+    ids = segmenter.instances(rgb)
+    assert ids.max() >= 1
+    # Straight runs of an outline stay short (a shoulder or a hem is not a row of pixels).
+    assert _longest_straight_edge(ids) < 0.15 * max(rgb.shape[:2])
+
+
+def test_a_person_cut_by_the_frame_is_found(segmenter):
+    rgb = _photo("synthetic-seed114.png")
+    whole = segmenter.instances(rgb) > 0
+    rows, cols = np.nonzero(whole)
+    # Only the upper half of the persons shows, and the left edge cuts into them.
+    bottom = int((rows.min() + rows.max()) / 2)
+    left = int(cols.min() + 0.25 * (cols.max() - cols.min()))
+    cut = rgb[:bottom, left:]
+    ids = segmenter.instances(cut)
+    truth = whole[:bottom, left:]
+    assert ids.max() >= 1
+    found = ids > 0
+    assert (found & truth).sum() / (found | truth).sum() > 0.8
+
+
+@pytest.mark.xfail(strict=True, reason="known miss (issue 23): the pose model's segmentation leaves out the skirt "
+                   "above a table in front of a person, so the person is found in part (IoU about 0.6)")
+def test_a_table_in_front_of_a_pasted_person_is_kept_out(segmenter):
+    import skimage.data
+
+    person_photo = _photo("synthetic-seed114.png")
+    person = segmenter.instances(person_photo) > 0
+    rows, cols = np.nonzero(person)
+    box = (slice(rows.min(), rows.max() + 1), slice(cols.min(), cols.max() + 1))
+    pixels, outline = person_photo[box], person[box]
+    # A real photo as the background (scikit-image's coffee cup), the person standing on it.
+    background = np.asarray(Image.fromarray(skimage.data.coffee()).resize((640, 640)), np.float32) / 255
+    photo = background.copy()
+    top, left = 640 - outline.shape[0], (640 - outline.shape[1]) // 2
+    region = photo[top:, left:left + outline.shape[1]]
+    region[outline[:region.shape[0], :region.shape[1]]] = pixels[outline][: region[outline].shape[0]]
+    truth = np.zeros((640, 640), bool)
+    truth[top:, left:left + outline.shape[1]] = outline[:640 - top, :region.shape[1]]
+    # A wooden table top across the lower third, in front of the person.
+    table = np.zeros((640, 640), bool)
+    table[440:520] = True
+    grain = 0.08 * np.sin(np.arange(640) / 3.0)[None, :, None]
+    photo[table] = (np.array([0.45, 0.28, 0.15]) + grain + np.zeros((640, 640, 3)))[table]
+    truth &= ~table
+    ids = segmenter.instances(photo.astype(np.float32))
+    assert ids.max() >= 1
+    assert (ids[table] > 0).mean() < 0.1
+    # The person above the table is found whole. (What shows below it is not: neither the
+    # pose model's nor the selfie segmentation sees the legs under a table as a person's.)
+    found, above = ids[:440] > 0, truth[:440]
+    assert (found & above).sum() / (found | above).sum() > 0.8
