@@ -125,11 +125,15 @@ def verify(root: Path):
 @click.option("--random", "random_photos", type=click.IntRange(min=0), default=0,
               help="Instead: photos.png, a grid of this many random photos, and photos-targets.png, their shaded "
                    "height targets.")
-@click.option("--seed", type=int, default=0, help="Which random photos (with --random).")
-def preview(root: Path, out: Path | None, rows: int, every: int, random_photos: int, seed: int):
+@click.option("--faces", type=click.IntRange(min=0), default=0,
+              help="Instead: faces.png, close-ups of this many random head-and-shoulders views' faces beside "
+                   "their shaded height targets.")
+@click.option("--seed", type=int, default=0, help="Which random photos (with --random or --faces).")
+def preview(root: Path, out: Path | None, rows: int, every: int, random_photos: int, faces: int, seed: int):
     """Write a contact sheet of the shards in ROOT: photos, height, albedo, mask and normals per
-    sample (contact-sheet.png), or with --random a grid of random photos and their targets."""
-    from datagen.preview import contact_sheet, photo_sheets
+    sample (contact-sheet.png), or with --random a grid of random photos and their targets,
+    or with --faces close-ups of faces."""
+    from datagen.preview import contact_sheet, face_sheet, photo_sheets
     from relief.shards import ShardError
 
     out = out or root
@@ -138,12 +142,14 @@ def preview(root: Path, out: Path | None, rows: int, every: int, random_photos: 
     try:
         if random_photos:
             paths = photo_sheets(root, out / "photos.png", out / "photos-targets.png", count=random_photos, seed=seed)
+        elif faces:
+            paths = (face_sheet(root, out / "faces.png", count=faces, seed=seed),)
         else:
             paths = (contact_sheet(root, out / "contact-sheet.png", max_rows=rows, every=every),)
     except (ValueError, ShardError) as error:
         raise click.ClickException(str(error)) from None
     write_report(out, "datagen-preview", {"root": str(root), "rows": rows, "every": every, "random": random_photos,
-                                          "seed": seed, "sheets": [str(path) for path in paths]})
+                                          "faces": faces, "seed": seed, "sheets": [str(path) for path in paths]})
     for path in paths:
         click.echo(str(path))
     click.echo(f"{len(paths)} sheet(s) written to {out}", err=True)

@@ -43,6 +43,9 @@ FEET = ("foot", "toe")
 SKIRT_OFFSET_M = 0.012  # the skirt proxy hangs over the top's hem; further out than the top
 SHOE_EASE_M = 0.004
 HAIR_BASE_M = 0.003
+BROW_RISE_M = 0.003  # brows, beards and close-cropped hair reach their height this far in from their edge
+BEARD_RISE_M = 0.01
+HEADWEAR_OVER_SKIN_M = 0.016  # headwear over the scalp: the hair proxy's own lift plus a margin
 # Hair at least this thick becomes one closed mass (:func:`datagen.garments.hair_mass`).
 MASS_MIN_THICKNESS_M = 0.007
 
@@ -73,14 +76,18 @@ def dress(spec: Person, pose: dict, rest: np.ndarray, posed: np.ndarray, topolog
     add("lips", *_compact(posed, lips))
     for name, (vertices, faces) in _eye_parts(rest, posed, topology).items():
         add(name, vertices, faces)
+    # Brows and beards rise from the skin at their edges (no wall for the height target to
+    # keep as a step): full height from a few millimetres (brows) or a centimetre (beards) in.
     if len(brows):
-        shell = cut_shell(rest, posed, brows)
-        add("brows", displaced(shell, np.full(len(shell.rest), 0.0012)), shell.faces)
+        shell = subdivide(cut_shell(rest, posed, brows))
+        rise = 1.0 - band(boundary_distance(shell, limit=0.01), BROW_RISE_M)
+        add("brows", displaced(shell, np.maximum(0.0012 * rise, 0.0002)), shell.faces)
     if spec.hair.beard_m > 0 and len(beard):
         shell = subdivide(cut_shell(rest, posed, beard))
         rng = np.random.default_rng(spec.hair.seed)
         offset = spec.hair.beard_m * (1 + 0.3 * wrinkles(shell.rest, rng, wavelength=(0.008, 0.02)))
-        add("beard", displaced(shell, np.maximum(offset, 0.0005)), shell.faces)
+        rise = 1.0 - band(boundary_distance(shell, limit=0.05), BEARD_RISE_M)
+        add("beard", displaced(shell, np.maximum(offset * rise, 0.0005)), shell.faces)
     for name, (vertices, faces) in _garment_parts(spec, pose, rest, posed, topology).items():
         add(name, vertices, faces)
     for name, (vertices, faces) in _head_parts(spec.hair, rest, posed, topology, head).items():
@@ -270,7 +277,7 @@ def _head_parts(hair: Hair, rest, posed, topology: Topology, head: np.ndarray) -
             vertices = vertices @ head[:3, :3].T + head[:3, 3]
             out["hair"] = _join([out["hair"], (vertices, faces)])
     if hair.headwear != "none":
-        out["headwear"] = _headwear(hair, rest, posed, proxy, z, topology, crown, head, rng)
+        out["headwear"] = _headwear(hair, rest, posed, topology, crown, head, rng)
     return out
 
 
@@ -293,7 +300,10 @@ def _hair_mass(hair: Hair, shell: Shell, crown: np.ndarray, topology: Topology, 
         scalp = smooth(subdivide(cut_shell(rest, posed, body[on_head & (under < 0.02)])))
         offset = HAIR_BASE_M + hair.volume_m + hair.curl_m * wrinkles(scalp.rest, rng, waves=10,
                                                                        wavelength=(0.015, 0.04))
-        return displaced(scalp, np.maximum(offset, 0.001)), scalp.faces
+        # Rising from the skin at the hairline (the cut follows the body's triangles, whose
+        # staircase would otherwise stand as a step in the height target).
+        rise = 1.0 - band(boundary_distance(scalp, limit=0.05), BEARD_RISE_M)
+        return displaced(scalp, np.maximum(offset * rise, 0.0005)), scalp.faces
     eye = (topology.joint(rest, "l-eye") + topology.joint(rest, "r-eye")) / 2
 
     def face_opening(points):
@@ -319,13 +329,18 @@ def _hair_proxy(rest, topology: Topology) -> np.ndarray:
     return proxy[~over_face]
 
 
-def _headwear(hair: Hair, rest, posed, proxy, z, topology: Topology, crown, head, rng):
+def _headwear(hair: Hair, rest, posed, topology: Topology, crown, head, rng):
     """A cap (crown + front peak), a beanie (lower, ribbed) or a hat (crown + round brim)."""
     # The rim sits on the forehead, just above the brows (a beanie a little lower).
     eye_z = (topology.joint(rest, "l-eye")[2] + topology.joint(rest, "r-eye")[2]) / 2
     rim_z = eye_z + {"cap": 0.038, "beanie": 0.028, "hat": 0.038}[hair.headwear]
-    shell = smooth(subdivide(cut_shell(rest, posed, proxy[z >= rim_z]), 2))
-    lift = HAIR_BASE_M + hair.volume_m * 1.3 + hair.curl_m + 0.006  # over the hair it covers
+    # On the head's own skin above the rim, pushed out over the hair: one closed piece (the
+    # hair proxy's cards, which it was cut from before, left gaps that showed as cracks).
+    body = topology.groups["body"]
+    on_head = topology.bone_family[body[:, 0]] == "head"
+    above = rest[body][:, :, 2].min(axis=1) >= rim_z
+    shell = smooth(subdivide(cut_shell(rest, posed, body[on_head & above]), 2))
+    lift = HAIR_BASE_M + hair.volume_m * 1.3 + hair.curl_m + HEADWEAR_OVER_SKIN_M  # over the hair it covers
     offset = np.full(len(shell.rest), lift)
     if hair.headwear == "beanie":
         offset += 0.004 + 0.0015 * np.sin(2 * np.pi * shell.rest[:, 2] / 0.008)

@@ -75,6 +75,45 @@ def photo_sheets(root: str | Path, photos_out: str | Path, targets_out: str | Pa
             sheets.contact_sheet(rows(targets), names, targets_out))
 
 
+def face_sheet(root: str | Path, out: str | Path, *, count: int = 12, columns: int = 4, seed: int = 0,
+               side: int = 192) -> Path:
+    """Close-ups of ``count`` random head-and-shoulders views' faces: the framed person's
+    head (the top of its mask, a square of 0.4 of its height), each photo beside its shaded
+    height target, enlarged to ``side`` pixels."""
+    from PIL import Image
+
+    from relief.core import shade
+
+    heads = [s for s in iter_dataset(root) if s.meta.get("camera", {}).get("framing") == "head_shoulders"]
+    if not heads:
+        raise ValueError(f"{root}: no head-and-shoulders views to show")
+    rng = np.random.default_rng(seed)
+    tiles, labels = [], []
+    for index in rng.choice(len(heads), size=min(count, len(heads)), replace=False):
+        sample = heads[int(index)]
+        subject = int(sample.meta.get("camera", {}).get("subjects", [0])[0]) + 1
+        person = sample.mask == subject
+        if not person.any():
+            person = sample.mask > 0
+        rows, cols = np.nonzero(person)
+        size = max(16, int(0.4 * (rows.max() - rows.min() + 1)))
+        top = max(0, rows.min() - size // 10)
+        centre = int(np.median(cols[rows < top + size]))
+        left = int(np.clip(centre - size // 2, 0, max(0, person.shape[1] - size)))
+        crop = np.s_[top:top + size, left:left + size]
+        target = np.where(sample.mask > 0, shade(sample.height_target().astype(np.float64), elevation_deg=40.0), 0.12)
+        photo = sample.photos[int(rng.integers(len(sample.photos)))]
+        pair = []
+        for image in (photo[crop], (np.clip(target[crop], 0, 1) * 255).astype(np.uint8)):
+            grown = Image.fromarray(image).resize((side, side), Image.Resampling.BICUBIC)
+            pair.append(np.asarray(grown.convert("RGB")))
+        tiles.append(np.concatenate(pair, axis=1))
+        labels.append(sample.key)
+    rows_of = [tiles[i:i + columns] for i in range(0, len(tiles), columns)]
+    names = [" | ".join(labels[i:i + columns]) for i in range(0, len(labels), columns)]
+    return sheets.contact_sheet(rows_of, names, out)
+
+
 def _height_image(depth: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """Persons' depth as brightness (near = bright), normalised over the persons' pixels."""
     image = np.zeros(depth.shape, np.float64)

@@ -303,3 +303,29 @@ def test_an_expression_moves_the_face_only(bodies):
     # Only the face moves: every moved vertex near the mouth, none on the body.
     mouth = bodies.topology.joint(neutral, "mouth")
     assert np.linalg.norm(neutral[moved] - mouth, axis=1).max() < 0.12
+
+
+def test_headwear_is_closed_and_beards_rise_from_the_skin(bodies, lights):
+    import trimesh
+    from scipy.spatial import cKDTree
+
+    from datagen.recipe import load_recipe
+    from datagen.sampling import sample_scene
+
+    spec = sample_scene(0, 1, load_recipe(RECIPE), lights).persons[0]
+    hair = dataclasses.replace(spec.hair, style="short", length=0.73, volume_m=0.01, extra="none", headwear="beanie",
+                               beard_m=0.012)
+    spec = dataclasses.replace(spec, hair=hair, phenotype={**spec.phenotype, "gender": 0.9})
+    parts = bodies.person(spec).parts
+    # The beanie is one piece with one rim (not the hair proxy's cards with cracks between them).
+    beanie = trimesh.Trimesh(*parts["headwear"], process=True)
+    assert len(beanie.split(only_watertight=False)) == 1
+    rim = trimesh.grouping.group_rows(beanie.edges_sorted, require_count=1)
+    assert len(trimesh.graph.connected_components(beanie.edges_sorted[rim])) == 1
+    # The beard's outline lies on the skin; its middle stands off it by about its thickness.
+    beard = trimesh.Trimesh(*parts["beard"], process=True)
+    outline = np.unique(beard.edges_sorted[trimesh.grouping.group_rows(beard.edges_sorted, require_count=1)])
+    skin = cKDTree(parts["skin"][0])
+    off = skin.query(beard.vertices)[0]
+    assert np.median(off[outline]) < 0.0015
+    assert off.max() > 0.008
