@@ -13,6 +13,7 @@ import numpy as np
 
 from relief.atomic import write_bytes_atomic
 from relief.core import scale_relief, shade
+from relief.core.compose import draft_edges
 from relief.io import write_grey_png, write_height_exr, write_height_png16
 from relief.mesh import DEFAULT_MAX_ERROR_MM, MESH_FORMATS, export_mesh, relief_solid, solid_size
 from relief.settings import SettingError, check, setting, settings
@@ -39,6 +40,8 @@ class ExportOptions:
         relief_depth_mm: span of the relief surface.
         base_mm: solid thickness under the relief's lowest point.
         polarity: ``emboss`` (raised) or ``engrave`` (sunk into the block).
+        edge_angle_deg: the outline's draft (:func:`relief.core.compose.draft_edges`), 0: a
+            vertical wall.
         max_triangles: mesh triangle budget; None keeps one vertex per pixel.
         mesh_method: ``adaptive``: Delatin's triangulation within ``mesh_error_mm`` of every
             pixel (few large triangles on the flat background), or ``grid``: a regular grid
@@ -71,6 +74,10 @@ class ExportOptions:
     mesh_error_mm: float = setting(DEFAULT_MAX_ERROR_MM, kind="float", label="Mesh error", unit="mm", low=0,
                                    low_open=True, high=MAX_SIZE_MM,
                                    help="The adaptive mesh's largest vertical distance from the height map.")
+    edge_angle_deg: float = setting(60.0, kind="float", flag="--edge-angle", label="Edge angle", unit="degrees",
+                                    low=0, high=89,
+                                    help="The persons' outline as a rounded edge rising at most this steeply from "
+                                         "the base (a draft a tool or a print can make); 0: a vertical wall.")
     light_azimuth_deg: float = setting(315.0, kind="float", flag="--light-azimuth", label="Preview light from",
                                        unit="degrees", help="Where the preview's light comes from: clockwise from the "
                                                             "picture's top (315: the upper left).")
@@ -126,8 +133,10 @@ def export_relief(relief: np.ndarray, out_dir: str | Path, stem: str, options: E
                           relief_depth_mm=_micron(size.relief_depth_mm), base_mm=_micron(size.base_mm),
                           thickness_mm=_micron(size.relief_depth_mm + size.base_mm))
     scaled = scale_relief(relief, options.relief_depth_mm)
-    heights_mm = scaled - min(scaled.min(), 0.0)
     pixel_mm = size.width_mm / (relief.shape[1] - 1)
+    if options.edge_angle_deg > 0:
+        scaled = draft_edges(scaled, relief > 0, pixel_mm=pixel_mm, angle_deg=options.edge_angle_deg)
+    heights_mm = scaled - min(scaled.min(), 0.0)
     attributes = {"units": "mm", "pixel_size": float(pixel_mm)}
 
     started = time.perf_counter()

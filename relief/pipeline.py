@@ -21,6 +21,7 @@ import numpy as np
 
 from relief import __version__
 from relief.atomic import sha256_of, write_bytes_atomic
+from relief.core.compose import frame_cut, robust_level, sink_frame_edges
 from relief.export import ExportOptions, ExportReport, export_relief
 from relief.io import InputError, write_grey_png
 from relief.logs import third_party_quiet
@@ -166,6 +167,20 @@ class PhotoResult:
     persons_kept: list[int] = field(default_factory=list)
     mask_sha256: str = ""
     warnings: list[str] = field(default_factory=list)
+    composition: dict = field(default_factory=dict)
+
+
+def compose(height: np.ndarray, mask: np.ndarray, config: PredictConfig) -> tuple[np.ndarray, dict]:
+    """The relief composed as ``config`` says (:mod:`relief.core.compose`): persons cut by the
+    frame sunk into the base, then the heights levelled against a high percentile. Returns
+    the relief (any unit, background 0) and what was done, for the report."""
+    record = {"frame_edges": config.frame_edges, "frame_fade": config.frame_fade,
+              "scale_percentile": config.scale_percentile, "cut_by_frame": bool(frame_cut(mask).any())}
+    if config.frame_edges == "sink" and record["cut_by_frame"]:
+        height = sink_frame_edges(height, mask, fade_px=config.frame_fade * max(mask.shape))
+    if config.scale_percentile > 0:
+        height = robust_level(height, mask, percentile=config.scale_percentile)
+    return height, record
 
 
 class PhotoRunner:
@@ -241,7 +256,10 @@ class PhotoRunner:
                                     detail_weight=self.config.detail_weight)
         result.structure_size, result.used_detail = prediction.structure_size, prediction.used_detail
         result.seconds.update(prediction.seconds)
-        return result, prediction.height
+        started = time.perf_counter()
+        relief, result.composition = compose(prediction.height, mask, self.config)
+        result.seconds["composition"] = time.perf_counter() - started
+        return result, relief
 
     def export(self, result: PhotoResult, relief: np.ndarray, out_dir: Path, stem: str,
                options: ExportOptions | None = None) -> None:

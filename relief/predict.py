@@ -46,6 +46,8 @@ class PredictConfig:
         mask_dir: a folder of masks kept apart from the photos.
         persons: keep only these person ids of the instance mask (None: everyone).
         mask_only: write the masks and stop (no network runs).
+        frame_edges, frame_fade, scale_percentile: the composition
+            (:func:`relief.pipeline.compose`).
         device: ``cpu`` or ``cuda``.
         export: the output formats and physical size.
     """
@@ -68,6 +70,16 @@ class PredictConfig:
     mask_only: bool = setting(False, kind="flag", web=False,
                               help="Write the masks (<stem>.mask.png, <stem>.instances.png) and the JSON, no relief: "
                                    "to correct a mask and rerun with it as a sidecar.")
+    frame_edges: str = setting("sink", kind="choice", choices=("sink", "keep"), label="Persons cut by the frame",
+                               help="sink: a person cut by the photo's border sinks into the base there, as a carved "
+                                    "bust does; keep: as predicted (the height may ramp up to the border).")
+    frame_fade: float = setting(0.02, kind="float", low=0, high=0.5, label="Fade at the frame",
+                                help="With --frame-edges sink, how far from the border the person fades into the base, "
+                                     "as a share of the photo's long side.")
+    scale_percentile: float = setting(99.0, kind="float", low=0, high=100, label="Scale from",
+                                      help="The relief's depth is set by this percentile of the persons' heights, the "
+                                           "few higher points compressed; 0: by the highest point (one spike then "
+                                           "flattens everything else).")
     device: str = "cpu"
     export: ExportOptions = field(default_factory=ExportOptions)
 

@@ -64,7 +64,8 @@ def test_mask_keeps_background_exactly_zero(tmp_path):
     path, depth = _box_on_plane(tmp_path)
     Image.fromarray(((depth < 2.0) * 255).astype(np.uint8)).save(tmp_path / "box.mask.png")
     out = tmp_path / "out"
-    result = _run(path, "--out", out, "--formats", "exr,obj", "--polarity", "engrave", "--max-triangles", 3000)
+    result = _run(path, "--out", out, "--formats", "exr,obj", "--polarity", "engrave", "--max-triangles", 3000,
+                  "--edge-angle", 0)
     assert result.exit_code == 0, result.output
     relief = read_exr(out / "box.relief.exr")[0]["Y"]
     assert (relief[depth == 2.0] == 0).all() and relief.max() == pytest.approx(5.0)

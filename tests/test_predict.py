@@ -196,10 +196,12 @@ def test_the_shipped_models_relief_is_unchanged(tmp_path):
     # The stored EXR was written by relief-predict with the v2 default model (2026-12-15):
     # SNet at 384x288 (1.5x the training size), standing on the background, DNet at
     # 400x300, fused. Any change to reading, resizing, the networks, the fusion or the
-    # export shows here; a new shipped model rewrites it.
+    # export shows here; a new shipped model rewrites it. The composition (issue 24, tested
+    # in tests/test_compose.py) is off, as it was when the file was written.
     result = CliRunner().invoke(
         predict,
-        [str(SHIPPED / "three-persons.png"), "--out", str(tmp_path), "--formats", "exr"],
+        [str(SHIPPED / "three-persons.png"), "--out", str(tmp_path), "--formats", "exr", "--frame-edges", "keep",
+         "--scale-percentile", "0", "--edge-angle", "0"],
         catch_exceptions=False,
     )
     assert result.exit_code == 0, result.output

@@ -1,0 +1,189 @@
+"""Every real photo the project may use through relief-predict, before and after the
+composition (issue 24), as a sheet and as figures.
+
+Photos: the example portrait (examples/photos/grace_hopper.jpg), scikit-image's astronaut
+and, where Debian's opencv-doc is installed, OpenCV's sample photos of people and frames of
+its pedestrian video (research-only terms: looked at here, never shipped), plus any paths
+given. "Before" is relief-predict with the composition off (``--frame-edges keep
+--scale-percentile 0 --edge-angle 0``, the behaviour before issue 24); "after" its defaults.
+
+The sheet (``--out``): per photo and setting, the exported relief lit from the left, the
+right and the top (raking light, 20 degrees), and an oblique 3D view. Figures per photo:
+
+- top at frame: the share of the highest 5% of the relief within 2% of the frame's edge
+  (goal: under 5%);
+- heads: each face's (the face detector's box on the person) median height as a share of
+  the relief's 95th percentile (goal: at least 0.5 for every unoccluded head);
+- roughness: the outline's length against the length of the outline of the mask blurred by
+  a Gaussian of 3 px (goal: at most 1.08);
+- steepest outline slope: the highest slope on the outline's pixels, degrees (goal: at most
+  the edge angle, nowhere vertical).
+
+    python benchmarks/real_photos.py [MORE PHOTOS] [--out docs/images/real-photos.png] [--shippable]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from relief.core import shade
+from relief.io import read_exr
+from relief.pipeline import PhotoRunner
+from relief.predict import PredictConfig
+from relief.sheets import contact_sheet
+
+ROOT = Path(__file__).resolve().parents[1]
+OPENCV = Path("/usr/share/doc/opencv-doc/examples/data")
+OPENCV_PHOTOS = ("basketball1.png", "basketball2.png", "messi5.jpg")
+VIDEO_FRAMES = (100, 400, 700)
+VIEW_SIDE = 360
+
+
+def real_photos(folder: Path, extra: list[str], *, opencv: bool = True) -> list[Path]:
+    """The photos as files (the astronaut and the video frames written to ``folder``);
+    OpenCV's only with ``opencv``."""
+    import skimage.data
+
+    photos = [ROOT / "examples" / "photos" / "grace_hopper.jpg"]
+    astronaut = folder / "astronaut.png"
+    Image.fromarray(skimage.data.astronaut()).save(astronaut)
+    photos.append(astronaut)
+    photos += [OPENCV / name for name in OPENCV_PHOTOS if opencv and (OPENCV / name).exists()]
+    if opencv and (OPENCV / "vtest.avi").exists():
+        import cv2
+
+        video = cv2.VideoCapture(str(OPENCV / "vtest.avi"))
+        for frame in VIDEO_FRAMES:
+            video.set(cv2.CAP_PROP_POS_FRAMES, frame)
+            ok, image = video.read()
+            if ok:
+                path = folder / f"vtest-{frame}.png"
+                Image.fromarray(image[..., ::-1]).save(path)
+                photos.append(path)
+    return photos + [Path(p) for p in extra]
+
+
+def figures(heights_mm: np.ndarray, pixel_mm: float, faces: list) -> dict:
+    """The four figures of the module doc for one exported relief (millimetres)."""
+    from scipy.ndimage import binary_erosion, gaussian_filter
+
+    mask = heights_mm > 0
+    rows, cols = mask.shape
+    top = mask & (heights_mm >= np.percentile(heights_mm[mask], 95))
+    band = np.zeros(mask.shape, bool)
+    b = max(1, round(0.02 * max(rows, cols)))
+    band[:b] = band[-b:] = band[:, :b] = band[:, -b:] = True
+    p95 = float(np.percentile(heights_mm[mask], 95))
+    heads = []
+    for x0, y0, x1, y1 in faces:
+        box = np.zeros(mask.shape, bool)
+        box[max(0, int(y0)):int(y1), max(0, int(x0)):int(x1)] = True
+        if (box & mask).sum() > 0.3 * box.sum():
+            heads.append(round(float(np.median(heights_mm[box & mask])) / p95, 2))
+
+    def length(m):
+        return float((m & ~binary_erosion(m)).sum())
+
+    smooth = gaussian_filter(mask.astype(np.float32), 3.0) > 0.5
+    outline = mask & ~binary_erosion(mask)
+    gy, gx = np.gradient(heights_mm, pixel_mm)
+    steepest = float(np.degrees(np.arctan(np.hypot(gx, gy)[outline].max()))) if outline.any() else 0.0
+    return {"top_at_frame": float((top & band).sum() / max(top.sum(), 1)), "heads": heads,
+            "roughness": length(mask) / max(length(smooth), 1.0), "steepest_outline_deg": steepest}
+
+
+def raking(heights_mm: np.ndarray, pixel_mm: float, azimuth: float) -> np.ndarray:
+    return shade(heights_mm, pixel_size=pixel_mm, azimuth_deg=azimuth, elevation_deg=20.0)
+
+
+def oblique(heights_mm: np.ndarray, pixel_mm: float, tilt_deg: float = 55.0) -> np.ndarray:
+    """The relief seen from below its front at ``tilt_deg`` from straight on, shaded: each
+    pixel projected by its height, the nearest kept (a z-buffer)."""
+    rows, cols = heights_mm.shape
+    brightness = shade(heights_mm, pixel_size=pixel_mm, azimuth_deg=315.0, elevation_deg=35.0)
+    tilt = np.radians(tilt_deg)
+    y, x = np.mgrid[:rows, :cols].astype(np.float64)
+    z = heights_mm / pixel_mm
+    screen_y = y * np.cos(tilt) - z * np.sin(tilt)
+    nearness = y * np.sin(tilt) + z * np.cos(tilt)
+    screen_y -= screen_y.min()
+    out_rows = int(np.ceil(screen_y.max())) + 1
+    sy, sx = np.rint(screen_y).astype(int).ravel(), x.astype(int).ravel()
+    buffer = np.full((out_rows, cols), -np.inf)
+    np.maximum.at(buffer, (sy, sx), nearness.ravel())
+    image = np.full((out_rows, cols), 0.15)
+    front = nearness.ravel() >= buffer[sy, sx]
+    image[sy[front], sx[front]] = brightness.ravel()[front]
+    return image
+
+
+def _fit(image: np.ndarray, side: int = VIEW_SIDE) -> np.ndarray:
+    grey = (np.clip(image, 0, 1) * 255).astype(np.uint8)
+    scale = side / max(grey.shape)
+    size = (max(1, round(grey.shape[1] * scale)), max(1, round(grey.shape[0] * scale)))
+    return np.asarray(Image.fromarray(grey).resize(size, Image.Resampling.BOX))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("photos", nargs="*")
+    parser.add_argument("--out", type=Path, default=ROOT / "docs" / "images" / "real-photos.png")
+    parser.add_argument("--shippable", action="store_true",
+                        help="only the photos whose licence lets the sheet be published (not OpenCV's)")
+    args = parser.parse_args()
+    after = PredictConfig()
+    before = replace(after, frame_edges="keep", scale_percentile=0.0,
+                     export=replace(after.export, edge_angle_deg=0.0))
+    runners = {"before": PhotoRunner(before), "after": PhotoRunner(after)}
+    runners["after"].networks = runners["before"].networks  # the same networks, loaded once
+    rows, labels = [], []
+    with tempfile.TemporaryDirectory() as folder:
+        folder = Path(folder)
+        photos = real_photos(folder, args.photos, opencv=not args.shippable)
+        faces_of = {}
+        for photo in photos:
+            for name, runner in runners.items():
+                out = folder / name
+                out.mkdir(exist_ok=True)
+                result, relief = runner.relief(photo, out)
+                options = replace(runner.config.export, formats=("exr",))
+                runner.export(result, relief, out, photo.stem, options)
+                heights = read_exr(out / f"{photo.stem}.relief.exr")[0]["Y"].astype(np.float64)
+                pixel_mm = result.export.width_mm / (heights.shape[1] - 1)
+                if photo not in faces_of:
+                    faces_of[photo] = _faces(runner, photo)
+                f = figures(heights, pixel_mm, faces_of[photo])
+                print(f"{photo.name}, {name}: top at frame {100 * f['top_at_frame']:.1f}% (goal < 5%), heads "
+                      f"{f['heads']} of the 95th percentile (goal >= 0.5), roughness {f['roughness']:.3f} "
+                      f"(goal <= 1.08), steepest outline {f['steepest_outline_deg']:.0f} degrees (goal <= "
+                      f"{after.export.edge_angle_deg:.0f})")
+                rows.append([_fit(raking(heights, pixel_mm, a)) for a in (180.0, 0.0, 90.0)]
+                            + [_fit(oblique(heights, pixel_mm))])
+                labels.append(f"{photo.name}, {name}: top at frame {100 * f['top_at_frame']:.0f}%, heads "
+                              f"{f['heads']}, roughness {f['roughness']:.2f}, steepest "
+                              f"{f['steepest_outline_deg']:.0f} deg")
+    contact_sheet(rows, labels, args.out, cell=(VIEW_SIDE, VIEW_SIDE),
+                  columns=["light from the left", "from the right", "from the top", "oblique"])
+    print(args.out)
+
+
+def _faces(runner: PhotoRunner, photo: Path) -> list:
+    """The face detector's boxes on the photo, in its pixels."""
+    from relief.core.resample import detector_copy
+    from relief.photos import read_photo
+
+    rgb = read_photo(photo).rgb
+    work, factor = detector_copy(rgb, 768)
+    detectors = runner.segmenter()._detectors
+    boxes = [c.face for c in detectors.candidates(work) if c.face is not None]
+    return [tuple(v / factor for v in box) for box in boxes]
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,194 @@
+"""Composing a relief as a carver would: where the depth goes (plain functions on arrays).
+
+A predicted relief has no opinion on three things a carver decides: a person cut by the
+photo's border has no background there to stand on, so its height ramps up to the frame;
+one stray point (a spike, a wrongly masked blob) sets the scale when the maximum is mapped
+to the relief's depth; and the silhouette is a vertical wall no tool or print makes well.
+
+- :func:`sink_frame_edges`: a person cut by the frame sinks into the base there: its
+  heights weighted by the smoothest surface from 0 on the cut edge to 1 on its outline, as
+  carvers taper a bust.
+- :func:`robust_level`: heights measured against a high percentile of the persons'
+  heights, the few above it compressed by the paper's sigmoid S, so that the maximum is no
+  longer decided by one point.
+- :func:`draft_edges`: the silhouette's wall replaced by a rounded edge that never rises
+  steeper than a draft angle from the outline.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from relief.core.gradients import sigmoid_variant
+
+
+def frame_cut(mask: np.ndarray) -> np.ndarray:
+    """``(H, W)`` bool: the mask's pixels on the photo's border (where a person is cut)."""
+    mask = np.asarray(mask, bool)
+    border = np.zeros(mask.shape, bool)
+    border[0, :] = border[-1, :] = border[:, 0] = border[:, -1] = True
+    return mask & border
+
+
+def frame_weight(mask: np.ndarray, *, side: int = 256) -> np.ndarray:
+    """How much of a person's height to keep when the frame cuts it: the harmonic function
+    (the smoothest surface) that is 0 on the cut edge and 1 on the person's outline, solved
+    at ``side`` pixels on the long side at most and resampled.
+
+    Returns ``(H, W)`` float64 in [0, 1]; 1 everywhere if nobody is cut, 0 outside the mask.
+    """
+    import cv2
+    import scipy.sparse
+    import scipy.sparse.linalg
+
+    mask = np.asarray(mask, bool)
+    rows, cols = mask.shape
+    if not frame_cut(mask).any():
+        return mask.astype(np.float64)
+    scale = min(1.0, side / max(rows, cols))
+    small = (max(2, round(cols * scale)), max(2, round(rows * scale)))
+    m = cv2.resize(mask.astype(np.float32), small, interpolation=cv2.INTER_AREA) > 0.5
+    cut = frame_cut(m)
+    free = m & ~cut
+    weight = np.where(m, 0.0, 1.0)  # 0 on the cut edge, 1 on the background beyond the outline
+    if free.any():
+        index = -np.ones(m.shape, np.int64)
+        index[free] = np.arange(int(free.sum()))
+        r, c = np.nonzero(free)
+        me = index[r, c]
+        rows_i, cols_i, values = [me], [me], [np.zeros(len(me))]
+        rhs = np.zeros(len(me))
+        for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            rr, cc = r + dr, c + dc
+            inside = (rr >= 0) & (rr < m.shape[0]) & (cc >= 0) & (cc < m.shape[1])
+            values[0] = values[0] + inside  # the 5-point Laplacian's diagonal
+            neighbour = np.full(len(me), -1)
+            neighbour[inside] = index[rr[inside], cc[inside]]
+            unknown = neighbour >= 0
+            rows_i.append(me[unknown])
+            cols_i.append(neighbour[unknown])
+            values.append(-np.ones(int(unknown.sum())))
+            known = inside & ~unknown
+            rhs[known] += weight[rr[known], cc[known]]
+        matrix = scipy.sparse.csr_matrix((np.concatenate(values), (np.concatenate(rows_i), np.concatenate(cols_i))),
+                                         shape=(len(me), len(me)))
+        weight[free] = scipy.sparse.linalg.spsolve(matrix, rhs)
+    full = cv2.resize(weight, (cols, rows), interpolation=cv2.INTER_LINEAR)
+    return np.where(mask, np.clip(full, 0.0, 1.0), 0.0)
+
+
+def sink_frame_edges(height: np.ndarray, mask: np.ndarray, *, fade_px: float) -> np.ndarray:
+    """A relief whose persons cut by the frame sink into the base at the frame.
+
+    The heights are multiplied by :func:`frame_weight` (0 on the cut edge, rising smoothly to
+    1 at the person's outline): the ramp up to the border is gone, a bust's chest slopes
+    into the base, the parts far from the cut (a face) keep their height, and no detail
+    changes sign. Then a smooth step from 0 at the cut edge to 1 at ``fade_px`` from it
+    rounds the contact with the base.
+
+    Args:
+        height: ``(H, W)`` relief, 0 outside the mask.
+        mask: ``(H, W)`` bool, True on the persons.
+        fade_px: the final step's length in pixels (0: none).
+    Returns:
+        ``(H, W)`` float64, >= 0, 0 outside the mask; ``height`` itself (as float64) if no
+        person touches the frame.
+
+    >>> ramp = np.tile(np.linspace(0.0, 10.0, 40), (20, 1))   # rising to the right-hand edge
+    >>> mask = np.zeros((20, 40), bool); mask[4:16, 10:] = True
+    >>> sunk = sink_frame_edges(np.where(mask, ramp, 0.0), mask, fade_px=3)
+    >>> float(sunk[:, -1].max()), int(sunk.max(axis=0).argmax()) < 36   # the top is no longer at the frame
+    (0.0, True)
+    """
+    height = np.asarray(height, np.float64)
+    mask = np.asarray(mask, bool)
+    cut = frame_cut(mask)
+    if not cut.any():
+        return height
+    relief = np.where(mask, np.clip(height, 0.0, None) * frame_weight(mask), 0.0)
+    if fade_px > 0:
+        from scipy.ndimage import distance_transform_edt
+
+        t = np.clip(distance_transform_edt(~cut) / fade_px, 0.0, 1.0)
+        relief *= t * t * (3.0 - 2.0 * t)
+    return relief
+
+
+def robust_level(height: np.ndarray, mask: np.ndarray, *, percentile: float = 99.0, knee: float = 0.8) -> np.ndarray:
+    """Heights in units of a high percentile of the persons' heights, spikes compressed.
+
+    With ``u = height / p`` (``p`` the ``percentile``-th percentile of the heights inside the
+    mask), heights up to ``knee`` stay as they are and those above approach 1 along the
+    paper's sigmoid S: ``knee + (1 - knee) S((u - knee) / (1 - knee), 2)``, which meets the
+    straight part with the same slope. So the maximum is at most 1 whatever one point does,
+    and the ``percentile``-th percentile lands at about 0.95 (for ``knee`` 0.8).
+
+    Args:
+        height: ``(H, W)`` relief >= 0, 0 outside the mask.
+        mask: ``(H, W)`` bool.
+        percentile: in (0, 100].
+        knee: in (0, 1): where the compression begins, as a share of the percentile.
+    Returns:
+        ``(H, W)`` float64 in [0, 1]; all zero when the persons have no height.
+
+    >>> h = np.zeros((40, 40)); h[2:38, 2:38] = 1.0; h[5, 5] = 50.0   # a plateau and a spike
+    >>> level = robust_level(h, h > 0)
+    >>> round(float(level[3, 3]), 3), float(level.max())
+    (0.952, 1.0)
+    """
+    if not 0 < percentile <= 100:
+        raise ValueError(f"percentile must be in (0, 100], got {percentile}")
+    if not 0 < knee < 1:
+        raise ValueError(f"knee must be in (0, 1), got {knee}")
+    height = np.asarray(height, np.float64)
+    inside = np.asarray(mask, bool) & (height > 0)
+    if not inside.any():
+        return np.zeros_like(height)
+    level = float(np.percentile(height[inside], percentile))
+    if level <= 0:
+        return np.zeros_like(height)
+    u = height / level
+    compressed = knee + (1.0 - knee) * sigmoid_variant((u - knee) / (1.0 - knee), 2.0)
+    return np.where(u <= knee, u, compressed)
+
+
+def draft_edges(height_mm: np.ndarray, mask: np.ndarray, *, pixel_mm: float, angle_deg: float,
+                round_mm: float = 0.25) -> np.ndarray:
+    """The silhouette's wall made a rounded edge with a draft angle.
+
+    Each height is limited to what a cone rising at ``angle_deg`` from the outline reaches
+    there (distance from the outline times ``tan(angle)``), with a smooth minimum over
+    ``round_mm`` so the edge is rounded where the cone meets the relief. Inside, away from
+    the outline, nothing changes.
+
+    Args:
+        height_mm: ``(H, W)`` relief in millimetres, 0 outside the mask.
+        mask: ``(H, W)`` bool.
+        pixel_mm: the size of a pixel, millimetres.
+        angle_deg: the steepest slope at the outline, degrees from the base, in (0, 90).
+        round_mm: the rounding's scale, millimetres.
+    Returns:
+        ``(H, W)`` float64 millimetres, 0 outside the mask, never above ``height_mm``.
+
+    >>> h = np.zeros((1, 12)); h[0, 2:10] = 4.0                       # a 4 mm wall
+    >>> edged = draft_edges(h, h > 0, pixel_mm=1.0, angle_deg=45.0, round_mm=0.01)
+    >>> [round(float(v), 2) for v in edged[0, :6]]
+    [0.0, 0.0, 0.5, 1.5, 2.5, 3.5]
+    """
+    if not 0 < angle_deg < 90:
+        raise ValueError(f"draft angle must be between 0 and 90 degrees, got {angle_deg}")
+    from scipy.ndimage import distance_transform_edt
+
+    height_mm = np.asarray(height_mm, np.float64)
+    mask = np.asarray(mask, bool)
+    # Distance from the outline, the wall standing half a pixel outside the last pixel.
+    distance_mm = (distance_transform_edt(mask) - 0.5) * pixel_mm
+    cone = np.maximum(distance_mm, 0.0) * np.tan(np.radians(angle_deg))
+    k = max(round_mm, 1e-9)
+    low = np.minimum(height_mm, cone)
+    # Smooth minimum: -k log(exp(-a/k) + exp(-b/k)), computed around the smaller of the two;
+    # where the two are more than 12 k apart it is the plain minimum (the difference there is
+    # below 2e-6 k), so the relief away from its outline keeps its heights exactly.
+    apart = np.abs(height_mm - cone) / k
+    soft = low - np.where(apart < 12.0, k * np.log1p(np.exp(-np.minimum(apart, 12.0))), 0.0)
+    return np.minimum(np.clip(np.where(mask, soft, 0.0), 0.0, None), height_mm)

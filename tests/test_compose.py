@@ -1,0 +1,125 @@
+"""The relief's composition (relief.core.compose and its place in relief-predict): frame
+edges, a robust scale, a drafted outline; each option validated before work."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from relief.core.compose import draft_edges, frame_cut, frame_weight, robust_level, sink_frame_edges
+
+ROOT = Path(__file__).resolve().parents[1]
+PREDICT = str(Path(sys.executable).with_name("relief-predict"))
+
+
+def _bust(rows=120, cols=100):
+    """A head and shoulders cut by the bottom edge, its height ramping up to the frame (as an
+    integration with no background below does)."""
+    y, x = np.mgrid[:rows, :cols].astype(float)
+    head = ((x - 50) / 18) ** 2 + ((y - 35) / 22) ** 2 < 1
+    body = (y > 60) & (np.abs(x - 50) < 42 - 0.2 * (120 - y))
+    mask = head | body
+    dome = np.sqrt(np.clip(1 - ((x - 50) / 45) ** 2, 0, 1))
+    height = np.where(mask, 3 * dome + 0.06 * y, 0.0)  # the ramp: higher towards the bottom edge
+    return height, mask
+
+
+def _top_share_at_frame(height, mask, share=0.02):
+    top = mask & (height >= np.percentile(height[mask], 95))
+    band = np.zeros(mask.shape, bool)
+    b = max(1, round(share * max(mask.shape)))
+    band[:b] = band[-b:] = band[:, :b] = band[:, -b:] = True
+    return (top & band).sum() / top.sum()
+
+
+def test_a_person_cut_by_the_frame_does_not_reach_the_top_at_the_frame():
+    height, mask = _bust()
+    assert frame_cut(mask).any()
+    assert _top_share_at_frame(height, mask) > 0.2  # the ramp: the top lies at the bottom edge
+    sunk = sink_frame_edges(height, mask, fade_px=3)
+    assert _top_share_at_frame(sunk, mask) < 0.05
+    assert sunk[-1].max() == 0.0 and (sunk >= 0).all() and (sunk[~mask] == 0).all()
+    # The head, far from the cut, keeps most of its height; the cut chest sinks.
+    head = mask[:60]
+    assert np.median(sunk[:60][head]) > 0.8 * np.median(height[:60][head])
+    assert np.median(sunk[100:][mask[100:]]) < 0.5 * np.median(height[100:][mask[100:]])
+
+
+def test_the_frame_weight_is_smooth_from_the_cut_to_the_outline():
+    _, mask = _bust()
+    weight = frame_weight(mask)
+    assert weight[-1][mask[-1]].max() < 0.05 and weight[20, 50] > 0.95
+    column = weight[62:, 50]
+    assert (np.diff(column) <= 1e-6).all()  # falling steadily towards the cut edge
+    free = np.zeros((30, 30), bool)
+    free[5:25, 5:25] = True
+    assert (frame_weight(free) == free).all() and (sink_frame_edges(free * 2.0, free, fade_px=3) == free * 2.0).all()
+
+
+def test_a_one_pixel_spike_does_not_change_the_scale():
+    y, x = np.mgrid[:100, :100].astype(float)
+    mask = (x - 50) ** 2 + (y - 50) ** 2 < 40 ** 2
+    dome = np.where(mask, np.sqrt(np.clip(1 - ((x - 50) ** 2 + (y - 50) ** 2) / 40 ** 2, 0, 1)), 0.0)
+    spiked = dome.copy()
+    spiked[30, 60] = 40.0
+    plain, with_spike = robust_level(dome, mask), robust_level(spiked, mask)
+    elsewhere = np.ones(mask.shape, bool)
+    elsewhere[30, 60] = False
+    assert np.abs(plain - with_spike)[elsewhere].max() < 0.01
+    assert with_spike.max() <= 1.0
+    # The maximum as the scale (the old way) flattens the dome to a fortieth.
+    assert (spiked / spiked.max())[50, 50] < 0.03
+
+
+def test_the_outline_rises_no_steeper_than_the_draft_angle():
+    wall = np.zeros((60, 80))
+    wall[10:50, 15:65] = 5.0  # a 5 mm block: vertical walls
+    y, x = np.mgrid[:60, :80]
+    wall[10:50, 15:65] += 0.5 * np.sin(x[10:50, 15:65] / 3.0)  # detail on top
+    mask = wall > 0
+    for angle in (30.0, 60.0):
+        edged = draft_edges(wall, mask, pixel_mm=0.5, angle_deg=angle)
+        slope = np.hypot(*np.gradient(edged, 0.5))
+        ring = mask & (np.gradient(mask.astype(float))[0] != 0) | (np.gradient(mask.astype(float))[1] != 0)
+        steepest = np.degrees(np.arctan(slope[ring].max()))
+        assert steepest <= angle + 1.0, (angle, steepest)
+        # Inside, where the cone stands above the relief (at 60 degrees, 13 mm over the 5.5 mm
+        # block), the relief is untouched; at 30 degrees the block is too small for its height.
+        if angle == 60.0:
+            assert np.array_equal(edged[25:35, 35:45], wall[25:35, 35:45])
+        assert (edged <= wall).all() and (edged[~mask] == 0).all()
+
+
+@pytest.mark.parametrize("option, value, words", [
+    ("--frame-fade", "0.9", "--frame-fade"),
+    ("--frame-edges", "float", "--frame-edges"),
+    ("--scale-percentile", "101", "--scale-percentile"),
+    ("--edge-angle", "95", "--edge-angle"),
+])
+def test_every_composition_option_is_validated_before_work(tmp_path, option, value, words):
+    out = tmp_path / "out"
+    result = subprocess.run([PREDICT, str(ROOT / "examples" / "photos" / "grace_hopper.jpg"), "--out", str(out),
+                             option, value], capture_output=True, text=True)
+    assert result.returncode == 2, result.stderr
+    assert words in result.stderr and not out.exists()
+
+
+@pytest.mark.slow
+def test_a_real_bust_cut_by_the_frame_sinks_into_the_base(tmp_path):
+    from relief.io import read_exr
+
+    photo = ROOT / "examples" / "photos" / "grace_hopper.jpg"
+    shares = {}
+    for mode in ("keep", "sink"):
+        out = tmp_path / mode
+        result = subprocess.run([PREDICT, str(photo), "--out", str(out), "--formats", "exr", "--frame-edges", mode],
+                                capture_output=True, text=True)
+        assert result.returncode == 0, result.stderr
+        relief = read_exr(out / "grace_hopper.relief.exr")[0]["Y"]
+        shares[mode] = _top_share_at_frame(relief, relief > 0)
+        report = json.loads((out / "grace_hopper.json").read_text())
+        assert report["composition"]["frame_edges"] == mode and report["composition"]["cut_by_frame"]
+    assert shares["keep"] > 0.1 and shares["sink"] < 0.05, shares
