@@ -143,7 +143,9 @@ def preview(root: Path, out: Path | None, rows: int, every: int, random_photos: 
         if random_photos:
             paths = photo_sheets(root, out / "photos.png", out / "photos-targets.png", count=random_photos, seed=seed)
         elif faces:
-            paths = (face_sheet(root, out / "faces.png", count=faces, seed=seed),)
+            sheet, found = face_sheet(root, out / "faces.png", count=faces, seed=seed)
+            paths = (sheet,)
+            click.echo(f"mediapipe's face detector finds a face in {100 * found:.0f}% of the head-and-shoulders photos")
         else:
             paths = (contact_sheet(root, out / "contact-sheet.png", max_rows=rows, every=every),)
     except (ValueError, ShardError) as error:

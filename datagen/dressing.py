@@ -45,7 +45,8 @@ SHOE_EASE_M = 0.004
 HAIR_BASE_M = 0.003
 BROW_RISE_M = 0.003  # brows, beards and close-cropped hair reach their height this far in from their edge
 BEARD_RISE_M = 0.01
-HEADWEAR_OVER_SKIN_M = 0.016  # headwear over the scalp: the hair proxy's own lift plus a margin
+HEADWEAR_OVER_SKIN_M = 0.016
+HEADWEAR_RIM_M = 0.02  # headwear over the scalp: the hair proxy's own lift plus a margin
 # Hair at least this thick becomes one closed mass (:func:`datagen.garments.hair_mass`).
 MASS_MIN_THICKNESS_M = 0.007
 
@@ -85,7 +86,8 @@ def dress(spec: Person, pose: dict, rest: np.ndarray, posed: np.ndarray, topolog
     if spec.hair.beard_m > 0 and len(beard):
         shell = subdivide(cut_shell(rest, posed, beard))
         rng = np.random.default_rng(spec.hair.seed)
-        offset = spec.hair.beard_m * (1 + 0.3 * wrinkles(shell.rest, rng, wavelength=(0.008, 0.02)))
+        # A little unevenness (at 0.3 and 8-20 mm the beard was a heap of cotton balls).
+        offset = spec.hair.beard_m * (1 + 0.1 * wrinkles(shell.rest, rng, wavelength=(0.005, 0.012)))
         rise = 1.0 - band(boundary_distance(shell, limit=0.05), BEARD_RISE_M)
         add("beard", displaced(shell, np.maximum(offset * rise, 0.0005)), shell.faces)
     for name, (vertices, faces) in _garment_parts(spec, pose, rest, posed, topology).items():
@@ -341,7 +343,11 @@ def _headwear(hair: Hair, rest, posed, topology: Topology, crown, head, rng):
     above = rest[body][:, :, 2].min(axis=1) >= rim_z
     shell = smooth(subdivide(cut_shell(rest, posed, body[on_head & above]), 2))
     lift = HAIR_BASE_M + hair.volume_m * 1.3 + hair.curl_m + HEADWEAR_OVER_SKIN_M  # over the hair it covers
-    offset = np.full(len(shell.rest), lift)
+    # Down to the skin at the rim over the last 2 cm, so the hair comes out from under it
+    # (standing a centimetre above the hair, the rim was a step along the triangles'
+    # staircase in the height target).
+    rise = 1.0 - band(boundary_distance(shell, limit=0.05), HEADWEAR_RIM_M)
+    offset = np.maximum(lift * rise, 0.002)
     if hair.headwear == "beanie":
         offset += 0.004 + 0.0015 * np.sin(2 * np.pi * shell.rest[:, 2] / 0.008)
     pieces = [(displaced(shell, offset), shell.faces)]

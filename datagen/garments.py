@@ -65,9 +65,13 @@ def subdivide(shell: Shell, levels: int = 1) -> Shell:
     return shell
 
 
+OUTLINE_SMOOTHING = 20  # Laplacian iterations along a shell's open edges
+
+
 def smooth(shell: Shell, iterations: int = 4) -> Shell:
     """Taubin smoothing (lambda 0.5, mu -0.53) of the posed positions: rounds a coarse proxy
-    after subdivision without shrinking it; the rest positions (for fold fields) stay."""
+    after subdivision without shrinking it, and straightens its open edges' staircases
+    (:func:`_smooth_outline`); the rest positions (for fold fields) stay."""
     faces = shell.faces
     edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     n = len(shell.posed)
@@ -80,7 +84,31 @@ def smooth(shell: Shell, iterations: int = 4) -> Shell:
     for _ in range(iterations):
         for factor in (0.5, -0.53):
             posed = posed + factor * (adjacency @ posed / np.maximum(degree, 1)[:, None] - posed)
-    return Shell(shell.rest, posed, faces)
+    return Shell(shell.rest, _smooth_outline(posed, faces), faces)
+
+
+def _smooth_outline(posed: np.ndarray, faces: np.ndarray, iterations: int = OUTLINE_SMOOTHING) -> np.ndarray:
+    """The shell's open edges (a neckline, a hairline, a beard's edge) smoothed along
+    themselves: cut along the body's triangles they are staircases, which the height
+    targets would keep as jagged steps. Laplacian smoothing (lambda 0.5) of each boundary
+    loop's vertices over their two neighbours on the loop: teeth of up to about eight edges
+    go, the loop itself draws in by a fraction of an edge; the rest of the shell stays."""
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    unique, counts = np.unique(edges, axis=0, return_counts=True)
+    boundary = unique[counts == 1]
+    if not len(boundary):
+        return posed
+    n = len(posed)
+    adjacency = scipy.sparse.coo_matrix(
+        (np.ones(len(boundary) * 2), (np.r_[boundary[:, 0], boundary[:, 1]], np.r_[boundary[:, 1], boundary[:, 0]])),
+        shape=(n, n)).tocsr()
+    degree = np.asarray(adjacency.sum(axis=1)).ravel()
+    on_loop = degree == 2  # a vertex where two loops touch keeps its place
+    posed = posed.copy()
+    for _ in range(iterations):
+        mean = adjacency @ posed / np.maximum(degree, 1)[:, None]
+        posed[on_loop] += 0.5 * (mean[on_loop] - posed[on_loop])
+    return posed
 
 
 def ring_level(heights: np.ndarray, wanted: float, *, gap: float = 0.01) -> float:

@@ -76,42 +76,52 @@ def photo_sheets(root: str | Path, photos_out: str | Path, targets_out: str | Pa
 
 
 def face_sheet(root: str | Path, out: str | Path, *, count: int = 12, columns: int = 4, seed: int = 0,
-               side: int = 192) -> Path:
-    """Close-ups of ``count`` random head-and-shoulders views' faces: the framed person's
-    head (the top of its mask, a square of 0.4 of its height), each photo beside its shaded
-    height target, enlarged to ``side`` pixels."""
+               side: int = 192) -> tuple[Path, float]:
+    """Close-ups of ``count`` random head-and-shoulders views' faces, each photo beside its
+    shaded height target, enlarged to ``side`` pixels; and the share of all the dataset's
+    head-and-shoulders photos in which mediapipe's face detector (trained on real photos)
+    finds a face, a measure of faces that look like faces.
+
+    The close-up is the detector's face box, doubled; where it finds none, the top of the
+    framed person's mask.
+    """
     from PIL import Image
 
     from relief.core import shade
+    from relief.detectors import Detectors
 
     heads = [s for s in iter_dataset(root) if s.meta.get("camera", {}).get("framing") == "head_shoulders"]
     if not heads:
         raise ValueError(f"{root}: no head-and-shoulders views to show")
+    detectors = Detectors()
+    boxes = [detectors.faces(np.ascontiguousarray(sample.photos[0])) for sample in heads]
+    found = float(np.mean([len(b) > 0 for b in boxes]))
     rng = np.random.default_rng(seed)
     tiles, labels = [], []
     for index in rng.choice(len(heads), size=min(count, len(heads)), replace=False):
-        sample = heads[int(index)]
-        subject = int(sample.meta.get("camera", {}).get("subjects", [0])[0]) + 1
-        person = sample.mask == subject
-        if not person.any():
+        sample, faces = heads[int(index)], boxes[int(index)]
+        rows_n, cols_n = sample.mask.shape
+        if faces:
+            x0, y0, x1, y1 = max(faces, key=lambda b: (b[2] - b[0]) * (b[3] - b[1]))
+            size = int(max(16, 2.0 * max(x1 - x0, y1 - y0)))
+            top, left = int((y0 + y1) / 2 - size / 2), int((x0 + x1) / 2 - size / 2)
+        else:
             person = sample.mask > 0
-        rows, cols = np.nonzero(person)
-        size = max(16, int(0.4 * (rows.max() - rows.min() + 1)))
-        top = max(0, rows.min() - size // 10)
-        centre = int(np.median(cols[rows < top + size]))
-        left = int(np.clip(centre - size // 2, 0, max(0, person.shape[1] - size)))
+            rows, cols = np.nonzero(person)
+            size = max(16, int(0.5 * (rows.max() - rows.min() + 1)))
+            top, left = int(rows.min()), int(np.median(cols) - size / 2)
+        top, left = int(np.clip(top, 0, max(0, rows_n - size))), int(np.clip(left, 0, max(0, cols_n - size)))
         crop = np.s_[top:top + size, left:left + size]
         target = np.where(sample.mask > 0, shade(sample.height_target().astype(np.float64), elevation_deg=40.0), 0.12)
-        photo = sample.photos[int(rng.integers(len(sample.photos)))]
         pair = []
-        for image in (photo[crop], (np.clip(target[crop], 0, 1) * 255).astype(np.uint8)):
+        for image in (sample.photos[0][crop], (np.clip(target[crop], 0, 1) * 255).astype(np.uint8)):
             grown = Image.fromarray(image).resize((side, side), Image.Resampling.BICUBIC)
             pair.append(np.asarray(grown.convert("RGB")))
         tiles.append(np.concatenate(pair, axis=1))
-        labels.append(sample.key)
+        labels.append(sample.key + ("" if faces else " (no face found)"))
     rows_of = [tiles[i:i + columns] for i in range(0, len(tiles), columns)]
     names = [" | ".join(labels[i:i + columns]) for i in range(0, len(labels), columns)]
-    return sheets.contact_sheet(rows_of, names, out)
+    return sheets.contact_sheet(rows_of, names, out), found
 
 
 def _height_image(depth: np.ndarray, mask: np.ndarray) -> np.ndarray:

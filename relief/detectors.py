@@ -107,18 +107,27 @@ class Detectors:
         with third_party_quiet(self.verbose):
             return self._selfie.process(image).segmentation_mask
 
+    def faces(self, work: np.ndarray) -> list[tuple[float, float, float, float]]:
+        """The face detector's boxes ``(x0, y0, x1, y1)`` in pixels of the 8-bit ``(h, w, 3)`` copy."""
+        rows, cols = work.shape[:2]
+        with third_party_quiet(self.verbose):
+            found = self._faces.process(work)
+        boxes = []
+        for detection in found.detections or []:
+            box = detection.location_data.relative_bounding_box
+            x, y = box.xmin * cols, box.ymin * rows
+            boxes.append((x, y, x + box.width * cols, y + box.height * rows))
+        return boxes
+
     def candidates(self, work: np.ndarray) -> list[Candidate]:
         """The regions of the 8-bit ``(h, w, 3)`` working copy to search, whole photo first."""
         rows, cols = work.shape[:2]
         candidates = [Candidate((0, 0, cols, rows), "whole photo")]
-        with third_party_quiet(self.verbose):
-            faces = self._faces.process(work)
-        for detection in faces.detections or []:
-            box = detection.location_data.relative_bounding_box
-            x, y, w, h = box.xmin * cols, box.ymin * rows, box.width * cols, box.height * rows
+        for x0, y0, x1, y1 in self.faces(work):
+            x, y, w, h = x0, y0, x1 - x0, y1 - y0
             # A body below a face: about 3 face widths across and 8 face heights down.
             candidates.append(Candidate(clip_box((x - 1.6 * w, y - 0.8 * h, x + 2.6 * w, y + 8.0 * h), cols, rows),
-                                        "face", face=(x, y, x + w, y + h)))
+                                        "face", face=(x0, y0, x1, y1)))
         for left in (0.0, 0.3, 0.6):
             candidates.append(Candidate(clip_box((left * cols, 0, (left + 0.4) * cols, rows), cols, rows), "window"))
         width, height = cols / TILES[0], rows / TILES[1]

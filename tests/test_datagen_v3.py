@@ -329,3 +329,27 @@ def test_headwear_is_closed_and_beards_rise_from_the_skin(bodies, lights):
     off = skin.query(beard.vertices)[0]
     assert np.median(off[outline]) < 0.0015
     assert off.max() > 0.008
+
+
+def test_a_shells_staircase_outline_is_straightened():
+    from datagen.garments import cut_shell, smooth
+
+    # A flat grid of triangles cut along a staircase of two-cell teeth (as a neckline cut
+    # along a body's triangles is).
+    n = 40
+    y, x = np.mgrid[:n + 1, :n + 1]
+    points = np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], axis=1).astype(float) * 0.01
+    faces = []
+    for i in range(n):
+        for j in range(n):
+            if i < 20 + 2 * ((j // 2) % 2):  # rows below a toothed line
+                a, b, c, d = i * (n + 1) + j, i * (n + 1) + j + 1, (i + 1) * (n + 1) + j, (i + 1) * (n + 1) + j + 1
+                faces += [(a, b, d), (a, d, c)]
+    shell = cut_shell(points, points, np.array(faces))
+    smoothed = smooth(shell)
+    edges = np.sort(np.concatenate([shell.faces[:, [0, 1]], shell.faces[:, [1, 2]], shell.faces[:, [2, 0]]]), axis=1)
+    unique, counts = np.unique(edges, axis=0, return_counts=True)
+    top = np.unique(unique[counts == 1])
+    top = top[(shell.rest[top, 1] > 0.15) & (shell.rest[top, 0] > 0.05) & (shell.rest[top, 0] < 0.35)]
+    before, after = np.ptp(shell.posed[top, 1]), np.ptp(smoothed.posed[top, 1])
+    assert before >= 0.019 and after < 0.3 * before, (before, after)
