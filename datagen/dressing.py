@@ -43,6 +43,8 @@ FEET = ("foot", "toe")
 SKIRT_OFFSET_M = 0.012  # the skirt proxy hangs over the top's hem; further out than the top
 SHOE_EASE_M = 0.004
 HAIR_BASE_M = 0.003
+LASH_GROUPS = ("helper-l-eyelashes-1", "helper-l-eyelashes-2", "helper-r-eyelashes-1", "helper-r-eyelashes-2")
+LASH_LINE_M = 0.0025  # skin this near the lash cards is the lash line
 BROW_RISE_M = 0.003  # brows, beards and close-cropped hair reach their height this far in from their edge
 BEARD_RISE_M = 0.01
 HEADWEAR_OVER_SKIN_M = 0.016
@@ -73,10 +75,24 @@ def dress(spec: Person, pose: dict, rest: np.ndarray, posed: np.ndarray, topolog
             parts.setdefault(name, []).append((np.asarray(vertices, np.float32), np.asarray(faces, np.int32)))
 
     skin_faces, lips, brows, beard = _face_regions(spec.hair, rest, topology)
+    # The lash line: the eyelids' skin along anny's eyelash helpers, coloured like lashes
+    # (colour only; the lash cards themselves would stand out of the depth as spikes).
+    lashes = np.concatenate([topology.groups[g] for g in LASH_GROUPS if g in topology.groups])
+    if len(lashes):
+        from scipy.spatial import cKDTree
+
+        near = cKDTree(rest[np.unique(lashes)]).query(rest[skin_faces].mean(axis=1))[0] < LASH_LINE_M
+        add("lashline", *_compact(posed, skin_faces[near]))
+        skin_faces = skin_faces[~near]
     add("skin", *_compact(posed, skin_faces))
     add("lips", *_compact(posed, lips))
     for name, (vertices, faces) in _eye_parts(rest, posed, topology).items():
         add(name, vertices, faces)
+    # The mouth's inside shows when it opens (recipe v3's expressions): anny's teeth and tongue.
+    for name, groups in (("teeth", ("helper-upper-teeth", "helper-lower-teeth")), ("tongue", ("helper-tongue",))):
+        faces = np.concatenate([topology.groups[g] for g in groups if g in topology.groups])
+        if len(faces):
+            add(name, *_compact(posed, faces))
     # Brows and beards rise from the skin at their edges (no wall for the height target to
     # keep as a step): full height from a few millimetres (brows) or a centimetre (beards) in.
     if len(brows):

@@ -263,6 +263,11 @@ def _sample_materials(rng: np.random.Generator, recipe: Recipe, top: Garment, bo
     # Eyes: the recipe's sclera ("eyes"), an iris of a common colour and a black pupil, glossy.
     parts["iris"] = Material(_rgb(IRIS_COLOURS[int(rng.integers(len(IRIS_COLOURS)))] * rng.uniform(0.8, 1.2)), 0.1)
     parts["pupil"] = Material((0.01, 0.01, 0.012), 0.05)
+    # The mouth's inside and the lash line: fixed colours (no draws, so every recipe keeps
+    # its random sequence); lashes are dark whatever the hair's colour.
+    parts["teeth"] = Material((0.7, 0.66, 0.56), 0.25)
+    parts["tongue"] = Material(_rgb(np.clip(skin_colour * np.array([1.1, 0.55, 0.55]), 0, 1)), 0.35)
+    parts["lashline"] = Material(_rgb(np.minimum(np.array(hair_colour) * 0.5, 0.04) + 0.005), 0.4)
     # Recipe v3's prints draw their numbers last, so that a recipe without them keeps every
     # other draw of v2.
     if recipe.prints is not None and rng.random() < recipe.prints.probability:

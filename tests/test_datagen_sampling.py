@@ -50,7 +50,7 @@ def test_recipe_distributions(recipe, lights):
     # Every part a person may wear has its material decided here, not in the renderer.
     for p in persons:
         assert set(p.materials) == {"skin", "lips", "eyes", "brows", "hair", "beard", "top", "bottom", "shoes",
-                                    "headwear", "held", "iris", "pupil"}
+                                    "headwear", "held", "iris", "pupil", "teeth", "tongue", "lashline"}
         assert -35.0 <= p.yaw_deg <= 35.0
         assert p.bottom.legs != "bare" or p.top.kind == "dress"
         assert p.hair.beard_m == 0 or (p.age_group == "adult" and p.phenotype["gender"] > 0.5)

@@ -184,6 +184,13 @@ def test_eyes_have_an_iris_and_a_pupil_looking_forward(bodies, lights):
     assert pupil[:, 0].min() < sclera[:, 0].mean() < pupil[:, 0].max()
     assert pupil[:, 1].mean() < iris[:, 1].mean() < sclera[:, 1].mean()
     assert len(parts["iris"][1]) > len(parts["pupil"][1]) > 8
+    # The lash line hugs the eyes; the teeth sit behind the lips.
+    assert {"lashline", "teeth", "tongue"} <= set(parts)
+    lash = parts["lashline"][0]
+    middle = sclera[:, 0].mean()
+    eyes = np.stack([sclera[sclera[:, 0] < middle].mean(axis=0), sclera[sclera[:, 0] >= middle].mean(axis=0)])
+    assert np.linalg.norm(lash[:, None] - eyes[None], axis=2).min(axis=1).max() < 0.03
+    assert parts["teeth"][0][:, 1].mean() > parts["lips"][0][:, 1].mean()
 
 
 def test_skin_texture_and_make_up_change_the_photo_but_not_the_target(bodies, lights, tmp_path):
