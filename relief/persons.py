@@ -156,6 +156,12 @@ class PersonSegmenter:
                 next_id += 1
         return added
 
+    def faces(self, rgb: np.ndarray) -> list[tuple[float, float, float, float]]:
+        """The face detector's boxes ``(x0, y0, x1, y1)`` in the photo's pixels
+        (``(H, W, 3)`` float RGB in [0, 1])."""
+        work, factor = detector_copy(rgb, DETECTION_SIDE)
+        return [tuple(v / factor for v in box) for box in self._detectors.faces(work)]
+
     def segment(self, rgb: np.ndarray) -> tuple[np.ndarray, int]:
         """The binary mask of all persons and their count (for callers that want no ids)."""
         labels = self.instances(rgb)

@@ -21,7 +21,7 @@ import numpy as np
 
 from relief import __version__
 from relief.atomic import sha256_of, write_bytes_atomic
-from relief.core.compose import frame_cut, robust_level, sink_frame_edges
+from relief.core.compose import emphasise_faces, frame_cut, robust_level, sink_frame_edges
 from relief.export import ExportOptions, ExportReport, export_relief
 from relief.io import InputError, write_grey_png
 from relief.logs import third_party_quiet
@@ -170,14 +170,18 @@ class PhotoResult:
     composition: dict = field(default_factory=dict)
 
 
-def compose(height: np.ndarray, mask: np.ndarray, config: PredictConfig) -> tuple[np.ndarray, dict]:
+def compose(height: np.ndarray, mask: np.ndarray, config: PredictConfig, faces=()) -> tuple[np.ndarray, dict]:
     """The relief composed as ``config`` says (:mod:`relief.core.compose`): persons cut by the
-    frame sunk into the base, then the heights levelled against a high percentile. Returns
-    the relief (any unit, background 0) and what was done, for the report."""
+    frame sunk into the base, the heads around ``faces`` (boxes in pixels) emphasised, then
+    the heights levelled against a high percentile. Returns the relief (any unit,
+    background 0) and what was done, for the report."""
     record = {"frame_edges": config.frame_edges, "frame_fade": config.frame_fade,
+              "face_emphasis": config.face_emphasis, "faces": len(faces),
               "scale_percentile": config.scale_percentile, "cut_by_frame": bool(frame_cut(mask).any())}
     if config.frame_edges == "sink" and record["cut_by_frame"]:
         height = sink_frame_edges(height, mask, fade_px=config.frame_fade * max(mask.shape))
+    if config.face_emphasis > 0 and len(faces):
+        height = emphasise_faces(height, mask, faces, emphasis=config.face_emphasis)
     if config.scale_percentile > 0:
         height = robust_level(height, mask, percentile=config.scale_percentile)
     return height, record
@@ -257,7 +261,17 @@ class PhotoRunner:
         result.structure_size, result.used_detail = prediction.structure_size, prediction.used_detail
         result.seconds.update(prediction.seconds)
         started = time.perf_counter()
-        relief, result.composition = compose(prediction.height, mask, self.config)
+        # Faces on the persons only (a face on a poster or in a crowd the mask left out is not theirs).
+        faces = []
+        if self.config.face_emphasis > 0:
+            rows, cols = mask.shape
+
+            def on_person(box) -> bool:
+                row, col = np.clip((box[1] + box[3]) / 2, 0, rows - 1), np.clip((box[0] + box[2]) / 2, 0, cols - 1)
+                return bool(mask[int(row), int(col)])
+
+            faces = [box for box in self.segmenter().faces(photo.rgb) if on_person(box)]
+        relief, result.composition = compose(prediction.height, mask, self.config, faces)
         result.seconds["composition"] = time.perf_counter() - started
         return result, relief
 

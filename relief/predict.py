@@ -46,7 +46,7 @@ class PredictConfig:
         mask_dir: a folder of masks kept apart from the photos.
         persons: keep only these person ids of the instance mask (None: everyone).
         mask_only: write the masks and stop (no network runs).
-        frame_edges, frame_fade, scale_percentile: the composition
+        frame_edges, frame_fade, face_emphasis, scale_percentile: the composition
             (:func:`relief.pipeline.compose`).
         device: ``cpu`` or ``cuda``.
         export: the output formats and physical size.
@@ -76,6 +76,9 @@ class PredictConfig:
     frame_fade: float = setting(0.02, kind="float", low=0, high=0.5, label="Fade at the frame",
                                 help="With --frame-edges sink, how far from the border the person fades into the base, "
                                      "as a share of the photo's long side.")
+    face_emphasis: float = setting(0.3, kind="float", low=0, high=3, label="Face emphasis",
+                                   help="Heads get this much more of the depth around each face the face detector "
+                                        "finds (0.3: 30% more at the face's centre); 0: none.")
     scale_percentile: float = setting(99.0, kind="float", low=0, high=100, label="Scale from",
                                       help="The relief's depth is set by this percentile of the persons' heights, the "
                                            "few higher points compressed; 0: by the highest point (one spike then "

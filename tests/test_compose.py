@@ -9,7 +9,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from relief.core.compose import draft_edges, frame_cut, frame_weight, robust_level, sink_frame_edges
+from relief.core.compose import (
+    draft_edges,
+    emphasise_faces,
+    frame_cut,
+    frame_weight,
+    robust_level,
+    sink_frame_edges,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 PREDICT = str(Path(sys.executable).with_name("relief-predict"))
@@ -93,7 +100,19 @@ def test_the_outline_rises_no_steeper_than_the_draft_angle():
         assert (edged <= wall).all() and (edged[~mask] == 0).all()
 
 
+def test_faces_get_a_larger_share_of_the_depth():
+    height, mask = _bust()
+    face = (38.0, 20.0, 62.0, 50.0)  # the head's face box
+    emphasised = robust_level(emphasise_faces(height, mask, [face], emphasis=0.3), mask)
+    plain = robust_level(height, mask)
+    head, chest = np.s_[25:45, 40:60], np.s_[90:110, 30:70]
+    assert np.median(emphasised[head]) > 1.15 * np.median(plain[head])
+    assert np.median(emphasised[chest]) <= 1.01 * np.median(plain[chest])  # the rest about where it was
+    assert np.array_equal(emphasise_faces(height, mask, [face], emphasis=0.0), height)
+
+
 @pytest.mark.parametrize("option, value, words", [
+    ("--face-emphasis", "5", "--face-emphasis"),
     ("--frame-fade", "0.9", "--frame-fade"),
     ("--frame-edges", "float", "--frame-edges"),
     ("--scale-percentile", "101", "--scale-percentile"),

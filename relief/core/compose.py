@@ -11,6 +11,8 @@ to the relief's depth; and the silhouette is a vertical wall no tool or print ma
 - :func:`robust_level`: heights measured against a high percentile of the persons'
   heights, the few above it compressed by the paper's sigmoid S, so that the maximum is no
   longer decided by one point.
+- :func:`emphasise_faces`: heads given a larger share of the depth, around the face
+  detector's boxes.
 - :func:`draft_edges`: the silhouette's wall replaced by a rounded edge that never rises
   steeper than a draft angle from the outline.
 """
@@ -112,6 +114,38 @@ def sink_frame_edges(height: np.ndarray, mask: np.ndarray, *, fade_px: float) ->
         t = np.clip(distance_transform_edt(~cut) / fade_px, 0.0, 1.0)
         relief *= t * t * (3.0 - 2.0 * t)
     return relief
+
+
+def emphasise_faces(height: np.ndarray, mask: np.ndarray, faces, *, emphasis: float) -> np.ndarray:
+    """Heads given a larger share of the depth: the heights multiplied by ``1 + emphasis``
+    at each face's centre, falling smoothly (a Gaussian over the head, 1.1 face widths and
+    1.3 face heights across its radii) to 1 away from it; the face's own relief (nose, eye
+    sockets, mouth) grows with it.
+
+    Args:
+        height: ``(H, W)`` relief >= 0, 0 outside the mask.
+        mask: ``(H, W)`` bool.
+        faces: boxes ``(x0, y0, x1, y1)`` in pixels (the face detector's).
+        emphasis: 0 = none.
+    Returns:
+        ``(H, W)`` float64.
+
+    >>> h = np.ones((40, 40)); m = h > 0
+    >>> out = emphasise_faces(h, m, [(15, 10, 25, 20)], emphasis=0.5)
+    >>> round(float(out[15, 20]), 2), round(float(out[39, 0]), 2)
+    (1.5, 1.0)
+    """
+    height = np.asarray(height, np.float64)
+    if emphasis <= 0 or not len(faces):
+        return height
+    rows, cols = height.shape
+    y, x = np.mgrid[:rows, :cols].astype(np.float64)
+    weight = np.zeros((rows, cols))
+    for x0, y0, x1, y1 in faces:
+        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+        rx, ry = max(1.1 * (x1 - x0), 1.0), max(1.3 * (y1 - y0), 1.0)
+        weight = np.maximum(weight, np.exp(-(((x - cx) / rx) ** 2 + ((y - cy) / ry) ** 2) * 2.0))
+    return np.where(mask, height * (1.0 + emphasis * weight), 0.0)
 
 
 def robust_level(height: np.ndarray, mask: np.ndarray, *, percentile: float = 99.0, knee: float = 0.8) -> np.ndarray:
