@@ -4,7 +4,7 @@ composition (issue 24), as a sheet and as figures.
 Photos: the example portrait (examples/photos/grace_hopper.jpg), scikit-image's astronaut
 and, where Debian's opencv-doc is installed, OpenCV's sample photos of people and frames of
 its pedestrian video (research-only terms: looked at here, never shipped), plus any paths
-given. "Before" is relief-predict with the composition off (``--frame-edges keep
+given. "Before" is relief-predict with the composition off (``--frame-edges keep --face-emphasis 0
 --scale-percentile 0 --edge-angle 0``, the behaviour before issue 24); "after" its defaults.
 
 The sheet (``--out``): per photo and setting, the exported relief lit from the left, the
@@ -138,7 +138,7 @@ def main() -> None:
                         help="only the photos whose licence lets the sheet be published (not OpenCV's)")
     args = parser.parse_args()
     after = PredictConfig()
-    before = replace(after, frame_edges="keep", scale_percentile=0.0,
+    before = replace(after, frame_edges="keep", scale_percentile=0.0, face_emphasis=0.0,
                      export=replace(after.export, edge_angle_deg=0.0))
     runners = {"before": PhotoRunner(before), "after": PhotoRunner(after)}
     runners["after"].networks = runners["before"].networks  # the same networks, loaded once
