@@ -90,6 +90,11 @@ class PredictConfig:
         check(self)
 
 
+# The PredictConfig fields the composition reads (relief.pipeline.compose; the web app
+# passes them to its worker).
+COMPOSITION_SETTINGS = ("frame_edges", "frame_fade", "face_emphasis", "scale_percentile")
+
+
 @dataclass
 class Networks:
     """The loaded SNet (and DNet, if any) with their model descriptions."""

@@ -337,3 +337,25 @@ def test_memory_stays_flat_over_30_jobs():
     finally:
         process.terminate()
         process.wait(timeout=30)
+
+
+def test_the_composition_settings_reach_the_relief_and_a_change_predicts_again(server):
+    url, _ = server
+    job = _until_done(url, _post_photo(url, ROOT / "examples" / "photos" / "grace_hopper.jpg",
+                                       frame_edges="keep", face_emphasis="0.5")["id"])
+    assert job["status"] == "done", job
+    assert job["composition"]["frame_edges"] == "keep" and job["report"]["composition"]["face_emphasis"] == 0.5
+    request = urllib.request.Request(f"{url}/api/jobs/{job['id']}/export", method="POST",
+                                     data=json.dumps({"frame_edges": "sink"}).encode(),
+                                     headers={"Content-Type": "application/json"})
+    urllib.request.urlopen(request)
+    again = _until_done(url, job["id"])
+    composition = again["report"]["composition"]
+    assert composition["frame_edges"] == "sink" and composition["face_emphasis"] == 0.5  # the rest kept
+    assert again["report"]["seconds"]["network"] != job["report"]["seconds"]["network"]  # predicted again
+    bad = urllib.request.Request(f"{url}/api/jobs/{job['id']}/export", method="POST",
+                                 data=json.dumps({"scale_percentile": 200}).encode(),
+                                 headers={"Content-Type": "application/json"})
+    with pytest.raises(urllib.error.HTTPError) as refused:
+        urllib.request.urlopen(bad)
+    assert refused.value.code == 400

@@ -35,7 +35,7 @@ from relief.export import ExportOptions
 from relief.logs import quiet_process
 from relief.masks import MASK_SUFFIX
 from relief.photos import PHOTO_SUFFIXES
-from relief.predict import PredictConfig
+from relief.predict import COMPOSITION_SETTINGS, PredictConfig
 from relief.serve.guard import Guard
 from relief.serve.worker import SERVED_FORMATS, Job, Worker
 from relief.settings import SettingError, describe, from_text, parse, settings
@@ -50,15 +50,20 @@ __all__ = ["SERVED_FORMATS", "create_app", "main"]
 
 
 def request_settings(values: dict, options: ExportOptions | None = None
-                     ) -> tuple[str | None, tuple[int, ...] | None, ExportOptions]:
-    """The style, persons and export options of a request's values (text, as a form sends
-    them), over ``options`` (default: the server's); :class:`SettingError` for a bad one."""
+                     ) -> tuple[PredictConfig, tuple[int, ...] | None, ExportOptions]:
+    """The prediction settings (style, composition), persons and export options of a
+    request's values (text, as a form sends them), over ``options`` (default: the
+    server's); :class:`SettingError` for a bad one."""
     options = parse(ExportOptions, values, options or ExportOptions(formats=SERVED_FORMATS))
     config = parse(PredictConfig, values)
     persons = from_text(PERSONS, values.get("persons"))
     if persons is not None:
         PredictConfig(persons=persons)  # checked as the CLI checks it
-    return config.style, persons, options
+    return config, persons, options
+
+
+def composition_of(config: PredictConfig) -> dict:
+    return {name: getattr(config, name) for name in COMPOSITION_SETTINGS}
 
 
 def safe_name(filename: str) -> str:
@@ -114,7 +119,7 @@ class App:
             return self.error("no photo in the upload; choose a photo file")
         try:
             name = safe_name(upload.filename)
-            style, persons, options = request_settings(dict(form))
+            config, persons, options = request_settings(dict(form))
         except SettingError as problem:
             return self.error(problem.worded(problem.setting.title))
         except ValueError as problem:
@@ -132,7 +137,7 @@ class App:
         if mask_data is not None:
             # Beside the photo under the sidecar name, where the pipeline's mask rule finds it.
             (folder / f"{photo.stem}{MASK_SUFFIX}").write_bytes(mask_data)
-        job = Job(job_id, folder, photo, style, persons, options)
+        job = Job(job_id, folder, photo, config.style, persons, options, composition=composition_of(config))
         self.worker.submit(job)
         return self.answer(job.as_dict(self.worker.position(job_id)), 202)
 
@@ -155,11 +160,16 @@ class App:
             if not isinstance(values, dict):
                 raise ValueError("the settings must be a JSON object")
             job.options = parse(ExportOptions, values, job.options)
+            composition = composition_of(parse(PredictConfig, values, PredictConfig(style=job.style,
+                                                                                    **job.composition)))
         except SettingError as problem:
             return self.error(problem.worded(problem.setting.title))
         except (ValueError, json.JSONDecodeError) as problem:
             return self.error(str(problem))
-        self.worker.submit(job, task="export")
+        # The composition shapes the relief before the export: a change to it predicts again.
+        task = "export" if composition == job.composition else "predict"
+        job.composition = composition
+        self.worker.submit(job, task=task)
         return self.answer(job.as_dict(self.worker.position(job.id)), 202)
 
     async def job_file(self, request):

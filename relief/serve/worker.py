@@ -18,7 +18,7 @@ import queue
 import shutil
 import threading
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from relief.export import ExportOptions
@@ -43,6 +43,7 @@ class Job:
     style: str
     persons: tuple[int, ...] | None
     options: ExportOptions
+    composition: dict = field(default_factory=dict)  # PredictConfig's composition settings
     status: str = "queued"  # queued, running, done, failed
     message: str = ""
     report: dict = field(default_factory=dict)
@@ -65,7 +66,7 @@ class Job:
     def as_dict(self, position: int | None) -> dict:
         return {"id": self.id, "status": self.status, "message": self.message, "queue_position": position,
                 "style": self.style, "persons": list(self.persons or ()), "options": asdict(self.options),
-                "report": self.report,
+                "composition": self.composition, "report": self.report,
                 "files": {kind: f"/api/jobs/{self.id}/files/{name}" for kind, name in self.files().items()}}
 
 
@@ -135,7 +136,7 @@ class Worker:
             try:
                 answer = self._ask({"task": task, "folder": str(job.folder), "photo": str(job.photo),
                                     "style": job.style, "persons": list(job.persons or ()),
-                                    "options": asdict(job.options)})
+                                    "options": asdict(job.options), "composition": job.composition})
             except Exception as error:  # the queue must go on whatever happened to one job
                 answer = {"ok": False, "message": f"{job.photo.name}: the job failed ({type(error).__name__}: "
                                                   f"{error}); try again"}
@@ -214,6 +215,7 @@ def run_job(request: dict, runners: dict, *, verbose: bool = False) -> dict:
         runner = runners[style]
         options = ExportOptions(**{k: tuple(v) if k == "formats" else v for k, v in request["options"].items()})
         if request["task"] == "predict":
+            runner.config = replace(runner.config, **request.get("composition", {}))
             result, relief = runner.relief(photo, folder, persons=tuple(request["persons"]) or None)
             np.save(folder / RELIEF_FILE, relief)
             (folder / ".result.json").write_text(json.dumps(asdict(result), default=str))
