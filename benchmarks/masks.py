@@ -34,7 +34,7 @@ Sets 1 and 2 come from the first 80 shards. (A person network of our own, traine
 later ones and scored here once, lost to the detectors alone: docs/training.md.)
 
     python benchmarks/masks.py [--data DIR] [--scenes 80] [--photos 240] [--crowded 60] [--real 120]
-                               [--seed 0] [--heldout DIR] [--methods new,unrefined,old]
+                               [--seed 0] [--heldout DIR] [--methods new,unrefined,old] [--pose-complexity 1|2]
 """
 
 from __future__ import annotations
@@ -282,6 +282,21 @@ def _up_ids(ids: np.ndarray) -> np.ndarray:
     return np.array(keys, np.uint8)[np.argmax(np.stack(layers), axis=0)]
 
 
+def _use_pose_complexity(complexity: int) -> None:
+    """Every Detectors made from now on runs mediapipe's pose model of this complexity."""
+    import relief.detectors as detectors
+
+    original = detectors.Detectors.__init__
+
+    def init(self, *, verbose: bool = False):
+        original(self, verbose=verbose)
+        mp = detectors.load_mediapipe()
+        self._pose = mp.solutions.pose.Pose(static_image_mode=True, model_complexity=complexity,
+                                            enable_segmentation=True)
+
+    detectors.Detectors.__init__ = init
+
+
 class UnrefinedSegmenter(PersonSegmenter):
     """The detection-first persons without the outline refinement (the detectors' soft
     masks thresholded and upsampled), to measure what the refinement gives."""
@@ -299,12 +314,18 @@ def main() -> None:
     parser.add_argument("--crowded", type=int, default=60)
     parser.add_argument("--real", type=int, default=120, help="photos of rendered persons on real backgrounds")
     parser.add_argument("--methods", default="new,unrefined,old", help="which of new, unrefined, old to run")
+    parser.add_argument("--pose-complexity", type=int, choices=(1, 2), default=1,
+                        help="the pose model of the new method: 1 (full, in mediapipe's wheel) or 2 (heavy: copy "
+                             "pose_landmark_heavy.tflite from the npm package @mediapipe/pose into mediapipe's "
+                             "modules/pose_landmark first)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--scenes", type=int, default=80,
                         help="use the first N shards only, so that a growing dataset gives the same photos")
     parser.add_argument("--heldout", type=Path, default=ROOT / "data" / "v2-heldout",
                         help="a shard folder of other scenes under the validation lights (every view is scored)")
     args = parser.parse_args()
+    if args.pose_complexity != 1:
+        _use_pose_complexity(args.pose_complexity)
     shards = list_shards(args.data)[:args.scenes]
     rendered = rendered_set(shards, args.photos)
     crowded = crowded_set(shards, args.crowded, args.seed)
