@@ -45,10 +45,11 @@ SHOE_EASE_M = 0.004
 HAIR_BASE_M = 0.003
 LASH_GROUPS = ("helper-l-eyelashes-1", "helper-l-eyelashes-2", "helper-r-eyelashes-1", "helper-r-eyelashes-2")
 LASH_LINE_M = 0.0025  # skin this near the lash cards is the lash line
-BROW_RISE_M = 0.003  # brows, beards and close-cropped hair reach their height this far in from their edge
-BEARD_RISE_M = 0.01
-HEADWEAR_OVER_SKIN_M = 0.016
-HEADWEAR_RIM_M = 0.02  # headwear over the scalp: the hair proxy's own lift plus a margin
+# Brows, and beards and close-cropped hair, reach their height this far in from their edge.
+BROW_RISE_M = 0.003
+EDGE_RISE_M = 0.01
+HEADWEAR_OVER_SKIN_M = 0.016  # headwear over the scalp: the hair proxy's own lift plus a margin
+HEADWEAR_RIM_M = 0.02  # headwear comes down to the skin over this much of its rim
 # Hair at least this thick becomes one closed mass (:func:`datagen.garments.hair_mass`).
 MASS_MIN_THICKNESS_M = 0.007
 
@@ -104,7 +105,7 @@ def dress(spec: Person, pose: dict, rest: np.ndarray, posed: np.ndarray, topolog
         rng = np.random.default_rng(spec.hair.seed)
         # A little unevenness (at 0.3 and 8-20 mm the beard was a heap of cotton balls).
         offset = spec.hair.beard_m * (1 + 0.1 * wrinkles(shell.rest, rng, wavelength=(0.005, 0.012)))
-        rise = 1.0 - band(boundary_distance(shell, limit=0.05), BEARD_RISE_M)
+        rise = 1.0 - band(boundary_distance(shell, limit=0.05), EDGE_RISE_M)
         add("beard", displaced(shell, np.maximum(offset * rise, 0.0005)), shell.faces)
     for name, (vertices, faces) in _garment_parts(spec, pose, rest, posed, topology).items():
         add(name, vertices, faces)
@@ -320,7 +321,7 @@ def _hair_mass(hair: Hair, shell: Shell, crown: np.ndarray, topology: Topology, 
                                                                        wavelength=(0.015, 0.04))
         # Rising from the skin at the hairline (the cut follows the body's triangles, whose
         # staircase would otherwise stand as a step in the height target).
-        rise = 1.0 - band(boundary_distance(scalp, limit=0.05), BEARD_RISE_M)
+        rise = 1.0 - band(boundary_distance(scalp, limit=0.05), EDGE_RISE_M)
         return displaced(scalp, np.maximum(offset * rise, 0.0005)), scalp.faces
     eye = (topology.joint(rest, "l-eye") + topology.joint(rest, "r-eye")) / 2
 
