@@ -44,9 +44,24 @@ $(BROWSER):
 		echo "chromium could not be installed: the web app's browser test will be skipped"
 	mkdir -p .cache && touch $(BROWSER)
 
+# The real clients and the cluster the tests drive: PrusaSlicer and admesh (the plaque's
+# solids sliced and checked), Slurm and munge (the build's array job on a one-node cluster),
+# from Debian, installed once where apt-get works (as root); elsewhere those tests are skipped
+# with their reason.
+CLIENTS := .cache/.clients
+$(CLIENTS):
+	{ command -v prusa-slicer && command -v admesh && command -v slurmctld && command -v munged; } >/dev/null || \
+	{ [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null && \
+		{ DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends $(CLIENT_PACKAGES) >/dev/null 2>&1 || \
+		  { apt-get update -q >/dev/null 2>&1 && DEBIAN_FRONTEND=noninteractive apt-get install -y -q \
+		    --no-install-recommends $(CLIENT_PACKAGES) >/dev/null 2>&1; }; }; } || \
+		echo "PrusaSlicer, admesh or Slurm could not be installed: the tests that need them will be skipped"
+	mkdir -p .cache && touch $(CLIENTS)
+CLIENT_PACKAGES := prusa-slicer admesh slurm-wlm munge
+
 # ruff (configured in pyproject.toml) first: style and pyflakes in seconds, then the tests
 # with the package's doctests.
-test: $(STAMP) $(LIGHTS) $(BROWSER)
+test: $(STAMP) $(LIGHTS) $(BROWSER) $(CLIENTS)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/python -m pytest
 

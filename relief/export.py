@@ -16,6 +16,7 @@ from relief.core import scale_relief, shade
 from relief.core.compose import draft_edges
 from relief.io import write_grey_png, write_height_exr, write_height_png16
 from relief.mesh import DEFAULT_MAX_ERROR_MM, MESH_FORMATS, export_mesh, relief_solid, solid_size
+from relief.plaque import HANGS, SHAPES, PlaqueShape, keyhole_depth_mm, make_plaque, thickness_needed_mm
 from relief.settings import SettingError, check, setting, settings
 
 IMAGE_FORMATS = ("exr", "png", "preview")
@@ -25,6 +26,8 @@ MIN_TRIANGLES = 1000
 MAX_TRIANGLES = 50_000_000
 # Physical sizes above this (mm) are taken for a typo.
 MAX_SIZE_MM = 10_000.0
+# Bends tighter than this radius (mm) are taken for a typo: no mug is that thin.
+MIN_BEND_MM = 5.0
 ALL_FORMATS = IMAGE_FORMATS + MESH_FORMATS
 DEFAULT_FORMATS = ("exr", "png", "preview", "stl")
 
@@ -35,7 +38,9 @@ class ExportOptions:
 
     Attributes:
         formats: any of ``exr`` (float32 heights in mm), ``png`` (16-bit heights, 0 to the
-            relief depth), ``preview`` (shaded 8-bit PNG), ``stl``, ``obj``, ``ply``, ``3mf``.
+            relief depth), ``preview`` (shaded 8-bit PNG), ``stl``, ``obj``, ``ply``, ``3mf``
+            (millimetres), ``glb`` (metres, as glTF says). The height maps hold the picture;
+            the meshes the whole plaque.
         long_side_mm / width_mm: the physical size; exactly one is set.
         relief_depth_mm: span of the relief surface.
         base_mm: solid thickness under the relief's lowest point.
@@ -48,6 +53,8 @@ class ExportOptions:
             as fine as the budget allows.
         mesh_error_mm: the adaptive mesh's vertical error bound, mm.
         light_azimuth_deg / light_elevation_deg: preview light, see :func:`relief.core.shade`.
+        shape / corner_mm / frame_mm / frame_height_mm / hang / bend_mm: the plaque
+            (:class:`relief.plaque.PlaqueShape`); the size is the plaque's, frame included.
     """
 
     formats: tuple[str, ...] = setting(DEFAULT_FORMATS, kind="formats", choices=ALL_FORMATS, web=False,
@@ -85,6 +92,22 @@ class ExportOptions:
                                          unit="degrees", low=0, low_open=True, high=90,
                                          help="Preview light height above the picture's plane.")
 
+    shape: str = setting("rectangle", kind="choice", choices=SHAPES, label="Shape",
+                         help="The plaque's outline, the relief cut to it: a circle's diameter is the short side.")
+    corner_mm: float = setting(10.0, kind="float", label="Corner radius", unit="mm", low=0, high=MAX_SIZE_MM,
+                               help="The rounded shape's corner radius.")
+    frame_mm: float = setting(0.0, kind="float", label="Frame", unit="mm", low=0, high=MAX_SIZE_MM,
+                              help="Width of a raised frame along the outline, inside the size; 0 for none.")
+    frame_height_mm: float | None = setting(None, kind="float", label="Frame height", unit="mm", low=0,
+                                            low_open=True, high=MAX_SIZE_MM, optional=True,
+                                            default_text="the relief depth",
+                                            help="The frame's height above the plaque's background.")
+    hang: str = setting("none", kind="choice", choices=HANGS, label="Hanger",
+                        help="In the back: a keyhole slot for a screw head or two holes for pins; none.")
+    bend_mm: float = setting(0.0, kind="float", label="Bend radius", unit="mm", low=-MAX_SIZE_MM, high=MAX_SIZE_MM,
+                             help="Wrap the plaque around a vertical cylinder of this radius: positive for the "
+                                  "relief outwards (a mug), negative for inwards (a lamp shade); 0: flat.")
+
     def __post_init__(self):
         check(self)
         described = {s.name: s for s in settings(self)}
@@ -93,6 +116,38 @@ class ExportOptions:
         if self.mesh_error_mm > self.relief_depth_mm:
             raise SettingError(described["mesh_error_mm"], "must be at most the relief depth "
                                f"({self.relief_depth_mm:g} mm)", self.mesh_error_mm)
+        side = self.long_side_mm if self.long_side_mm is not None else self.width_mm
+        if 2 * self.frame_mm >= side:
+            raise SettingError(described["frame_mm"], f"leaves no picture on a {side:g} mm plaque; give less than "
+                               f"half the size", self.frame_mm)
+        needed = thickness_needed_mm(self.hang)
+        if self.base_mm < needed:
+            why = (f"the screw head's pocket is {keyhole_depth_mm():g} mm deep" if self.hang == "keyhole"
+                   else "the holes need 2 mm")
+            raise SettingError(described["hang"], f"{self.hang} needs a base of at least {needed:g} mm, got "
+                               f"{self.base_mm:g} mm ({why}, with 1 mm above); give a base of {needed:g} mm or "
+                               f"more, or another hanger")
+        if self.bend_mm != 0 and abs(self.bend_mm) < MIN_BEND_MM:
+            raise SettingError(described["bend_mm"], f"must be 0 (flat) or at least {MIN_BEND_MM:g} mm either way",
+                               self.bend_mm)
+        thickness = max(self.base_mm + self.relief_depth_mm, self.frame_top_above_back)
+        if self.bend_mm < 0 and -self.bend_mm <= thickness:
+            raise SettingError(described["bend_mm"], f"is a concave bend tighter than the plaque is thick "
+                               f"({thickness:g} mm); give a radius beyond -{thickness:g}", self.bend_mm)
+
+    @property
+    def frame_top_above_back(self) -> float:
+        """The frame's top above the plaque's back, mm (0 without a frame)."""
+        if self.frame_mm == 0:
+            return 0.0
+        background = self.base_mm + (self.relief_depth_mm if self.polarity == "engrave" else 0.0)
+        return background + (self.frame_height_mm if self.frame_height_mm is not None else self.relief_depth_mm)
+
+    def plaque(self) -> PlaqueShape:
+        """The plaque's parts as :func:`relief.plaque.make_plaque` takes them."""
+        return PlaqueShape(shape=self.shape, corner_mm=self.corner_mm, frame_mm=self.frame_mm,
+                           frame_top_mm=self.frame_top_above_back, hang=self.hang, hang_depth_mm=self.base_mm,
+                           bend_mm=self.bend_mm, tolerance_mm=self.mesh_error_mm)
 
 
 @dataclass
@@ -127,11 +182,16 @@ def export_relief(relief: np.ndarray, out_dir: str | Path, stem: str, options: E
     atomically.
     """
     out_dir = Path(out_dir)
-    size = solid_size(relief.shape, long_side_mm=options.long_side_mm, width_mm=options.width_mm,
+    # The picture fills the plaque less its frame on every side.
+    frame = options.frame_mm
+    long_side = None if options.long_side_mm is None else options.long_side_mm - 2 * frame
+    width = None if options.width_mm is None else options.width_mm - 2 * frame
+    size = solid_size(relief.shape, long_side_mm=long_side, width_mm=width,
                       relief_depth_mm=options.relief_depth_mm, base_mm=options.base_mm)
-    report = ExportReport(width_mm=_micron(size.width_mm), height_mm=_micron(size.height_mm),
+    plaque_width, plaque_height = size.width_mm + 2 * frame, size.height_mm + 2 * frame
+    report = ExportReport(width_mm=_micron(plaque_width), height_mm=_micron(plaque_height),
                           relief_depth_mm=_micron(size.relief_depth_mm), base_mm=_micron(size.base_mm),
-                          thickness_mm=_micron(size.relief_depth_mm + size.base_mm))
+                          thickness_mm=_micron(max(size.relief_depth_mm + size.base_mm, options.frame_top_above_back)))
     scaled = scale_relief(relief, options.relief_depth_mm)
     pixel_mm = size.width_mm / (relief.shape[1] - 1)
     if options.edge_angle_deg > 0:
@@ -159,9 +219,10 @@ def export_relief(relief: np.ndarray, out_dir: str | Path, stem: str, options: E
         started = time.perf_counter()
         mesh = relief_solid(scaled, size, engrave=options.polarity == "engrave", max_triangles=options.max_triangles,
                             method=options.mesh_method, max_error_mm=options.mesh_error_mm)
+        error = mesh.metadata["max_error_mm"]
+        mesh = make_plaque(mesh, plaque_width, plaque_height, options.plaque())
         report.triangles = int(len(mesh.faces))
         report.mesh_method = options.mesh_method if options.max_triangles is not None else "full grid"
-        error = mesh.metadata["max_error_mm"]
         report.mesh_max_error_mm = None if error is None else _micron(error)
         extent = mesh.bounds[1] - mesh.bounds[0]
         report.width_mm, report.height_mm, report.thickness_mm = (_micron(v) for v in extent)

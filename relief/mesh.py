@@ -14,7 +14,7 @@ import trimesh
 
 from relief.core.resample import shrink_area
 
-MESH_FORMATS = ("stl", "obj", "ply", "3mf")
+MESH_FORMATS = ("stl", "obj", "ply", "3mf", "glb")
 
 
 @dataclass(frozen=True)
@@ -124,13 +124,25 @@ def relief_solid(relief: np.ndarray, size: SolidSize, *, engrave: bool = False,
 
 
 def export_mesh(mesh: trimesh.Trimesh, file_type: str) -> bytes:
-    """The mesh as file bytes: binary STL, OBJ, binary PLY or 3MF (millimetres)."""
+    """The mesh as file bytes: binary STL, OBJ, binary PLY or 3MF in millimetres, or GLB
+    (binary glTF 2.0 with vertex normals) in metres, the unit the glTF specification
+    fixes, so that Blender and three.js show the true size."""
     if file_type not in MESH_FORMATS:
         raise ValueError(f"unknown mesh format {file_type!r}; choose from {', '.join(MESH_FORMATS)}")
     if file_type == "ply":
         return mesh.export(file_type="ply", encoding="binary")
     if file_type == "3mf":
         return _threemf(mesh)
+    if file_type == "stl":
+        # Binary STL stores float32 vertices with a normal per facet: normals worked out from
+        # the float32 vertices agree with the file's own triangles (checkers such as admesh
+        # recompute them), where those of the float64 mesh can differ on thin slivers.
+        stored = np.asarray(mesh.vertices, dtype=np.float32).astype(np.float64)
+        return trimesh.Trimesh(vertices=stored, faces=mesh.faces, process=False).export(file_type="stl")
+    if file_type == "glb":
+        # The same shared vertices as the STL (the body stays watertight), scaled to metres.
+        metres = trimesh.Trimesh(vertices=np.asarray(mesh.vertices) * 1e-3, faces=mesh.faces, process=False)
+        return trimesh.Scene(metres).export(file_type="glb", include_normals=True)
     data = mesh.export(file_type=file_type)
     return data.encode() if isinstance(data, str) else data
 

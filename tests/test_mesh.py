@@ -1,6 +1,7 @@
 """Relief solids are watertight, sized in millimetres, within budget, and export in every format."""
 
 import io
+import json
 
 import numpy as np
 import pytest
@@ -56,10 +57,37 @@ def test_every_format_round_trips_through_trimesh(file_type):
     size = solid_size(relief.shape, long_side_mm=80.0, relief_depth_mm=3.0, base_mm=2.0)
     mesh = relief_solid(relief, size, max_triangles=800)
     loaded = trimesh.load(io.BytesIO(export_mesh(mesh, file_type)), file_type=file_type, force="mesh")
+    if file_type == "glb":
+        loaded.apply_scale(1000.0)  # glTF is in metres
     loaded.merge_vertices()
     assert loaded.is_watertight
     assert loaded.bounds == pytest.approx(mesh.bounds, abs=1e-4)
     assert abs(loaded.volume - mesh.volume) < 1e-3 * mesh.volume
+
+
+@pytest.mark.parametrize("file_type", ["glb", "obj"])
+def test_glb_and_obj_hold_the_stl_vertices_to_a_micron(file_type):
+    relief = _bumps(30, 40)
+    size = solid_size(relief.shape, long_side_mm=80.0, relief_depth_mm=3.0, base_mm=2.0)
+    mesh = relief_solid(relief, size, max_triangles=800)
+    stl = trimesh.load(io.BytesIO(export_mesh(mesh, "stl")), file_type="stl", force="mesh")
+    other = trimesh.load(io.BytesIO(export_mesh(mesh, file_type)), file_type=file_type, force="mesh")
+    scale = 1000.0 if file_type == "glb" else 1.0  # the GLB's metres
+    ours = np.unique(np.round(np.asarray(other.vertices) * scale, 3), axis=0)
+    theirs = np.unique(np.round(np.asarray(stl.vertices), 3), axis=0)
+    assert ours.shape == theirs.shape == (len(mesh.vertices), 3)
+    assert np.abs(ours - theirs).max() < 1e-3
+    assert np.abs(other.extents * scale - stl.extents).max() < 1e-3
+    if file_type == "glb":
+        # The normals travel in the file (three.js shades with them): the JSON chunk's
+        # primitive names a NORMAL accessor of one unit vector per vertex.
+        data = export_mesh(mesh, "glb")
+        length = int.from_bytes(data[12:16], "little")
+        gltf = json.loads(data[20:20 + length])
+        primitive = gltf["meshes"][0]["primitives"][0]
+        normals = gltf["accessors"][primitive["attributes"]["NORMAL"]]
+        assert normals["count"] == len(mesh.vertices) and normals["type"] == "VEC3"
+        assert gltf["asset"]["version"] == "2.0"
 
 
 def test_bad_sizes_are_refused():
