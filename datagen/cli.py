@@ -80,7 +80,9 @@ def build(
     except ValueError as error:
         raise click.ClickException(str(error)) from None
     summary = {"built": len(report.built), "skipped": report.skipped, "already_done": len(report.already_done)}
-    write_report(out, "datagen-build", {"config": config.as_dict(), **summary, "built_scenes": report.built})
+    # One report per worker: the workers of a split build share the folder.
+    name = "datagen-build" if shard_count == 1 else f"datagen-build-{shard_index}-of-{shard_count}"
+    write_report(out, name, {"config": config.as_dict(), **summary, "built_scenes": report.built})
     click.echo(json.dumps(summary), err=True)
     sys.exit(0)
 
@@ -102,7 +104,13 @@ def fetch_lights():
 
 @main.command()
 @click.argument("root", type=click.Path(exists=True, file_okay=False, path_type=Path))
-def verify(root: Path):
+@click.option("--manifest", "write_merged", is_flag=True,
+              help="Also write ROOT/dataset-manifest.json: every scene, its shard and its content checksum "
+                   "(the merge step after a build split over workers).")
+@click.option("--scenes", type=click.IntRange(min=1),
+              help="The build's scene count: scenes 0..N-1 neither built nor skipped are listed as missing "
+                   "(and fail) [default: up to the highest found].")
+def verify(root: Path, write_merged: bool, scenes: int | None):
     """Check every shard under ROOT against its index; list bad members; exit 1 on any."""
     report = verify_dataset(root)
     bad = {shard: problems for shard, problems in report.items() if problems}
@@ -112,7 +120,22 @@ def verify(root: Path):
     if not report:
         fail(f"{root}: no shards found; build a dataset with `datagen build --out {root}`")
     click.echo(f"{len(report) - len(bad)} of {len(report)} shard(s) sound", err=True)
-    sys.exit(1 if bad or not report else 0)
+    missing = []
+    if (write_merged or scenes) and report and not bad:
+        from datagen.merge import merged_manifest, write_manifest
+
+        if write_merged:
+            path, manifest = write_manifest(root, scenes)
+            click.echo(f"{path}: {manifest['built']} scene(s) built, {len(manifest['skipped'])} skipped, "
+                       f"{len(manifest['missing'])} missing", err=True)
+        else:
+            manifest = merged_manifest(root, scenes)
+        missing = manifest["missing"]
+        if missing:
+            shown = ", ".join(map(str, missing[:10])) + (" ..." if len(missing) > 10 else "")
+            fail(f"{root}: scene(s) {shown} neither built nor skipped; resume the build (same command) "
+                 "before training on it")
+    sys.exit(1 if bad or not report or missing else 0)
 
 
 @main.command()
