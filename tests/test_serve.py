@@ -96,6 +96,48 @@ def test_a_photo_becomes_a_relief_in_3d(server, browser, tmp_path):
     print(f"upload to 3D view: {seconds:.2f} s")
 
 
+def test_style_and_settings_change_on_the_shown_photo_without_a_new_upload(server, browser):
+    import zipfile
+
+    from selenium.webdriver.common.by import By
+
+    from browser import open_page, upload_and_wait
+
+    url, _ = server
+    open_page(browser, url)
+    assert upload_and_wait(browser, PHOTO) == "done"
+    queue = len(browser.find_elements(By.CSS_SELECTOR, "#queue li"))
+    job_id = browser.execute_script("return document.body.dataset.shown")
+    before = json.loads(urllib.request.urlopen(f"{url}/api/jobs/{job_id}").read())
+    # A new style and a plaque setting, chosen in the form and applied to the shown photo.
+    browser.execute_script("""
+        for (const [id, value] of [["style", "l1"], ["shape", "oval"], ["frame_mm", "4"]]) {
+          const control = document.getElementById(id);
+          control.value = value;
+          control.dispatchEvent(new Event("change", {bubbles: true}));
+        }
+        delete document.body.dataset.shown;""")
+    browser.find_element(By.ID, "reexport").click()
+    _wait(browser, lambda d: d.execute_script("return document.body.dataset.shown") == job_id)
+    after = json.loads(urllib.request.urlopen(f"{url}/api/jobs/{job_id}").read())
+    assert after["style"] == "l1" and after["options"]["shape"] == "oval" and after["options"]["frame_mm"] == 4
+    assert after["report"]["seconds"]["network"] != before["report"]["seconds"]["network"]  # the new style ran
+    assert len(browser.find_elements(By.CSS_SELECTOR, "#queue li")) == queue  # no new upload
+    # The settings are in the page's address: opening it again fills the form with them.
+    address = browser.current_url
+    assert "style=l1" in address and "shape=oval" in address and "frame_mm=4" in address
+    browser.get(address)
+    _wait(browser, lambda d: d.execute_script("const s = document.getElementById('shape'); return s && s.value")
+          == "oval")
+    assert browser.execute_script("return document.getElementById('style').value") == "l1"
+    # Every file in one zip, the meshes among them.
+    with zipfile.ZipFile(io.BytesIO(urllib.request.urlopen(url + after["files"]["zip"]).read())) as package:
+        names = set(package.namelist())
+    stem = PHOTO.stem
+    assert {f"{stem}.stl", f"{stem}.3mf", f"{stem}.obj", f"{stem}.glb", f"{stem}.json", f"{stem}.relief.exr",
+            PHOTO.name} <= names
+
+
 def test_a_corrupt_upload_shows_its_message_and_the_server_goes_on(server, browser, tmp_path):
     url, process = server
     broken = tmp_path / "broken.jpg"

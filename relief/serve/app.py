@@ -46,6 +46,8 @@ MAX_UPLOAD_BYTES = 64 * 1024 * 1024
 PERSONS = next(s for s in settings(PredictConfig) if s.name == "persons")
 # Temporary folders are named for their server's process, so that a later server knows a dead one's.
 TEMP_PREFIX = "relief-serve-"
+# A form carries the photo, a mask, the persons and each setting once; a few spare.
+MAX_FIELDS = len(describe(PredictConfig)) + len(describe(ExportOptions)) + 8
 __all__ = ["SERVED_FORMATS", "create_app", "main"]
 
 
@@ -113,7 +115,7 @@ class App:
             return self.error(f"the upload is {length / 1e6:.0f} MB, more than {self.max_upload_bytes / 1e6:.0f} MB; "
                               "send a smaller photo", 413)
         # The guard counts the bytes as they stream in, whatever Content-Length said.
-        form = await request.form(max_files=2, max_fields=20, max_part_size=self.max_upload_bytes)
+        form = await request.form(max_files=2, max_fields=MAX_FIELDS, max_part_size=self.max_upload_bytes)
         upload = form.get("photo")
         if upload is None or not hasattr(upload, "read"):
             return self.error("no photo in the upload; choose a photo file")
@@ -159,18 +161,32 @@ class App:
             values = await request.json()
             if not isinstance(values, dict):
                 raise ValueError("the settings must be a JSON object")
-            job.options = parse(ExportOptions, values, job.options)
-            composition = composition_of(parse(PredictConfig, values, PredictConfig(style=job.style,
-                                                                                    **job.composition)))
+            options = parse(ExportOptions, values, job.options)
+            config = parse(PredictConfig, values, PredictConfig(style=job.style, **job.composition))
         except SettingError as problem:
             return self.error(problem.worded(problem.setting.title))
         except (ValueError, json.JSONDecodeError) as problem:
             return self.error(str(problem))
-        # The composition shapes the relief before the export: a change to it predicts again.
-        task = "export" if composition == job.composition else "predict"
-        job.composition = composition
+        # The style picks the network and the composition shapes the relief before the export:
+        # a change to either predicts again; any other setting only exports the kept relief again.
+        composition = composition_of(config)
+        task = "export" if composition == job.composition and config.style == job.style else "predict"
+        job.options, job.composition, job.style = options, composition, config.style
         self.worker.submit(job, task=task)
         return self.answer(job.as_dict(self.worker.position(job.id)), 202)
+
+    async def job_zip(self, request):
+        """Every file the job wrote (photo, masks, report, height maps, meshes) in one zip."""
+        from starlette.concurrency import run_in_threadpool
+        from starlette.responses import Response
+
+        job = self.worker.jobs.get(request.path_params["job"])
+        if job is None or job.status != "done":
+            return self.error("no such finished job", 404)
+        name = f"{job.photo.stem}-relief.zip"
+        data = await run_in_threadpool(job.zip_bytes)
+        return Response(data, media_type="application/zip",
+                        headers={"Content-Disposition": f'attachment; filename="{name}"'})
 
     async def job_file(self, request):
         from starlette.responses import FileResponse
@@ -197,6 +213,7 @@ def create_app(root: Path, *, verbose: bool = False, host: str = "127.0.0.1",
         Route("/api/jobs/{job}", app.show_job),
         Route("/api/jobs/{job}/export", app.export_job, methods=["POST"]),
         Route("/api/jobs/{job}/files/{name}", app.job_file),
+        Route("/api/jobs/{job}/zip", app.job_zip),
         Mount("/static", StaticFiles(directory=STATIC), name="static"),
     ]
     @contextlib.asynccontextmanager

@@ -24,7 +24,7 @@ from pathlib import Path
 from relief.export import ExportOptions
 
 # The files a job gives the page; every file a job writes is one of these.
-SERVED_FORMATS = ("exr", "png", "preview", "stl", "3mf")
+SERVED_FORMATS = ("exr", "png", "preview", "stl", "3mf", "obj", "glb")
 RELIEF_FILE = ".relief.npy"  # hidden: never served
 JOB_LIFETIME_S = 4 * 3600.0
 MAX_JOBS = 200
@@ -63,11 +63,25 @@ class Job:
         files.update({kind: Path(path).name for kind, path in (export.get("files") or {}).items()})
         return files
 
+    def zip_bytes(self) -> bytes:
+        """The job's files (:meth:`files`) in one zip, in their own names."""
+        import io
+        import zipfile
+
+        buffer = io.BytesIO()
+        # Level 1: meshes and images are poorly compressible, and the user waits for it.
+        with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as package:
+            for name in sorted(set(self.files().values())):
+                if (self.folder / name).is_file():
+                    package.write(self.folder / name, name)
+        return buffer.getvalue()
+
     def as_dict(self, position: int | None) -> dict:
         return {"id": self.id, "status": self.status, "message": self.message, "queue_position": position,
                 "style": self.style, "persons": list(self.persons or ()), "options": asdict(self.options),
                 "composition": self.composition, "report": self.report,
-                "files": {kind: f"/api/jobs/{self.id}/files/{name}" for kind, name in self.files().items()}}
+                "files": {**{kind: f"/api/jobs/{self.id}/files/{name}" for kind, name in self.files().items()},
+                          **({"zip": f"/api/jobs/{self.id}/zip"} if self.status == "done" else {})}}
 
 
 class Worker:

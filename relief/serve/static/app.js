@@ -1,6 +1,6 @@
 // The relief-serve page: upload photos, follow their jobs, show mask, relief and mesh in 3D.
 import * as THREE from "three";
-import { STLLoader } from "three/addons/loaders/STLLoader.js";
+import { GLTFLoader } from "three/addons/loaders/GLTFLoader.js";
 import { OrbitControls } from "three/addons/controls/OrbitControls.js";
 
 const $ = (id) => document.getElementById(id);
@@ -52,8 +52,12 @@ animate();
 $("light").addEventListener("input", placeLight);
 
 async function showMesh(url) {
+  // The job's GLB: binary glTF with normals, in metres as glTF says; shown in millimetres.
   const data = await (await fetch(url)).arrayBuffer();
-  const geometry = new STLLoader().parse(data);
+  const gltf = await new GLTFLoader().parseAsync(data, "");
+  let geometry = null;
+  gltf.scene.traverse((node) => { if (node.isMesh && !geometry) geometry = node.geometry; });
+  geometry.scale(1000, 1000, 1000);
   geometry.computeBoundingBox();
   if (mesh) { scene.remove(mesh); mesh.geometry.dispose(); }
   mesh = new THREE.Mesh(geometry, new THREE.MeshStandardMaterial({ color: 0xd8d0c0, roughness: 0.75, metalness: 0.0 }));
@@ -65,7 +69,7 @@ async function showMesh(url) {
   camera.position.set(centre.x, centre.y - 0.35 * size.y, centre.z + 1.6 * Math.max(size.x, size.y));
   camera.lookAt(centre);
   placeLight();
-  document.body.dataset.meshTriangles = String(geometry.attributes.position.count / 3);
+  document.body.dataset.meshTriangles = String((geometry.index ? geometry.index.count : geometry.attributes.position.count) / 3);
 }
 
 // ---- settings ------------------------------------------------------------------------
@@ -98,6 +102,33 @@ async function loadDefaults() {
   $("setting-fields").replaceChildren(...fields);
   const light = defaults.settings.find((s) => s.name === "light_azimuth_deg");
   if (light) $("light").value = light.default;
+  fromAddress();
+  $("setting-fields").addEventListener("change", toAddress);
+}
+
+// ---- the settings in the page's address ----------------------------------------------
+// Every setting that differs from its default is in the address (?shape=oval&frame_mm=5),
+// so that a link or a bookmark opens the page with the same settings.
+function toAddress() {
+  const params = new URLSearchParams();
+  for (const setting of defaults.settings) {
+    const control = $(setting.name);
+    if (control && control.value !== String(setting.default ?? "")) params.set(setting.name, control.value);
+  }
+  const query = params.toString();
+  history.replaceState(null, "", query ? `?${query}` : location.pathname);
+}
+
+function fromAddress() {
+  const params = new URLSearchParams(location.search);
+  for (const setting of defaults.settings) {
+    const control = $(setting.name);
+    if (!control || !params.has(setting.name)) continue;
+    const value = params.get(setting.name);
+    // A choice the server does not offer is left at its default (a link from another version).
+    if (control.tagName === "SELECT" && ![...control.options].some((o) => o.value === value)) continue;
+    control.value = value;
+  }
 }
 
 // The current value of every setting in the form, as text (the server checks them).
@@ -115,11 +146,17 @@ async function upload(file, persons, mask) {
   if (persons) form.append("persons", persons);
   for (const [key, value] of Object.entries(formSettings())) form.append(key, value);
   const response = await fetch("/api/jobs", { method: "POST", body: form });
-  const body = await response.json();
+  const body = await answerOf(response);
   if (!response.ok) { showError(`${file.name}: ${body.error}`); return; }
   jobs.push({ id: body.id, name: mask ? `${file.name} (own mask)` : file.name, file });
   renderQueue();
   if (!current) select(body.id);
+}
+
+// The server's JSON answer, or its text as the error of one that is not JSON (a proxy's page).
+async function answerOf(response) {
+  const text = await response.text();
+  try { return JSON.parse(text); } catch { return { error: text.slice(0, 300) || `HTTP ${response.status}` }; }
 }
 
 function showError(text) {
@@ -166,14 +203,15 @@ async function poll(id) {
   $("preview").src = job.files.preview + stamp;
   $("persons").textContent = `${job.report.persons_found} (kept ${job.report.persons_kept.join(", ")})`;
   renderPersons(job);
-  $("downloads").replaceChildren(...["stl", "3mf", "exr", "png", "json"].filter((k) => job.files[k]).map((kind) => {
+  $("downloads").replaceChildren(...["stl", "3mf", "obj", "glb", "exr", "png", "json", "zip"].filter((k) => job.files[k]).map((kind) => {
     const link = document.createElement("a");
-    link.href = job.files[kind]; link.textContent = kind.toUpperCase(); link.download = "";
+    link.href = job.files[kind]; link.textContent = kind === "zip" ? "all files (ZIP)" : kind.toUpperCase();
+    link.download = "";
     link.id = `download-${kind}`;
     return link;
   }));
   $("reexport").disabled = false;
-  await showMesh(job.files.stl + stamp);
+  await showMesh(job.files.glb + stamp);
   // Two frames later the mesh is on the canvas.
   await new Promise((done) => requestAnimationFrame(() => requestAnimationFrame(done)));
   document.body.dataset.shown = id;
@@ -210,7 +248,7 @@ $("reexport").onclick = async () => {
   if (!current) return;
   const response = await fetch(`/api/jobs/${current}/export`, {
     method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(formSettings()) });
-  const body = await response.json();
+  const body = await answerOf(response);
   if (!response.ok) { showError(body.error); return; }
   poll(current);
 };
