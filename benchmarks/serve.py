@@ -3,7 +3,9 @@
 Starts ``relief-serve`` on 127.0.0.1 and drives its page in headless chromium (Debian's
 chromium and chromium-driver): a warm-up photo first (the networks and the mask models load
 on the first one), then examples/photos/grace_hopper.jpg resized to 1024 px on its long side,
-three times; the median time from choosing the file to the mesh on the canvas. Beside it, in
+three times; the median time from choosing the file to the mesh on the canvas, as the page
+itself measures it (its performance marks; the driver polls slowly, so as not to take the
+CPU the relief needs). Beside it, in
 the same run, relief-predict's own time for that photo in the same process family
 (``relief.pipeline.PhotoRunner.run`` with the server's formats) as the reference.
 
@@ -30,7 +32,7 @@ def main() -> None:
     from relief.predict import PredictConfig
     from relief.serve.app import SERVED_FORMATS
 
-    from browser import headless_chromium, open_page, start_server, upload_and_wait
+    from browser import headless_chromium, open_page, page_seconds, start_server, upload_and_wait
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -46,11 +48,10 @@ def main() -> None:
             times = []
             for index, path in enumerate(photos):
                 open_page(browser, url)
-                started = time.perf_counter()
                 if upload_and_wait(browser, path) != "done":
                     raise RuntimeError(f"{path}: the page reports a failure")
                 if index:  # the first one is the warm-up
-                    times.append(time.perf_counter() - started)
+                    times.append(page_seconds(browser))
         finally:
             browser.quit()
             server.terminate()
@@ -63,7 +64,7 @@ def main() -> None:
             cli.append(time.perf_counter() - started)
     page, reference = sorted(times)[1], sorted(cli)[1]
     print(f"1024 px photo (873x1024), upload to 3D view in the page: {page:.2f} s (median of 3 after a warm-up); "
-          f"relief-predict's work on it with the same formats (exr, png, preview, stl, 3mf): {reference:.2f} s; "
+          f"relief-predict's work on it with the same formats ({', '.join(SERVED_FORMATS)}): {reference:.2f} s; "
           f"ratio {page / reference:.2f}")
 
 

@@ -95,6 +95,14 @@ def upload_and_wait(browser, photo: Path, *, timeout_s: float = 300.0) -> str:
 
     browser.execute_script("delete document.body.dataset.shown; delete document.body.dataset.status")
     browser.find_element(By.ID, "file").send_keys(str(photo))
-    WebDriverWait(browser, timeout_s, poll_frequency=0.05).until(
+    # A slow poll: each one is a round trip through chromedriver, CPU the relief worker needs.
+    WebDriverWait(browser, timeout_s, poll_frequency=0.25).until(
         lambda d: d.execute_script("return document.body.dataset.shown || document.body.dataset.status == 'failed'"))
     return browser.execute_script("return document.body.dataset.status")
+
+
+def page_seconds(browser) -> float:
+    """The page's own time from the last file chosen to its mesh shown (its performance marks)."""
+    return browser.execute_script("""
+        const at = (name) => performance.getEntriesByName(name).at(-1).startTime;
+        return (at("shown") - at("chosen")) / 1000;""")

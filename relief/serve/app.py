@@ -19,6 +19,7 @@ or SIGTERM) and, if a server was killed, when the next one starts.
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import json
 import os
@@ -26,6 +27,7 @@ import re
 import shutil
 import signal
 import tempfile
+import time
 import uuid
 from pathlib import Path
 
@@ -144,9 +146,18 @@ class App:
         return self.answer(job.as_dict(self.worker.position(job_id)), 202)
 
     async def show_job(self, request):
+        """The job; with ``?wait=S`` (at most 10 s) the answer waits until the job has finished
+        or S seconds have passed, so that a page learns of the end at once without polling fast."""
         job = self.worker.jobs.get(request.path_params["job"])
         if job is None:
             return self.error("no such job", 404)
+        try:
+            wait = min(max(float(request.query_params.get("wait", 0)), 0.0), 10.0)
+        except ValueError:
+            return self.error("wait must be a number of seconds")
+        deadline = time.monotonic() + wait
+        while job.status not in ("done", "failed") and time.monotonic() < deadline:
+            await asyncio.sleep(0.02)
         return self.answer(job.as_dict(self.worker.position(job.id)))
 
     async def export_job(self, request):

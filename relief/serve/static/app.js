@@ -42,14 +42,21 @@ function resize() {
   }
 }
 
-function animate() {
-  resize();
-  controls.update();
-  renderer.render(scene, camera);
-  requestAnimationFrame(animate);
+// Drawn on demand (a moved camera or light, a new mesh, a resized window), not every frame:
+// a page left open costs no CPU, and the relief worker beside it keeps the machine's cores.
+let drawQueued = false;
+function draw() {
+  if (drawQueued) return;
+  drawQueued = true;
+  requestAnimationFrame(() => {
+    drawQueued = false;
+    resize();
+    renderer.render(scene, camera);
+  });
 }
-animate();
-$("light").addEventListener("input", placeLight);
+controls.addEventListener("change", draw);
+window.addEventListener("resize", draw);
+$("light").addEventListener("input", () => { placeLight(); draw(); });
 
 async function showMesh(url) {
   // The job's GLB: binary glTF with normals, in metres as glTF says; shown in millimetres.
@@ -68,7 +75,9 @@ async function showMesh(url) {
   camera.up.set(0, 1, 0);
   camera.position.set(centre.x, centre.y - 0.35 * size.y, centre.z + 1.6 * Math.max(size.x, size.y));
   camera.lookAt(centre);
+  controls.update();
   placeLight();
+  draw();
   document.body.dataset.meshTriangles = String((geometry.index ? geometry.index.count : geometry.attributes.position.count) / 3);
 }
 
@@ -184,14 +193,16 @@ function select(id) {
 let shownVersion = "";
 async function poll(id) {
   if (id !== current) return;
-  const job = await (await fetch(`/api/jobs/${id}`)).json();
+  // wait=5: the server answers as soon as the job has finished (or after 5 s), so the page
+  // learns of it at once without asking many times a second.
+  const job = await (await fetch(`/api/jobs/${id}?wait=5`)).json();
   $("result").hidden = false;
   const waiting = job.status === "queued" ? `waiting (${job.queue_position} in the queue)` : job.status;
   $("status").textContent = `${jobs.find((j) => j.id === id)?.name ?? ""}: ${waiting}`;
   document.body.dataset.status = job.status;
   $("status").classList.toggle("busy", job.status === "queued" || job.status === "running");
   $("message").textContent = job.status === "failed" ? job.message : "";
-  if (job.status === "queued" || job.status === "running") { setTimeout(() => poll(id), 400); return; }
+  if (job.status === "queued" || job.status === "running") { setTimeout(() => poll(id), 50); return; }
   if (job.status !== "done") return;
   const version = JSON.stringify(job.report.export);
   if (version === shownVersion) return;
@@ -215,6 +226,7 @@ async function poll(id) {
   // Two frames later the mesh is on the canvas.
   await new Promise((done) => requestAnimationFrame(() => requestAnimationFrame(done)));
   document.body.dataset.shown = id;
+  performance.mark("shown");
 }
 
 function renderPersons(job) {
@@ -261,6 +273,6 @@ drop.addEventListener("drop", (event) => {
   event.preventDefault(); drop.classList.remove("over");
   for (const file of event.dataTransfer.files) upload(file);
 });
-$("file").addEventListener("change", () => { for (const file of $("file").files) upload(file); $("file").value = ""; });
+$("file").addEventListener("change", () => { performance.mark("chosen"); for (const file of $("file").files) upload(file); $("file").value = ""; });
 
 loadDefaults();
