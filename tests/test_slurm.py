@@ -177,3 +177,23 @@ def test_a_task_killed_mid_scene_resumes_when_requeued(cluster, single_process, 
     events = [json.loads(line) for line in (out / "build-log.jsonl").read_text().splitlines()]
     done = [e["scene"] for e in events if e["event"] == "scene_done"]
     assert sorted(done) == [0, 1, 2] and len(done) == 3
+
+
+def test_the_training_job_runs_torchrun_under_srun(cluster, tmp_path):
+    from synthetic_shards import make_training_shards
+
+    data = make_training_shards(tmp_path / "shards", scenes=6, views=8, size=32)
+    run = tmp_path / "run"
+    env = {**cluster, "P2R_REPO": str(ROOT), "P2R_DATA": str(data), "P2R_RUN": str(run), "P2R_PROCS_PER_NODE": "2",
+           "P2R_PORT": str(_free_ports(1)[0]), "P2R_VENV": str(Path(sys.executable).parent.parent)}
+    job = subprocess.run(
+        ["sbatch", "--parsable", "--nodes=1", "--cpus-per-task=2", "--mem=3G", f"--chdir={tmp_path}",
+         "--export=ALL", str(ROOT / "deploy" / "slurm" / "train.sbatch"),
+         "--snet", "tiny", "--dnet", "tiny", "--crop", "32", "--batch-size", "4", "--workers", "1",
+         "--stages", "snet-l2", "--epochs", "1", "--no-progress"],
+        env=env, capture_output=True, text=True, check=True).stdout.strip()
+    _wait(cluster, job)
+    log = (tmp_path / f"p2r-train-{job}.log").read_text()
+    weights = run / "models" / "snet-l2.safetensors"
+    assert weights.exists(), log[-3000:]
+    assert json.loads((run / "config.json").read_text())  # the run is resumable where it ran
