@@ -136,17 +136,20 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "images" / "real-photos.png")
     parser.add_argument("--shippable", action="store_true",
                         help="only the photos whose licence lets the sheet be published (not OpenCV's)")
+    parser.add_argument("--faces", action="store_true",
+                        help="before: without the face canvas's depth (--face-depth 0), the rest as after")
     args = parser.parse_args()
     after = PredictConfig()
-    before = replace(after, frame_edges="keep", scale_percentile=0.0, face_emphasis=0.0,
-                     export=replace(after.export, edge_angle_deg=0.0))
+    before = replace(after, face_depth=0.0) if args.faces else replace(
+        after, frame_edges="keep", scale_percentile=0.0, face_emphasis=0.0, face_depth=0.0,
+        export=replace(after.export, edge_angle_deg=0.0))
     runners = {"before": PhotoRunner(before), "after": PhotoRunner(after)}
     runners["after"].networks = runners["before"].networks  # the same networks, loaded once
     rows, labels = [], []
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)
         photos = real_photos(folder, args.photos, opencv=not args.shippable)
-        faces_of = {}
+        faces_of, canvas_of = {}, {}
         for photo in photos:
             for name, runner in runners.items():
                 out = folder / name
@@ -158,19 +161,54 @@ def main() -> None:
                 pixel_mm = result.export.width_mm / (heights.shape[1] - 1)
                 if photo not in faces_of:
                     faces_of[photo] = _faces(runner, photo)
+                    canvas_of[photo] = _canvas(runners["after"], photo, faces_of[photo])
                 f = figures(heights, pixel_mm, faces_of[photo])
+                f.update(face_figures(heights, pixel_mm, faces_of[photo], canvas_of[photo]))
                 print(f"{photo.name}, {name}: top at frame {100 * f['top_at_frame']:.1f}% (goal < 5%), heads "
                       f"{f['heads']} of the 95th percentile (goal >= 0.5), roughness {f['roughness']:.3f} "
                       f"(goal <= 1.08), steepest outline {f['steepest_outline_deg']:.0f} degrees (goal <= "
-                      f"{after.export.edge_angle_deg:.0f})")
+                      f"{after.export.edge_angle_deg:.0f}); faces meshed {f['faces_meshed']}, slope in face boxes "
+                      f"{f['face_slope_deg']} degrees, correlation with the face canvas {f['canvas_correlation']}")
                 rows.append([_fit(raking(heights, pixel_mm, a)) for a in (180.0, 0.0, 90.0)]
                             + [_fit(oblique(heights, pixel_mm))])
                 labels.append(f"{photo.name}, {name}: top at frame {100 * f['top_at_frame']:.0f}%, heads "
                               f"{f['heads']}, roughness {f['roughness']:.2f}, steepest "
-                              f"{f['steepest_outline_deg']:.0f} deg")
+                              f"{f['steepest_outline_deg']:.0f} deg, face slope {f['face_slope_deg']}, "
+                              f"canvas corr. {f['canvas_correlation']}")
     contact_sheet(rows, labels, args.out, cell=(VIEW_SIDE, VIEW_SIDE),
                   columns=["light from the left", "from the right", "from the top", "oblique"])
     print(args.out)
+
+
+def face_figures(heights_mm: np.ndarray, pixel_mm: float, faces: list, canvas) -> dict:
+    """Figures without ground truth on the faces: the mean slope (degrees) inside each face
+    box on a person, and the correlation of the relief's heights with the face canvas's
+    depth where the canvas has a face (both high-passed over a tenth of the face, so that the
+    head's dome does not count: the nose, eye sockets and mouth do)."""
+    from scipy.ndimage import gaussian_filter
+
+    mask = heights_mm > 0
+    gy, gx = np.gradient(heights_mm, pixel_mm)
+    slope = np.degrees(np.arctan(np.hypot(gx, gy)))
+    slopes, correlations = [], []
+    for x0, y0, x1, y1 in faces:
+        box = np.zeros(mask.shape, bool)
+        box[max(0, int(y0)):int(y1), max(0, int(x0)):int(x1)] = True
+        if (box & mask).sum() > 0.3 * box.sum():
+            slopes.append(round(float(slope[box & mask].mean()), 1))
+            region = box & canvas.covered & mask
+            if region.sum() > 50:
+                sigma = 0.1 * max(x1 - x0, y1 - y0)
+                ours = heights_mm - gaussian_filter(heights_mm, sigma)
+                theirs = canvas.depth - gaussian_filter(canvas.depth, sigma)
+                correlations.append(round(float(np.corrcoef(ours[region], theirs[region])[0, 1]), 2))
+    return {"faces_meshed": int(sum(canvas.found)), "face_slope_deg": slopes, "canvas_correlation": correlations}
+
+
+def _canvas(runner: PhotoRunner, photo: Path, faces: list):
+    from relief.photos import read_photo
+
+    return runner.mesher().canvas(read_photo(photo).rgb, faces)
 
 
 def _faces(runner: PhotoRunner, photo: Path) -> list:

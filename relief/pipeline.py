@@ -21,7 +21,7 @@ import numpy as np
 
 from relief import __version__
 from relief.atomic import sha256_of, write_bytes_atomic
-from relief.core.compose import emphasise_faces, frame_cut, robust_level, sink_frame_edges
+from relief.core.compose import add_face_depth, emphasise_faces, frame_cut, robust_level, sink_frame_edges
 from relief.export import ExportOptions, ExportReport, export_relief
 from relief.io import InputError, write_grey_png
 from relief.logs import third_party_quiet
@@ -170,18 +170,24 @@ class PhotoResult:
     composition: dict = field(default_factory=dict)
 
 
-def compose(height: np.ndarray, mask: np.ndarray, config: PredictConfig, faces=()) -> tuple[np.ndarray, dict]:
+def compose(height: np.ndarray, mask: np.ndarray, config: PredictConfig, faces=(), canvas=None
+            ) -> tuple[np.ndarray, dict]:
     """The relief composed as ``config`` says (:mod:`relief.core.compose`): persons cut by the
-    frame sunk into the base, the heads around ``faces`` (boxes in pixels) emphasised, then
-    the heights levelled against a high percentile. Returns the relief (any unit,
-    background 0) and what was done, for the report."""
+    frame sunk into the base, the heads around ``faces`` (boxes in pixels) emphasised, the
+    face canvas's depth (:class:`relief.canvas.FaceCanvas`, if given) added, then the heights
+    levelled against a high percentile. Returns the relief (any unit, background 0) and what
+    was done, for the report."""
     record = {"frame_edges": config.frame_edges, "frame_fade": config.frame_fade,
-              "face_emphasis": config.face_emphasis, "faces": len(faces),
+              "face_emphasis": config.face_emphasis, "face_depth": config.face_depth, "faces": len(faces),
+              "faces_meshed": 0 if canvas is None else int(sum(canvas.found)),
               "scale_percentile": config.scale_percentile, "cut_by_frame": bool(frame_cut(mask).any())}
     if config.frame_edges == "sink" and record["cut_by_frame"]:
         height = sink_frame_edges(height, mask, fade_px=config.frame_fade * max(mask.shape))
     if config.face_emphasis > 0 and len(faces):
         height = emphasise_faces(height, mask, faces, emphasis=config.face_emphasis)
+    if config.face_depth > 0 and canvas is not None and record["faces_meshed"]:
+        side = float(np.median([max(x1 - x0, y1 - y0) for x0, y0, x1, y1 in faces]))
+        height = add_face_depth(height, mask, canvas.depth, canvas.covered, amount=config.face_depth, face_px=side)
     if config.scale_percentile > 0:
         height = robust_level(height, mask, percentile=config.scale_percentile)
     return height, record
@@ -200,6 +206,16 @@ class PhotoRunner:
         self.networks = None if config.mask_only else load_networks(
             style=config.style, model=config.model, detail_model=config.detail_model, device=config.device)
         self._segmenter = None
+        self._mesher = None
+
+    def mesher(self):
+        """The face mesh for the face canvas (:mod:`relief.canvas`), loaded on first need."""
+        if self._mesher is None:
+            from relief.canvas import FaceMesher
+
+            with third_party_quiet(self.verbose):
+                self._mesher = FaceMesher()
+        return self._mesher
 
     @property
     def model_id(self) -> dict | None:
@@ -262,8 +278,8 @@ class PhotoRunner:
         result.seconds.update(prediction.seconds)
         started = time.perf_counter()
         # Faces on the persons only (a face on a poster or in a crowd the mask left out is not theirs).
-        faces = []
-        if self.config.face_emphasis > 0:
+        faces, canvas = [], None
+        if self.config.face_emphasis > 0 or self.config.face_depth > 0:
             rows, cols = mask.shape
 
             def on_person(box) -> bool:
@@ -271,7 +287,10 @@ class PhotoRunner:
                 return bool(mask[int(row), int(col)])
 
             faces = [box for box in self.segmenter().faces(photo.rgb) if on_person(box)]
-        relief, result.composition = compose(prediction.height, mask, self.config, faces)
+            if self.config.face_depth > 0 and faces:
+                with third_party_quiet(self.verbose):
+                    canvas = self.mesher().canvas(photo.rgb, faces)
+        relief, result.composition = compose(prediction.height, mask, self.config, faces, canvas)
         result.seconds["composition"] = time.perf_counter() - started
         return result, relief
 

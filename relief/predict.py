@@ -46,7 +46,7 @@ class PredictConfig:
         mask_dir: a folder of masks kept apart from the photos.
         persons: keep only these person ids of the instance mask (None: everyone).
         mask_only: write the masks and stop (no network runs).
-        frame_edges, frame_fade, face_emphasis, scale_percentile: the composition
+        frame_edges, frame_fade, face_emphasis, face_depth, scale_percentile: the composition
             (:func:`relief.pipeline.compose`).
         device: ``cpu`` or ``cuda``.
         export: the output formats and physical size.
@@ -79,6 +79,10 @@ class PredictConfig:
     face_emphasis: float = setting(0.3, kind="float", low=0, high=3, label="Face emphasis",
                                    help="Heads get this much more of the depth around each face the face detector "
                                         "finds (0.3: 30% more at the face's centre); 0: none.")
+    face_depth: float = setting(0.6, kind="float", low=0, high=3, label="Face depth",
+                                help="Each face's own depth (nose, eye sockets, lips, chin), from a face mesh fitted "
+                                     "to the photo, added to the relief: its highest point this share of the "
+                                     "relief's depth; 0: none.")
     scale_percentile: float = setting(99.0, kind="float", low=0, high=100, label="Scale from",
                                       help="The relief's depth is set by this percentile of the persons' heights, the "
                                            "few higher points compressed; 0: by the highest point (one spike then "
@@ -92,7 +96,7 @@ class PredictConfig:
 
 # The PredictConfig fields the composition reads (relief.pipeline.compose; the web app
 # passes them to its worker).
-COMPOSITION_SETTINGS = ("frame_edges", "frame_fade", "face_emphasis", "scale_percentile")
+COMPOSITION_SETTINGS = ("frame_edges", "frame_fade", "face_emphasis", "face_depth", "scale_percentile")
 
 
 @dataclass

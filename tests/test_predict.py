@@ -201,7 +201,7 @@ def test_the_shipped_models_relief_is_unchanged(tmp_path):
     result = CliRunner().invoke(
         predict,
         [str(SHIPPED / "three-persons.png"), "--out", str(tmp_path), "--formats", "exr", "--frame-edges", "keep",
-         "--scale-percentile", "0", "--edge-angle", "0"],
+         "--scale-percentile", "0", "--edge-angle", "0", "--face-emphasis", "0", "--face-depth", "0"],
         catch_exceptions=False,
     )
     assert result.exit_code == 0, result.output

@@ -148,6 +148,54 @@ def emphasise_faces(height: np.ndarray, mask: np.ndarray, faces, *, emphasis: fl
     return np.where(mask, height * (1.0 + emphasis * weight), 0.0)
 
 
+def add_face_depth(height: np.ndarray, mask: np.ndarray, face_depth: np.ndarray, covered: np.ndarray, *,
+                   amount: float, face_px: float) -> np.ndarray:
+    """The face canvas's depth added to the relief where it covers a person: its nose, eye
+    sockets, lips and chin on the head the network made.
+
+    The canvas (0 at each face's outline) is smoothed over 2% of a face side (its facets)
+    and faded in over 15% of a face side from the outline, then scaled so that its highest
+    point adds ``amount`` times the persons' 99th-percentile height.
+
+    Args:
+        height: ``(H, W)`` relief >= 0, 0 outside the mask.
+        mask: ``(H, W)`` bool.
+        face_depth: ``(H, W)`` the canvas's nearness (any unit, 0 outside ``covered``).
+        covered: ``(H, W)`` bool, where the canvas has a face.
+        amount: 0 = none.
+        face_px: a typical face side, pixels (the face boxes' median).
+    Returns:
+        ``(H, W)`` float64, 0 outside the mask.
+
+    >>> h = np.ones((40, 40)); m = h > 0
+    >>> yy, xx = np.mgrid[:40, :40]; c = (yy - 20) ** 2 + (xx - 20) ** 2 < 100
+    >>> d = np.where(c, 10.0 - np.sqrt((yy - 20) ** 2 + (xx - 20) ** 2), 0.0)
+    >>> out = add_face_depth(h, m, d, c, amount=0.5, face_px=20)
+    >>> round(float(out[20, 20]), 2) > 1.3, float(out[0, 0])
+    (True, 1.0)
+    """
+    from scipy import ndimage
+
+    height = np.asarray(height, np.float64)
+    inside = covered & mask
+    if amount <= 0 or not inside.any():
+        return height
+    depth = np.where(inside, np.asarray(face_depth, np.float64), 0.0)
+    sigma = max(0.02 * face_px, 0.5)
+    # A normalised blur: the smoothing inside the face is not pulled down by the zeros outside.
+    weight = ndimage.gaussian_filter(inside.astype(np.float64), sigma)
+    smooth = ndimage.gaussian_filter(depth, sigma) / np.maximum(weight, 1e-6)
+    fade = np.clip(ndimage.distance_transform_edt(inside) / max(0.15 * face_px, 1.0), 0.0, 1.0)
+    fade = fade * fade * (3 - 2 * fade)
+    added = np.where(inside, smooth * fade, 0.0)
+    top = float(added.max())
+    if top <= 0:
+        return height
+    scale = amount * float(np.percentile(height[mask], 99)) / top
+    # Below the outline's surface (eye sockets can be) the relief may sink, never below the base.
+    return np.where(mask, np.maximum(height + scale * added, 0.0), 0.0)
+
+
 def robust_level(height: np.ndarray, mask: np.ndarray, *, percentile: float = 99.0, knee: float = 0.8) -> np.ndarray:
     """Heights in units of a high percentile of the persons' heights, spikes compressed.
 

@@ -1,0 +1,115 @@
+"""The face canvas: mediapipe's face mesh on real photos, rasterised to a face depth, and its
+depth added to the relief (the composition's --face-depth)."""
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from relief.canvas import FaceCanvas, FaceMesher, face_triangles
+from relief.core.compose import add_face_depth
+from relief.photos import read_photo
+
+ROOT = Path(__file__).resolve().parents[1]
+PORTRAIT = ROOT / "examples" / "photos" / "grace_hopper.jpg"
+NOSE_TIP = 1  # mediapipe's face mesh landmark on the tip of the nose
+
+
+@pytest.fixture(scope="module")
+def mesher():
+    pytest.importorskip("mediapipe")
+    return FaceMesher()
+
+
+@pytest.fixture(scope="module")
+def portrait():
+    from relief.persons import PersonSegmenter
+
+    rgb = read_photo(PORTRAIT).rgb
+    return rgb, PersonSegmenter().faces(rgb)
+
+
+def test_the_topology_is_the_canonical_face_mesh():
+    triangles = face_triangles()
+    assert triangles.shape == (898, 3) and triangles.min() == 0 and triangles.max() == 467
+    # A closed-up surface: every edge is shared by at most two triangles.
+    edges = np.sort(np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    assert counts.max() == 2
+
+
+def test_the_portrait_face_has_its_nose_nearest_and_its_outline_at_zero(mesher, portrait):
+    rgb, boxes = portrait
+    assert len(boxes) == 1
+    canvas = mesher.canvas(rgb, boxes)
+    assert canvas.found == [True]
+    points = canvas.landmarks[0]
+    x0, y0, x1, y1 = boxes[0]
+    # The mesh lies on the detector's face, and the nose tip is the nearest landmark but few.
+    assert x0 - 10 < points[NOSE_TIP, 0] < x1 + 10 and y0 - 10 < points[NOSE_TIP, 1] < y1 + 10
+    assert points[NOSE_TIP, 2] >= np.percentile(points[:, 2], 98)
+    # The depth is measured from the outline: about 0 along it, and covers about the face box.
+    assert np.abs(points[mesher.outline, 2]).mean() < 0.05 * points[:, 2].max()
+    area = (x1 - x0) * (y1 - y0)
+    assert 0.6 * area < canvas.covered.sum() < 2.5 * area
+    row, col = int(round(points[NOSE_TIP, 1])), int(round(points[NOSE_TIP, 0]))
+    assert canvas.depth[row, col] >= np.percentile(canvas.depth[canvas.covered], 95)
+    assert (canvas.depth[~canvas.covered] == 0).all()
+
+
+def test_a_box_without_a_face_is_flagged_and_leaves_the_canvas_empty(mesher, portrait):
+    rgb, boxes = portrait
+    rows, cols = rgb.shape[:2]
+    background = (0, rows - 120, 100, rows - 20)  # the portrait's lower left corner: a uniform
+    canvas = mesher.canvas(rgb, [background])
+    assert canvas.found == [False] and not canvas.covered.any() and not canvas.depth.any()
+    both = mesher.canvas(rgb, [background, boxes[0]])
+    assert both.found == [False, True] and both.covered.any()
+
+
+def test_face_depth_raises_the_face_relief_and_zero_changes_nothing(mesher, portrait, tmp_path):
+    from relief.pipeline import PhotoRunner
+    from relief.predict import PredictConfig
+
+    runner = PhotoRunner(PredictConfig())
+    _, with_face = runner.relief(PORTRAIT, tmp_path)
+    assert _.composition["faces_meshed"] == 1
+    runner.config = replace(runner.config, face_depth=0.0)
+    result, without = runner.relief(PORTRAIT, tmp_path)
+    assert result.composition["faces_meshed"] == 0
+    rgb, boxes = portrait
+    canvas = mesher.canvas(rgb, boxes)
+    # The relief follows the face mesh more closely with it: high-passed, the two correlate.
+    from scipy.ndimage import gaussian_filter
+
+    sigma = 0.1 * (boxes[0][2] - boxes[0][0])
+    region = canvas.covered & (without > 0)
+
+    def correlation(height):
+        ours = height - gaussian_filter(height, sigma)
+        theirs = canvas.depth - gaussian_filter(canvas.depth, sigma)
+        return np.corrcoef(ours[region], theirs[region])[0, 1]
+
+    assert correlation(with_face) > correlation(without) + 0.05
+    # Away from the face nothing changed but the scale.
+    far = without > 0
+    far[: int(boxes[0][3]) + 60] = False
+    ratio = with_face[far] / without[far]
+    assert np.ptp(ratio) < 0.05 * ratio.mean()
+
+
+def test_add_face_depth_is_zero_outside_the_mask_and_never_below_the_base():
+    height = np.zeros((50, 50))
+    mask = np.zeros((50, 50), bool)
+    mask[5:45, 5:45] = True
+    height[mask] = 1.0
+    yy, xx = np.mgrid[:50, :50]
+    covered = (yy - 25) ** 2 + (xx - 25) ** 2 < 15 ** 2
+    depth = np.where(covered, -5.0 + 0.4 * xx, 0.0)  # a deep socket on one side
+    out = add_face_depth(height, mask, depth, covered, amount=2.0, face_px=30)
+    assert (out[~mask] == 0).all() and (out >= 0).all()
+    assert out[25, 38] > 1.0 and not np.array_equal(out, height)
+    assert np.array_equal(add_face_depth(height, mask, depth, covered, amount=0.0, face_px=30), height)
+    empty = FaceCanvas(np.zeros((50, 50), np.float32), np.zeros((50, 50), bool), [False])
+    assert np.array_equal(add_face_depth(height, mask, empty.depth, empty.covered, amount=1.0, face_px=30), height)
