@@ -92,6 +92,34 @@ class FaceMesher:
         return np.column_stack([left + points[:, 0] * size - 0.5, top + points[:, 1] * size - 0.5,
                                 -points[:, 2] * size])
 
+    def _rasterise(self, points: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+        """The face's depth and coverage in the photo: rasterised over the face's bounding box
+        at most :data:`RASTER_SIDE` pixels across, then resized to the photo's pixels
+        (linear; the depth is piecewise linear and is smoothed afterwards anyway)."""
+        from scipy import ndimage
+
+        rows, cols = shape
+        x0, y0 = np.floor(points[:, :2].min(axis=0)).astype(int)
+        x1, y1 = np.ceil(points[:, :2].max(axis=0)).astype(int)
+        x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, cols - 1), min(y1, rows - 1)
+        depth, covered = np.zeros(shape, np.float32), np.zeros(shape, bool)
+        if x1 <= x0 or y1 <= y0:
+            return depth, covered
+        width, height = x1 - x0 + 1, y1 - y0 + 1
+        step = max(width, height) / RASTER_SIDE if max(width, height) > RASTER_SIDE else 1.0
+        small = (int(np.ceil(height / step)) + 1, int(np.ceil(width / step)) + 1)
+        local = np.column_stack([(points[:, 0] - x0) / step, (points[:, 1] - y0) / step, points[:, 2]])
+        patch, patch_covered = rasterise_depth(local, self.triangles, small)
+        if step > 1.0:
+            # Sample the small patch at every photo pixel of the box (linear, edge-clamped).
+            yy, xx = np.mgrid[0:height, 0:width].astype(np.float64) / step
+            patch = ndimage.map_coordinates(patch, [yy, xx], order=1, mode="nearest").astype(np.float32)
+            patch_covered = ndimage.map_coordinates(patch_covered.astype(np.float32), [yy, xx], order=1,
+                                                    mode="nearest") > 0.5
+        depth[y0:y1 + 1, x0:x1 + 1] = np.where(patch_covered, patch, 0.0)
+        covered[y0:y1 + 1, x0:x1 + 1] = patch_covered
+        return depth, covered
+
     def canvas(self, rgb: np.ndarray, boxes) -> FaceCanvas:
         """:func:`face_canvas` with this mesher."""
         rows, cols = rgb.shape[:2]
@@ -105,12 +133,15 @@ class FaceMesher:
                 continue
             points = relative_to_outline(points, self.outline)
             landmarks.append(points)
-            face_depth, face_covered = rasterise_depth(points, self.triangles, (rows, cols))
+            face_depth, face_covered = self._rasterise(points, (rows, cols))
             # Where two faces overlap, the nearer one.
             nearer = face_covered & (~covered | (face_depth > depth))
             depth[nearer], covered[nearer] = face_depth[nearer], True
         depth = np.where(covered, np.maximum(depth, 0.0), 0.0).astype(np.float32)
         return FaceCanvas(depth, covered, found, landmarks)
+
+
+RASTER_SIDE = 128  # a face is rasterised at most this many pixels across, then resized
 
 
 def relative_to_outline(points: np.ndarray, outline: np.ndarray) -> np.ndarray:

@@ -34,12 +34,14 @@ def rasterise_depth(vertices: np.ndarray, triangles: np.ndarray, shape: tuple[in
     corners = vertices[triangles]  # (T, 3, 3)
     low = np.clip(np.floor(corners[:, :, :2].min(axis=1)).astype(np.int64), 0, [cols - 1, rows - 1])
     high = np.clip(np.ceil(corners[:, :, :2].max(axis=1)).astype(np.int64), 0, [cols - 1, rows - 1])
-    for (x0, y0), (x1, y1), tri in zip(low, high, corners):
+    # One pixel grid, sliced per triangle (a grid per triangle costs more than the triangle).
+    grid_y, grid_x = np.mgrid[:rows, :cols].astype(np.float64)
+    for (x0, y0), (x1, y1), tri in zip(low.tolist(), high.tolist(), corners.tolist()):
         (ax, ay, az), (bx, by, bz), (cx, cy, cz) = tri
         area = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
         if abs(area) < 1e-12:
             continue
-        y, x = np.mgrid[y0:y1 + 1, x0:x1 + 1].astype(np.float64)
+        y, x = grid_y[y0:y1 + 1, x0:x1 + 1], grid_x[y0:y1 + 1, x0:x1 + 1]
         # Barycentric weights; a small tolerance so that pixels on a shared edge are covered.
         wa = ((bx - x) * (cy - y) - (by - y) * (cx - x)) / area
         wb = ((cx - x) * (ay - y) - (cy - y) * (ax - x)) / area
@@ -47,8 +49,7 @@ def rasterise_depth(vertices: np.ndarray, triangles: np.ndarray, shape: tuple[in
         inside = (wa >= -1e-9) & (wb >= -1e-9) & (wc >= -1e-9)
         if not inside.any():
             continue
-        z = wa * az + wb * bz + wc * cz
         patch = depth[y0:y1 + 1, x0:x1 + 1]
-        np.maximum(patch, np.where(inside, z, -np.inf), out=patch)
+        np.maximum(patch, np.where(inside, wa * az + wb * bz + wc * cz, -np.inf), out=patch)
     covered = np.isfinite(depth)
     return np.where(covered, depth, 0.0).astype(np.float32), covered
