@@ -107,7 +107,7 @@ class FaceMesher:
             return depth, covered
         width, height = x1 - x0 + 1, y1 - y0 + 1
         step = max(width, height) / RASTER_SIDE if max(width, height) > RASTER_SIDE else 1.0
-        small = (int(np.ceil(height / step)) + 1, int(np.ceil(width / step)) + 1)
+        small = (height, width) if step == 1.0 else (int(np.ceil(height / step)) + 1, int(np.ceil(width / step)) + 1)
         local = np.column_stack([(points[:, 0] - x0) / step, (points[:, 1] - y0) / step, points[:, 2]])
         patch, patch_covered = rasterise_depth(local, self.triangles, small)
         if step > 1.0:

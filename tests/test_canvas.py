@@ -58,6 +58,23 @@ def test_the_portrait_face_has_its_nose_nearest_and_its_outline_at_zero(mesher, 
     assert (canvas.depth[~canvas.covered] == 0).all()
 
 
+@pytest.mark.parametrize("scale", [0.35, 1.0, 2.5])
+def test_small_and_large_faces_give_the_same_canvas_shape(mesher, portrait, scale):
+    from PIL import Image
+
+    rgb, boxes = portrait
+    rows, cols = rgb.shape[:2]
+    size = (round(cols * scale), round(rows * scale))
+    scaled = np.asarray(Image.fromarray((rgb * 255).astype(np.uint8)).resize(size, Image.Resampling.BILINEAR))
+    box = tuple(v * scale for v in boxes[0])
+    canvas = mesher.canvas(scaled, [box])
+    assert canvas.found == [True] and canvas.depth.shape == scaled.shape[:2]
+    # The mesh covers most of the face box at every resolution, rasterised small or resized.
+    x0, y0, x1, y1 = (int(round(v)) for v in box)
+    share = canvas.covered[y0:y1, x0:x1].mean()
+    assert 0.45 < share < 0.95, share
+
+
 def test_a_box_without_a_face_is_flagged_and_leaves_the_canvas_empty(mesher, portrait):
     rgb, boxes = portrait
     rows, cols = rgb.shape[:2]
