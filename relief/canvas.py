@@ -1,4 +1,4 @@
-"""The face canvas: a dense face depth from a detector trained on real photos.
+"""The canvases: a dense face depth and a body depth from detectors trained on real photos.
 
 For each face box (the face detector's, on a person), mediapipe's face mesh (0.10.21,
 in its wheel) is run on the box's crop, enlarged and scaled to :data:`CROP_SIDE` pixels:
@@ -178,3 +178,159 @@ def _crop(rgb: np.ndarray, left: int, top: int, size: int) -> np.ndarray:
     r = np.clip(np.arange(top, top + size), 0, rows - 1)
     c = np.clip(np.arange(left, left + size), 0, cols - 1)
     return np.ascontiguousarray(rgb[r[:, None], c[None, :]])
+
+
+# The body canvas: capsules along the pose model's bones, in metres (an adult's; the pose
+# model's world landmarks are in metres too, so a child's come out smaller by themselves).
+# mediapipe pose landmark indices: 0 nose, 7/8 ears, 11/12 shoulders, 13/14 elbows, 15/16
+# wrists, 23/24 hips, 25/26 knees, 27/28 ankles.
+BODY_CAPSULES = (
+    ((11, 13), 0.050), ((13, 15), 0.040), ((12, 14), 0.050), ((14, 16), 0.040),  # arms
+    ((23, 25), 0.080), ((25, 27), 0.055), ((24, 26), 0.080), ((26, 28), 0.055),  # legs
+    ((11, 12), 0.070), ((23, 24), 0.090),  # shoulders, hips
+)
+TORSO_RADIUS_M = 0.13  # the chest and belly: a capsule from the shoulders' to the hips' middle
+HEAD_RADIUS_M = 0.105
+NECK_RADIUS_M = 0.055
+# A person's pose is looked for in its box grown by this share on each side.
+BODY_MARGIN = 0.15
+POSE_SIDE = 256
+
+
+@dataclass
+class BodyCanvas:
+    """The persons' bodies as depth, in photo pixels.
+
+    Attributes:
+        depth: ``(H, W)`` float32 nearness (larger is nearer) of the nearest body, in pixels
+            of that body's own scale, measured from the body's hips; 0 where no body.
+        covered: ``(H, W)`` bool, where a body's capsules cover the pixel.
+        order: the person ids, nearest first, by where their feet are (the lowest ankle, heel
+            or toe landmark, placed by the pose model also where the frame cuts them): on
+            a ground plane seen from above it, the lower in the picture is the nearer (right
+            for 33 of 37 rendered pairs, against 23 by the bodies' scale).
+        feet: person id -> the row of that lowest foot landmark, pixels.
+        found: person id -> True where the pose model found that person's body.
+        scale: person id -> pixels per metre of the body (0 where not found).
+    """
+
+    depth: np.ndarray
+    covered: np.ndarray
+    order: list[int] = field(default_factory=list)
+    found: dict[int, bool] = field(default_factory=dict)
+    scale: dict[int, float] = field(default_factory=dict)
+    feet: dict[int, float] = field(default_factory=dict)
+
+
+class BodyPoser:
+    """mediapipe's pose model (full, in the wheel), loaded once, for :meth:`canvas`."""
+
+    def __init__(self):
+        import mediapipe as mp
+
+        self._pose = mp.solutions.pose.Pose(static_image_mode=True, model_complexity=1, enable_segmentation=False)
+
+    def skeleton(self, rgb: np.ndarray, person: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """The pose of the person in the bool mask ``person``: ``(33, 2)`` columns and rows in
+        photo pixels and ``(33, 3)`` world landmarks in metres (x right, y down, z away from
+        the camera, from the hips' middle), or None where the pose model finds none. The
+        photo outside the person is greyed, so that the model looks at this person only."""
+        rows_idx, cols_idx = np.nonzero(person)
+        if len(rows_idx) < 50:
+            return None
+        y0, y1, x0, x1 = rows_idx.min(), rows_idx.max() + 1, cols_idx.min(), cols_idx.max() + 1
+        side = max(y1 - y0, x1 - x0)
+        grow = int(BODY_MARGIN * side)
+        half = side / 2 + grow
+        cy, cx = (y0 + y1) / 2, (x0 + x1) / 2
+        top, left, size = int(round(cy - half)), int(round(cx - half)), int(round(2 * half))
+        image = rgb if rgb.dtype == np.uint8 else np.rint(np.clip(rgb, 0, 1) * 255).astype(np.uint8)
+        crop = _crop(image, left, top, size)
+        keep = _crop(person.astype(np.uint8)[..., None], left, top, size)[..., 0] > 0
+        crop = np.where(keep[..., None], crop, 127).astype(np.uint8)
+        from PIL import Image
+
+        scaled = np.asarray(Image.fromarray(crop).resize((POSE_SIDE, POSE_SIDE), Image.Resampling.BILINEAR))
+        result = self._pose.process(np.ascontiguousarray(scaled))
+        if result.pose_landmarks is None or result.pose_world_landmarks is None:
+            return None
+        image_points = np.array([(left + p.x * size - 0.5, top + p.y * size - 0.5)
+                                 for p in result.pose_landmarks.landmark])
+        world = np.array([(p.x, p.y, p.z) for p in result.pose_world_landmarks.landmark])
+        return image_points, world
+
+    def canvas(self, rgb: np.ndarray, instances: np.ndarray) -> BodyCanvas:
+        """The body canvas of the persons of ``instances`` (``(H, W)`` ids, 0 = background)."""
+        rows, cols = instances.shape
+        depth = np.zeros((rows, cols), np.float32)
+        covered = np.zeros((rows, cols), bool)
+        found, scale, feet, bodies = {}, {}, {}, {}
+        for person in (int(k) for k in np.unique(instances) if k):
+            pose = self.skeleton(rgb, instances == person)
+            found[person], scale[person] = pose is not None, 0.0
+            if pose is None:
+                continue
+            points, world = pose
+            pixels_per_metre = body_scale(points, world)
+            scale[person], feet[person] = pixels_per_metre, float(points[27:33, 1].max())
+            bodies[person] = body_depth(points, world, pixels_per_metre, (rows, cols))
+        # Nearest first; a nearer body covers a farther one where both are.
+        order = sorted(bodies, key=lambda k: -feet[k])
+        for person in reversed(order):
+            body, body_covered = bodies[person]
+            depth[body_covered], covered[body_covered] = body[body_covered], True
+        return BodyCanvas(depth, covered, order, found, scale, feet)
+
+
+def body_scale(points: np.ndarray, world: np.ndarray) -> float:
+    """Pixels per metre of a body: the least-squares scale between its world landmarks'
+    ``x, y`` and their image positions (centred), over the torso and limbs (not the face's
+    landmarks, crowded into a few pixels).
+
+    >>> w = np.random.default_rng(0).normal(size=(33, 3))
+    >>> round(body_scale(w[:, :2] * 250 + 40, w), 6)
+    250.0
+    """
+    body = np.arange(11, 33)
+    p = points[body] - points[body].mean(axis=0)
+    q = world[body, :2] - world[body, :2].mean(axis=0)
+    return float(max((p * q).sum() / max((q * q).sum(), 1e-9), 1e-6))
+
+
+def body_depth(points: np.ndarray, world: np.ndarray, pixels_per_metre: float, shape: tuple[int, int]
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """A body of capsules along the bones (:data:`BODY_CAPSULES`, a torso, a neck and a head)
+    seen along the camera's axis: its nearness (pixels, from the hips' middle) and coverage.
+
+    Each capsule joins two landmarks at their image positions and their world depths (``-z``
+    times ``pixels_per_metre``); a pixel within its radius of the segment, in the image,
+    sees the capsule's near surface."""
+    rows, cols = shape
+    near = -world[:, 2] * pixels_per_metre
+    joints = np.column_stack([points, near])
+
+    def middle(a, b):
+        return (joints[a] + joints[b]) / 2
+
+    segments = [(joints[a], joints[b], r) for (a, b), r in BODY_CAPSULES]
+    shoulders, hips = middle(11, 12), middle(23, 24)
+    head = (joints[0] + joints[7] + joints[8]) / 3
+    segments += [(shoulders, hips, TORSO_RADIUS_M), (shoulders, head, NECK_RADIUS_M), (head, head, HEAD_RADIUS_M)]
+    depth = np.full(shape, -np.inf)
+    for a, b, radius_m in segments:
+        radius = radius_m * pixels_per_metre
+        x0, x1 = int(max(min(a[0], b[0]) - radius, 0)), int(min(max(a[0], b[0]) + radius + 1, cols))
+        y0, y1 = int(max(min(a[1], b[1]) - radius, 0)), int(min(max(a[1], b[1]) + radius + 1, rows))
+        if x1 <= x0 or y1 <= y0:
+            continue
+        y, x = np.mgrid[y0:y1, x0:x1].astype(np.float64)
+        axis = b[:2] - a[:2]
+        length = float(axis @ axis)
+        t = np.clip(((x - a[0]) * axis[0] + (y - a[1]) * axis[1]) / length, 0, 1) if length > 1e-9 else 0.0 * x
+        gap = (x - (a[0] + t * axis[0])) ** 2 + (y - (a[1] + t * axis[1])) ** 2
+        inside = gap < radius ** 2
+        surface = a[2] + t * (b[2] - a[2]) + np.sqrt(np.clip(radius ** 2 - gap, 0, None))
+        patch = depth[y0:y1, x0:x1]
+        np.maximum(patch, np.where(inside, surface, -np.inf), out=patch)
+    covered = np.isfinite(depth)
+    return np.where(covered, depth, 0.0).astype(np.float32), covered

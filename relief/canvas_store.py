@@ -3,7 +3,7 @@
 kept beside each shard:
 
     scene-000000.tar                the shard
-    scene-000000.canvas.npz         per photo: face depth (float16, pixels) and coverage
+    scene-000000.canvas.npz         per photo: face and body depth (float16, pixels) and coverage
     scene-000000.canvas.json        format, version, the shard index's SHA-256, the npz's
                                     SHA-256, per photo the faces found and meshed
 
@@ -28,7 +28,8 @@ from relief.shards import index_path_for
 
 CANVAS_FORMAT = "photo2relief-canvas"
 # 1: the face canvas (relief.canvas, face mesh relative to its outline).
-CANVAS_VERSION = 1
+# 2: and the body canvas (capsules along the pose model's bones, persons ordered by their feet).
+CANVAS_VERSION = 2
 
 
 class CanvasError(ValueError):
@@ -61,9 +62,9 @@ def canvas_problem(shard: str | Path) -> str | None:
 
 
 def load_canvases(shard: str | Path) -> tuple[dict[str, np.ndarray], dict]:
-    """The shard's canvases: ``"<key>.photo<i>.face_depth"`` ``(H, W)`` float32 and
-    ``.face_covered`` bool, and the JSON record; :class:`CanvasError` when they are missing,
-    stale, of another version or corrupt."""
+    """The shard's canvases: ``"<key>.photo<i>.face_depth"`` and ``.body_depth`` ``(H, W)``
+    float32, ``.face_covered`` and ``.body_covered`` bool, and the JSON record;
+    :class:`CanvasError` when they are missing, stale, of another version or corrupt."""
     problem = canvas_problem(shard)
     if problem:
         raise CanvasError(problem)
@@ -88,10 +89,10 @@ def write_canvases(shard: str | Path, arrays: dict[str, np.ndarray], photos: dic
     write_bytes_atomic(record_path, json.dumps(record, indent=1, sort_keys=True).encode())
 
 
-def shard_canvases(shard: str | Path, segmenter, mesher) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+def shard_canvases(shard: str | Path, segmenter, mesher, poser) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
     """The canvases of every photo of ``shard``: the face detector's boxes on the sample's
     persons (its true mask: the detector's errors, not the segmenter's, are what training
-    should see here) and the face mesh on them."""
+    should see here) and the face mesh on them; the pose model on each person."""
     from relief.shards import iter_samples
 
     arrays, photos = {}, {}
@@ -102,10 +103,13 @@ def shard_canvases(shard: str | Path, segmenter, mesher) -> tuple[dict[str, np.n
             rgb = photo.astype(np.float32) / 255.0
             boxes = [box for box in segmenter.faces(rgb) if _on(mask, box)]
             canvas = mesher.canvas(rgb, boxes)
+            body = poser.canvas(photo, sample.mask.astype(np.int64))
             name = f"{sample.key}.photo{index}"
             arrays[f"{name}.face_depth"], arrays[f"{name}.face_covered"] = canvas.depth, canvas.covered
+            arrays[f"{name}.body_depth"], arrays[f"{name}.body_covered"] = body.depth, body.covered
             photos[name] = {"faces": len(boxes), "meshed": int(sum(canvas.found)),
-                            "boxes": [[round(float(v), 1) for v in box] for box in boxes]}
+                            "boxes": [[round(float(v), 1) for v in box] for box in boxes],
+                            "bodies": {str(k): bool(v) for k, v in body.found.items()}, "order": body.order}
     return arrays, photos
 
 

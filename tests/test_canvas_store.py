@@ -48,6 +48,8 @@ def test_canvases_are_made_once_and_read_back(folder):
     assert record["version"] == CANVAS_VERSION and record["photos"]["s000000_v00.photo0"]["meshed"] == 1
     depth, covered = arrays["s000000_v00.photo0.face_depth"], arrays["s000000_v00.photo0.face_covered"]
     assert depth.shape == covered.shape == (600, 512) and covered.sum() > 5000 and depth.max() > 20
+    assert arrays["s000000_v00.photo0.body_covered"].any() and record["photos"]["s000000_v00.photo0"]["bodies"] == \
+        {"1": True}
     noise, record = load_canvases(folder / "scene-000001.tar")
     assert record["photos"]["s000001_v00.photo1"]["meshed"] == 0  # empty and flagged
     assert not noise["s000001_v00.photo1.face_covered"].any()

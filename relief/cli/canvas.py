@@ -1,4 +1,4 @@
-"""``relief-canvas DATA``: the canvases of every photo in a shard folder, beside the shards
+"""``relief-canvas DATA``: the face and body canvases of every photo in a shard folder, beside the shards
 (:mod:`relief.canvas_store`), for relief-train and relief-eval.
 
 Resumable: a shard whose canvases are sound is skipped, so rerunning the command after an
@@ -24,7 +24,7 @@ from relief.logs import quiet_process
 @click.argument("data", type=click.Path(exists=True, file_okay=False, path_type=Path))
 @verbosity_options
 def main(data: Path, quiet: bool, verbose: bool):
-    """Compute the face canvases of every photo under DATA (rerun to resume)."""
+    """Compute the face and body canvases of every photo under DATA (rerun to resume)."""
     # TensorFlow Lite writes to file descriptor 2 from its own threads: only our lines pass.
     with quiet_process(verbose):
         _canvases(data, quiet, verbose)
@@ -33,7 +33,7 @@ def main(data: Path, quiet: bool, verbose: bool):
 def _canvases(data: Path, quiet: bool, verbose: bool):
     from tqdm import tqdm
 
-    from relief.canvas import FaceMesher
+    from relief.canvas import BodyPoser, FaceMesher
     from relief.canvas_store import canvas_problem, shard_canvases, write_canvases
     from relief.persons import PersonSegmenter
     from relief.shards import ShardError, list_shards
@@ -44,12 +44,13 @@ def _canvases(data: Path, quiet: bool, verbose: bool):
         sys.exit(1)
     todo = [shard for shard in shards if canvas_problem(shard) is not None]
     # The detectors load only when there is work (a finished folder costs nothing to check).
-    segmenter, mesher = (PersonSegmenter(verbose=verbose), FaceMesher()) if todo else (None, None)
+    segmenter, mesher, poser = (PersonSegmenter(verbose=verbose), FaceMesher(), BodyPoser()) if todo \
+        else (None, None, None)
     done, failed, started = 0, 0, time.perf_counter()
     with interrupt_exits():
         for shard in tqdm(todo, unit="shard", disable=not show_progress(quiet, len(todo)), file=sys.stderr):
             try:
-                arrays, photos = shard_canvases(shard, segmenter, mesher)
+                arrays, photos = shard_canvases(shard, segmenter, mesher, poser)
                 write_canvases(shard, arrays, photos)
                 done += 1
             except (ShardError, OSError, ValueError) as error:
