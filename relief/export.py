@@ -13,10 +13,18 @@ import numpy as np
 
 from relief.atomic import write_bytes_atomic
 from relief.core import scale_relief, shade
-from relief.core.compose import draft_edges
+from relief.core.compose import draft_edges, sink_frame_edges
 from relief.io import write_grey_png, write_height_exr, write_height_png16
 from relief.mesh import DEFAULT_MAX_ERROR_MM, MESH_FORMATS, export_mesh, relief_solid, solid_size
-from relief.plaque import HANGS, SHAPES, PlaqueShape, keyhole_depth_mm, make_plaque, thickness_needed_mm
+from relief.plaque import (
+    HANGS,
+    SHAPES,
+    PlaqueShape,
+    keyhole_depth_mm,
+    make_plaque,
+    picture_inside,
+    thickness_needed_mm,
+)
 from relief.settings import SettingError, check, setting, settings
 
 IMAGE_FORMATS = ("exr", "png", "preview")
@@ -26,6 +34,9 @@ MIN_TRIANGLES = 1000
 MAX_TRIANGLES = 50_000_000
 # Physical sizes above this (mm) are taken for a typo.
 MAX_SIZE_MM = 10_000.0
+# Along a curved plaque outline a cut person's last step into the base is this share of the
+# picture's long side (the composition's --frame-fade default).
+OUTLINE_FADE = 0.02
 # Bends tighter than this radius (mm) are taken for a typo: no mug is that thin.
 MIN_BEND_MM = 5.0
 ALL_FORMATS = IMAGE_FORMATS + MESH_FORMATS
@@ -194,6 +205,12 @@ def export_relief(relief: np.ndarray, out_dir: str | Path, stem: str, options: E
                           thickness_mm=_micron(max(size.relief_depth_mm + size.base_mm, options.frame_top_above_back)))
     scaled = scale_relief(relief, options.relief_depth_mm)
     pixel_mm = size.width_mm / (relief.shape[1] - 1)
+    if options.shape != "rectangle":
+        # A curved outline is the plaque's frame: a person it cuts sinks into the base along
+        # it, as at the photo's border (the composition's --frame-edges sink), instead of
+        # standing as a cut wall.
+        inside = picture_inside(options.plaque(), plaque_width, plaque_height, relief.shape)
+        scaled = sink_frame_edges(scaled, scaled > 0, fade_px=OUTLINE_FADE * max(relief.shape), inside=inside)
     if options.edge_angle_deg > 0:
         scaled = draft_edges(scaled, relief > 0, pixel_mm=pixel_mm, angle_deg=options.edge_angle_deg)
     heights_mm = scaled - min(scaled.min(), 0.0)

@@ -134,17 +134,32 @@ def export_mesh(mesh: trimesh.Trimesh, file_type: str) -> bytes:
     if file_type == "3mf":
         return _threemf(mesh)
     if file_type == "stl":
-        # Binary STL stores float32 vertices with a normal per facet: normals worked out from
-        # the float32 vertices agree with the file's own triangles (checkers such as admesh
-        # recompute them), where those of the float64 mesh can differ on thin slivers.
-        stored = np.asarray(mesh.vertices, dtype=np.float32).astype(np.float64)
-        return trimesh.Trimesh(vertices=stored, faces=mesh.faces, process=False).export(file_type="stl")
+        return _binary_stl(mesh)
     if file_type == "glb":
         # The same shared vertices as the STL (the body stays watertight), scaled to metres.
         metres = trimesh.Trimesh(vertices=np.asarray(mesh.vertices) * 1e-3, faces=mesh.faces, process=False)
         return trimesh.Scene(metres).export(file_type="glb", include_normals=True)
     data = mesh.export(file_type=file_type)
     return data.encode() if isinstance(data, str) else data
+
+
+def _binary_stl(mesh: trimesh.Trimesh) -> bytes:
+    """Binary STL: an 80-byte header, the facet count, and per facet its normal and three
+    vertices as float32. The normals are worked out in float32 from the stored vertices, as
+    checkers and slicers (admesh, PrusaSlicer) recompute them, so that they agree even on
+    the thin slivers a boolean leaves (float64 normals can differ there)."""
+    corners = np.asarray(mesh.vertices, dtype=np.float32)[np.asarray(mesh.faces)]  # (F, 3, 3)
+    # As admesh does it: the edges in float32, their cross product in float64 rounded to
+    # float32, normalised in float64.
+    edges = (corners[:, 1] - corners[:, 0]).astype(np.float64), (corners[:, 2] - corners[:, 0]).astype(np.float64)
+    normals = np.cross(*edges).astype(np.float32).astype(np.float64)
+    length = np.sqrt((normals * normals).sum(axis=1))
+    normals = np.where(length[:, None] > 1e-12, normals / np.maximum(length, 1e-30)[:, None], 0.0)
+    record = np.zeros(len(corners), dtype=[("normal", "<f4", 3), ("corners", "<f4", (3, 3)), ("attribute", "<u2")])
+    record["normal"], record["corners"] = normals, corners
+    # NUL-padded: tools print the header as a C string.
+    header = b"photo2relief binary STL, millimetres".ljust(80, b"\0")
+    return header + np.uint32(len(corners)).tobytes() + record.tobytes()
 
 
 # The three parts of a 3MF package (3MF Core Specification 1.3, chapter 2): content types,

@@ -133,6 +133,30 @@ def make_plaque(picture: trimesh.Trimesh, width_mm: float, height_mm: float, pla
     return mesh
 
 
+def picture_inside(plaque: PlaqueShape, width_mm: float, height_mm: float, shape: tuple[int, int]) -> np.ndarray:
+    """The picture's pixels inside the plaque's outline (within its frame), ``(H, W)`` bool
+    for a picture of ``shape`` filling the plaque's rectangle less the frame: the region a
+    relief must sink into the base along (:func:`relief.core.compose.sink_frame_edges`)."""
+    import manifold3d
+    from PIL import Image, ImageDraw
+
+    outline = _outline(plaque.shape, width_mm, height_mm, plaque.corner_mm, plaque.tolerance_mm)
+    if plaque.frame_mm > 0:
+        outline = outline.offset(-plaque.frame_mm, manifold3d.JoinType.Round)
+    rows, cols = shape
+    step_x = (width_mm - 2 * plaque.frame_mm) / (cols - 1)
+    step_y = (height_mm - 2 * plaque.frame_mm) / (rows - 1)
+    image = Image.new("1", (cols, rows), 0)
+    draw = ImageDraw.Draw(image)
+    for polygon in outline.to_polygons():
+        polygon = np.asarray(polygon, np.float64)
+        # Plaque millimetres (y up) to picture pixel centres (row 0 at the top).
+        col = (polygon[:, 0] - plaque.frame_mm) / step_x
+        row = (rows - 1) - (polygon[:, 1] - plaque.frame_mm) / step_y
+        draw.polygon(list(zip(col.tolist(), row.tolist())), fill=1)
+    return np.asarray(image, bool)
+
+
 def _outline(shape: str, width: float, height: float, corner: float, tolerance: float):
     """The shape's outline inscribed in ``[0, width] x [0, height]``, a manifold3d CrossSection."""
     import manifold3d

@@ -134,7 +134,9 @@ def test_a_real_bust_cut_by_the_frame_sinks_into_the_base(tmp_path):
     shares = {}
     for mode in ("keep", "sink"):
         out = tmp_path / mode
-        result = subprocess.run([PREDICT, str(photo), "--out", str(out), "--formats", "exr", "--frame-edges", mode],
+        # The face's own depth off: it would put the highest points on the face either way.
+        result = subprocess.run([PREDICT, str(photo), "--out", str(out), "--formats", "exr", "--frame-edges", mode,
+                                 "--face-depth", "0"],
                                 capture_output=True, text=True)
         assert result.returncode == 0, result.stderr
         relief = read_exr(out / "grace_hopper.relief.exr")[0]["Y"]

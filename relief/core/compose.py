@@ -24,20 +24,29 @@ import numpy as np
 from relief.core.gradients import sigmoid_variant
 
 
-def frame_cut(mask: np.ndarray) -> np.ndarray:
-    """``(H, W)`` bool: the mask's pixels on the photo's border (where a person is cut)."""
+def frame_cut(mask: np.ndarray, inside: np.ndarray | None = None) -> np.ndarray:
+    """``(H, W)`` bool: the mask's pixels on the frame (where a person is cut): the photo's
+    border, or with ``inside`` (``(H, W)`` bool, the plaque's picture area, a curved
+    outline) the pixels of ``inside`` next to one outside it or on the border."""
     mask = np.asarray(mask, bool)
     border = np.zeros(mask.shape, bool)
     border[0, :] = border[-1, :] = border[:, 0] = border[:, -1] = True
+    if inside is not None:
+        from scipy.ndimage import binary_erosion
+
+        inside = np.asarray(inside, bool)
+        border = (border & inside) | (inside & ~binary_erosion(inside))
+        mask = mask & inside
     return mask & border
 
 
-def frame_weight(mask: np.ndarray, *, side: int = 256) -> np.ndarray:
+def frame_weight(mask: np.ndarray, *, side: int = 256, inside: np.ndarray | None = None) -> np.ndarray:
     """How much of a person's height to keep when the frame cuts it: the harmonic function
     (the smoothest surface) that is 0 on the cut edge and 1 on the person's outline, solved
     at ``side`` pixels on the long side at most and resampled.
 
     Returns ``(H, W)`` float64 in [0, 1]; 1 everywhere if nobody is cut, 0 outside the mask.
+    ``inside``: the frame is that region's outline (:func:`frame_cut`).
     """
     import cv2
     import scipy.sparse
@@ -45,12 +54,17 @@ def frame_weight(mask: np.ndarray, *, side: int = 256) -> np.ndarray:
 
     mask = np.asarray(mask, bool)
     rows, cols = mask.shape
-    if not frame_cut(mask).any():
+    if not frame_cut(mask, inside).any():
         return mask.astype(np.float64)
     scale = min(1.0, side / max(rows, cols))
     small = (max(2, round(cols * scale)), max(2, round(rows * scale)))
+    if inside is not None:
+        inside_small = cv2.resize(np.asarray(inside, np.float32), small, interpolation=cv2.INTER_AREA) > 0.5
+        mask = mask & np.asarray(inside, bool)
+    else:
+        inside_small = None
     m = cv2.resize(mask.astype(np.float32), small, interpolation=cv2.INTER_AREA) > 0.5
-    cut = frame_cut(m)
+    cut = frame_cut(m, inside_small)
     free = m & ~cut
     weight = np.where(m, 0.0, 1.0)  # 0 on the cut edge, 1 on the background beyond the outline
     if free.any():
@@ -79,7 +93,8 @@ def frame_weight(mask: np.ndarray, *, side: int = 256) -> np.ndarray:
     return np.where(mask, np.clip(full, 0.0, 1.0), 0.0)
 
 
-def sink_frame_edges(height: np.ndarray, mask: np.ndarray, *, fade_px: float) -> np.ndarray:
+def sink_frame_edges(height: np.ndarray, mask: np.ndarray, *, fade_px: float, inside: np.ndarray | None = None
+                     ) -> np.ndarray:
     """A relief whose persons cut by the frame sink into the base at the frame.
 
     The heights are multiplied by :func:`frame_weight` (0 on the cut edge, rising smoothly to
@@ -92,6 +107,8 @@ def sink_frame_edges(height: np.ndarray, mask: np.ndarray, *, fade_px: float) ->
         height: ``(H, W)`` relief, 0 outside the mask.
         mask: ``(H, W)`` bool, True on the persons.
         fade_px: the final step's length in pixels (0: none).
+        inside: a plaque's picture area: the frame is its outline (:func:`frame_cut`), and
+            the relief is 0 outside it.
     Returns:
         ``(H, W)`` float64, >= 0, 0 outside the mask; ``height`` itself (as float64) if no
         person touches the frame.
@@ -103,11 +120,11 @@ def sink_frame_edges(height: np.ndarray, mask: np.ndarray, *, fade_px: float) ->
     (0.0, True)
     """
     height = np.asarray(height, np.float64)
-    mask = np.asarray(mask, bool)
-    cut = frame_cut(mask)
+    mask = np.asarray(mask, bool) if inside is None else np.asarray(mask, bool) & np.asarray(inside, bool)
+    cut = frame_cut(mask, inside)
     if not cut.any():
-        return height
-    relief = np.where(mask, np.clip(height, 0.0, None) * frame_weight(mask), 0.0)
+        return height if inside is None else np.where(mask, height, 0.0)
+    relief = np.where(mask, np.clip(height, 0.0, None) * frame_weight(mask, inside=inside), 0.0)
     if fade_px > 0:
         from scipy.ndimage import distance_transform_edt
 
