@@ -6,7 +6,12 @@ variant with ``prior="dome"`` takes a fifth channel, the silhouette dome of the 
 (:func:`relief.core.dome_height`), and predicts a correction to it: its output is
 ``prior_scale * dome + head(...)``, with the head starting at zero, so an untrained network
 already gives the dome baseline at the data's global scale and training can only start from
-there (the dome beat the first model trained without it). Any
+there (the dome beat the first model trained without it). A variant with ``canvas=True``
+(and the dome) takes four more channels, the canvases of :mod:`relief.canvas` (face depth
+and coverage, body depth and coverage): their weights in the stem and the head start at
+zero, so an untrained one gives the dome exactly, and :func:`widen_to_canvas` turns a
+trained dome network into a canvas one that gives that network's output until it is trained
+further. Any
 ``H, W`` works (odd sizes too): pooling rounds up and every upsampling goes to the exact
 size of its skip connection.
 
@@ -37,7 +42,16 @@ VARIANTS["snet-dome-s"] = dict(VARIANTS["snet-dome"], stem=12, entry=24, growth=
 # most of the time at 1024x1024 (growth 20 everywhere took 1.4 s there).
 VARIANTS["snet-dome-l"] = dict(VARIANTS["snet-dome"], growth=16, down_layers=(3, 6, 10, 14), up_layers=(2, 4, 4))
 VARIANTS["tiny-dome"] = dict(VARIANTS["tiny"], prior="dome")
+# SNet conditioned on the face and body canvases (issue 25), on the dome's variants.
+VARIANTS["snet-canvas"] = dict(VARIANTS["snet-dome"], canvas=True)
+VARIANTS["snet-canvas-l"] = dict(VARIANTS["snet-dome-l"], canvas=True)
+VARIANTS["tiny-canvas"] = dict(VARIANTS["tiny-dome"], canvas=True)
 IN_CHANNELS = 4
+# The canvas channels, in this order, after the dome.
+CANVAS_CHANNELS = ("face_depth", "face_covered", "body_depth", "body_covered")
+# The canvases' depth channels (pixels) are divided by this: a body is some tens of pixels
+# deep at the training size.
+CANVAS_INPUT_NORM = 64.0
 PRIORS = ("dome",)
 # The least-squares scale of the dome onto the targets over 50 photos of 10 v2 scenes
 # (alpha 4; 10th-90th percentile per photo 1.2-2.1): where the prior scale starts.
@@ -102,14 +116,17 @@ class ReliefNet(nn.Module):
     """
 
     def __init__(self, *, stem: int, entry: int, growth: int, down_layers: tuple[int, ...],
-                 up_layers: tuple[int, ...], half: int, compression: float, prior: str | None = None):
+                 up_layers: tuple[int, ...], half: int, compression: float, prior: str | None = None,
+                 canvas: bool = False):
         super().__init__()
         if len(up_layers) != len(down_layers) - 1:
             raise ValueError("up_layers needs one entry per down level but the deepest")
         if prior is not None and prior not in PRIORS:
             raise ValueError(f"unknown prior {prior!r}; choose from {', '.join(PRIORS)}")
-        self.prior = prior
-        self.in_channels = IN_CHANNELS + (prior is not None)
+        if canvas and prior is None:
+            raise ValueError("a canvas network corrects the dome: give prior='dome' with canvas=True")
+        self.prior, self.canvas = prior, canvas
+        self.in_channels = IN_CHANNELS + (prior is not None) + (len(CANVAS_CHANNELS) if canvas else 0)
         self.stem = _conv_bn_relu(self.in_channels, stem, stride=2)
         self.entry = _conv_bn_relu(stem, entry, stride=2)
         self.down = nn.ModuleList()
@@ -138,14 +155,21 @@ class ReliefNet(nn.Module):
             self.prior_scale = nn.Parameter(torch.tensor(DOME_SCALE))
             nn.init.zeros_(self.head.weight)
             nn.init.zeros_(self.head.bias)
+        if canvas:
+            with torch.no_grad():  # the canvases start with no say (see the module doc)
+                self.stem[0].weight[:, IN_CHANNELS + 1:] = 0.0
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """``(B, C, H, W)`` -> ``(B, 1, H, W)``; C is 4, or 5 with a prior (its raw dome last)."""
         if x.dim() != 4 or x.shape[1] != self.in_channels:
             raise ValueError(f"expected input (B, {self.in_channels}, H, W), got {tuple(x.shape)}")
         if self.prior is not None:
-            dome = x[:, IN_CHANNELS:]
-            x = torch.cat([x[:, :IN_CHANNELS], dome / DOME_INPUT_NORM], dim=1)
+            dome = x[:, IN_CHANNELS:IN_CHANNELS + 1]
+            parts = [x[:, :IN_CHANNELS], dome / DOME_INPUT_NORM]
+            if self.canvas:
+                c = x[:, IN_CHANNELS + 1:]
+                parts += [c[:, 0:1] / CANVAS_INPUT_NORM, c[:, 1:2], c[:, 2:3] / CANVAS_INPUT_NORM, c[:, 3:4]]
+            x = torch.cat(parts, dim=1)
         stem = self.stem(x)
         y = self.entry(stem)
         skips = []
@@ -176,11 +200,44 @@ def build_network(variant: str | dict) -> ReliefNet:
     return ReliefNet(**{k: tuple(v) if isinstance(v, list) else v for k, v in spec.items()})
 
 
-def network_input(photo: torch.Tensor, mask: torch.Tensor, dome: torch.Tensor | None = None) -> torch.Tensor:
+def network_input(photo: torch.Tensor, mask: torch.Tensor, dome: torch.Tensor | None = None,
+                  canvas: torch.Tensor | None = None) -> torch.Tensor:
     """``(B, 3, H, W)`` photo in [0, 1], ``(B, 1, H, W)`` mask and, for a network with a prior,
-    the ``(B, 1, H, W)`` dome of the mask -> the ``(B, 4 or 5, H, W)`` input."""
-    parts = [photo * mask, mask] + ([dome] if dome is not None else [])
+    the ``(B, 1, H, W)`` dome of the mask, and for a canvas network the ``(B, 4, H, W)``
+    canvases (:data:`CANVAS_CHANNELS`, depths in pixels) -> the ``(B, 4, 5 or 9, H, W)`` input."""
+    parts = [photo * mask, mask] + ([dome] if dome is not None else []) + ([canvas] if canvas is not None else [])
     return torch.cat(parts, dim=1)
+
+
+def needs_canvas(network) -> bool:
+    """Whether ``network`` (maybe wrapped in DDP) takes the canvas channels."""
+    return bool(getattr(getattr(network, "module", network), "canvas", False))
+
+
+def widen_to_canvas(dome_state: dict, variant: str | dict) -> "ReliefNet":
+    """A canvas network (``variant``) holding a dome network's weights (``dome_state``, of
+    the same variant but the canvas), its canvas weights at zero: it gives the dome
+    network's output exactly, whatever the canvases, until it is trained."""
+    network = build_network(variant)
+    if not network.canvas:
+        raise ValueError("widen_to_canvas needs a variant with canvas=True")
+    state = network.state_dict()
+    for name, value in dome_state.items():
+        if name not in state:
+            raise ValueError(f"the dome network's {name} has no place in the canvas variant")
+        target = state[name]
+        if target.shape == value.shape:
+            state[name] = value.clone()
+        elif target.dim() == 4 and target.shape[0] == value.shape[0] and target.shape[2:] == value.shape[2:]:
+            # The stem and the head: the dome network's input channels first, the canvases' at zero.
+            # (Both take the input's channels last, so the leading ones are the dome network's.)
+            widened = torch.zeros_like(target)
+            widened[:, :value.shape[1]] = value
+            state[name] = widened
+        else:
+            raise ValueError(f"{name}: shape {tuple(value.shape)} does not widen to {tuple(target.shape)}")
+    network.load_state_dict(state)
+    return network
 
 
 def needs_dome(network) -> bool:

@@ -20,7 +20,7 @@ import numpy as np
 from relief.core import dome_height, fuse_scales, network_inputs, shrink_area, stand_on_background, upsample_height
 from relief.export import ExportOptions
 from relief.model import DEFAULT_MODEL_DIR, STYLES, ModelError, load_model, style_path
-from relief.networks import needs_dome, network_input
+from relief.networks import CANVAS_CHANNELS, needs_canvas, needs_dome, network_input
 from relief.settings import check, setting
 
 # The fixed rule, for models that do not record their data's person sizes: SNet at 1.5x the
@@ -195,7 +195,8 @@ MAX_DETAIL_PIXELS = 4_000_000
 
 
 def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, structure_size: int | None = None,
-                   detail_weight: float = 1.0, max_detail_pixels: int = MAX_DETAIL_PIXELS) -> Prediction:
+                   detail_weight: float = 1.0, max_detail_pixels: int = MAX_DETAIL_PIXELS,
+                   canvas: np.ndarray | None = None) -> Prediction:
     """The relief of one photo of people.
 
     Args:
@@ -207,6 +208,9 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
         detail_weight: how much of DNet's detail to add (1 = as predicted).
         max_detail_pixels: DNet and the fusion work on the photo scaled down to at most
             this many pixels; the relief is then resampled to the photo's size.
+        canvas: for an SNet conditioned on canvases, ``(4, H, W)`` float32
+            (:data:`relief.networks.CANVAS_CHANNELS`, depths in the photo's pixels); None
+            gives it empty canvases (flagged as nothing found), its fallback.
     """
     full_rows, full_cols = mask.shape
     if rgb.shape != (full_rows, full_cols, 3):
@@ -223,7 +227,8 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
     scale = min(1.0, side / max(rows, cols))
     small = (max(1, round(cols * scale)), max(1, round(rows * scale)))
     rgb_small, mask_small = network_inputs(rgb, mask, small)
-    structure = run_network(networks.snet, rgb_small, mask_small, device=networks.device)
+    canvas_small = canvas_at(canvas, small) if canvas is not None else None
+    structure = run_network(networks.snet, rgb_small, mask_small, device=networks.device, canvas=canvas_small)
     detail = None
     if scale < 1.0 and networks.dnet is not None:
         detail = run_network(networks.dnet, rgb, mask, device=networks.device)
@@ -246,23 +251,46 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
                       {"network": network_seconds, "fusion": time.perf_counter() - started})
 
 
-def network_tensor(rgb: np.ndarray, mask: np.ndarray, *, dome: bool = False):
+def canvas_at(canvas: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """``(4, H, W)`` canvases resampled to ``size`` (``(width, height)``): coverage by area,
+    depths by area and scaled with the pixels (a depth in pixels halves with the photo)."""
+    channels, rows, cols = canvas.shape
+    if channels != len(CANVAS_CHANNELS):
+        raise ValueError(f"canvases have {len(CANVAS_CHANNELS)} channels ({', '.join(CANVAS_CHANNELS)}), "
+                         f"got {channels}")
+    if (cols, rows) == tuple(size):
+        return canvas.astype(np.float32)
+    factor = size[0] / cols
+    out = [shrink_area(np.ascontiguousarray(channel, dtype=np.float32), size) for channel in canvas]
+    for index, name in enumerate(CANVAS_CHANNELS):
+        out[index] = out[index] * factor if name.endswith("depth") else (out[index] > 0.5).astype(np.float32)
+    return np.stack(out).astype(np.float32)
+
+
+def network_tensor(rgb: np.ndarray, mask: np.ndarray, *, dome: bool = False, canvas: np.ndarray | None = None):
     """What a network takes for ``(H, W, 3)`` RGB in [0, 1] and an ``(H, W)`` mask: the
-    ``(1, 4 or 5, H, W)`` float32 tensor of :func:`relief.networks.network_input` (with the
-    mask's dome as a fifth channel when ``dome``). Training builds its items with the same
-    function (``train.data.make_item``)."""
+    ``(1, 4, 5 or 9, H, W)`` float32 tensor of :func:`relief.networks.network_input` (with the
+    mask's dome as a fifth channel when ``dome``, and ``canvas``, ``(4, H, W)``, after it).
+    Training builds its items with the same function (``train.data.make_item``)."""
     import torch
 
     m = torch.from_numpy(np.ascontiguousarray(mask, dtype=np.float32))[None, None]
     x = torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1), dtype=np.float32))[None]
     prior = torch.from_numpy(dome_height(mask > 0).astype(np.float32))[None, None] if dome else None
-    return network_input(x, m, prior)
+    extra = torch.from_numpy(np.ascontiguousarray(canvas, dtype=np.float32))[None] if canvas is not None else None
+    return network_input(x, m, prior, extra)
 
 
-def run_network(network, rgb: np.ndarray, mask: np.ndarray, *, device: str = "cpu") -> np.ndarray:
-    """One network on ``(H, W, 3)`` RGB in [0, 1] and an ``(H, W)`` mask -> ``(H, W)`` float64."""
+def run_network(network, rgb: np.ndarray, mask: np.ndarray, *, device: str = "cpu",
+                canvas: np.ndarray | None = None) -> np.ndarray:
+    """One network on ``(H, W, 3)`` RGB in [0, 1] and an ``(H, W)`` mask -> ``(H, W)`` float64;
+    a canvas network gets ``canvas`` (``(4, H, W)``), or empty canvases without one."""
     import torch
 
+    if needs_canvas(network):
+        canvas = canvas if canvas is not None else np.zeros((len(CANVAS_CHANNELS),) + mask.shape, np.float32)
+    else:
+        canvas = None
     with torch.no_grad():
-        out = network(network_tensor(rgb, mask, dome=needs_dome(network)).to(device))
+        out = network(network_tensor(rgb, mask, dome=needs_dome(network), canvas=canvas).to(device))
     return out[0, 0].double().cpu().numpy()

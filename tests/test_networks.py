@@ -15,7 +15,8 @@ def test_forward_backward_keeps_shape(variant, size):
     photo = torch.rand(2, 3, *size)
     mask = (torch.rand(2, 1, *size) > 0.5).float()
     dome = torch.rand(2, 1, *size) * 5 if net.prior else None
-    out = net(network_input(photo, mask, dome))
+    canvas = torch.rand(2, 4, *size) * 40 if net.canvas else None
+    out = net(network_input(photo, mask, dome, canvas))
     assert out.shape == (2, 1, *size)
     assert torch.isfinite(out).all()
     out.square().mean().backward()
@@ -88,3 +89,66 @@ def test_fusion_keeps_structure_and_adds_detail_in_the_laplacian():
     inside = np.where(mask, detail - detail[mask].mean(), 0.0)
     np.testing.assert_allclose(divergence(*gradient(plain)), inside - inside.mean(), atol=1e-8)
     assert fuse_scales(structure, detail, mask=mask, detail_weight=0.0) == pytest.approx(base)
+
+
+def test_an_untrained_canvas_network_gives_the_dome_exactly_whatever_the_canvases():
+    from relief.networks import build_network
+
+    torch.manual_seed(0)
+    network = build_network("tiny-canvas").eval()
+    inputs = torch.rand(2, 5, 36, 44)
+    for canvas in (torch.zeros(2, 4, 36, 44), torch.rand(2, 4, 36, 44) * 80):
+        out = network(torch.cat([inputs, canvas], dim=1))
+        assert torch.equal(out, network.prior_scale * inputs[:, 4:5])
+
+
+def test_a_dome_network_widened_to_canvases_keeps_its_output_and_can_learn_from_them():
+    from relief.networks import build_network, widen_to_canvas
+
+    torch.manual_seed(1)
+    dome = build_network("tiny-dome")
+    for parameter in dome.parameters():  # a "trained" network: every weight in use
+        torch.nn.init.normal_(parameter, std=0.1)
+    dome.eval()
+    widened = widen_to_canvas(dome.state_dict(), "tiny-canvas").eval()
+    inputs, canvas = torch.rand(2, 5, 36, 44), torch.rand(2, 4, 36, 44) * 80
+    assert torch.equal(dome(inputs), widened(torch.cat([inputs, canvas], dim=1)))
+    # The canvases' weights get gradients: a training step makes the output depend on them.
+    widened.train()
+    optimiser = torch.optim.SGD(widened.parameters(), lr=0.05)
+    loss = (widened(torch.cat([inputs, canvas], dim=1)) - canvas[:, 2:3] / 64).pow(2).mean()
+    loss.backward()
+    assert widened.stem[0].weight.grad[:, 5:].abs().sum() > 0
+    optimiser.step()
+    widened.eval()
+    with torch.no_grad():
+        a = widened(torch.cat([inputs, canvas], dim=1))
+        b = widened(torch.cat([inputs, torch.zeros_like(canvas)], dim=1))
+    assert (a - b).abs().max() > 0
+
+
+def test_a_canvas_network_needs_the_dome():
+    from relief.networks import build_network
+
+    with pytest.raises(ValueError, match="corrects the dome"):
+        build_network(dict(VARIANTS["tiny"], canvas=True))
+
+
+def test_prediction_gives_a_canvas_network_its_canvases_at_the_structure_size():
+    import numpy as np
+
+    from relief.predict import canvas_at, run_network
+
+    torch.manual_seed(2)
+    network = build_network("tiny-canvas").eval()
+    rgb, mask = np.random.default_rng(0).random((30, 40, 3)), np.zeros((30, 40), bool)
+    mask[5:25, 10:30] = True
+    # Untrained: the dome, with empty canvases as with real ones.
+    canvas = np.zeros((4, 30, 40), np.float32)
+    canvas[2][mask], canvas[3][mask] = 12.0, 1.0
+    assert np.array_equal(run_network(network, rgb, mask), run_network(network, rgb, mask, canvas=canvas))
+    # Halved, a depth in pixels halves and the coverage stays a coverage.
+    small = canvas_at(canvas, (20, 15))
+    assert small.shape == (4, 15, 20) and np.isclose(small[2].max(), 6.0) and set(np.unique(small[3])) == {0.0, 1.0}
+    with pytest.raises(ValueError, match="4 channels"):
+        canvas_at(canvas[:3], (20, 15))

@@ -48,6 +48,10 @@ def main(data, run_dir, resume, stages, epochs, snet, dnet, device, max_steps, q
     for name, variant in (("--snet", snet), ("--dnet", dnet)):
         if variant not in VARIANTS:
             raise click.UsageError(f"{name}: unknown network variant {variant!r}; choose from {', '.join(VARIANTS)}")
+        if VARIANTS[variant].get("canvas"):
+            # The data loader does not read relief-canvas's files yet (issue 25, next step).
+            raise click.UsageError(f"{name} {variant}: canvas variants cannot be trained yet (the training data "
+                                   "does not carry the canvases); choose a dome variant such as snet-dome-l")
     device = resolve_device(device)
     wanted = [s.strip() for s in stages.split(",") if s.strip()]
     known = {s.name: s for s in PAPER_STAGES}
