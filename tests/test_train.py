@@ -172,3 +172,39 @@ def test_two_process_torchrun_on_cpu(shards, tmp_path):
     from safetensors.torch import load_file
 
     assert all(torch.isfinite(t).all() for t in load_file(str(weights)).values() if t.is_floating_point())
+
+
+def test_a_canvas_network_trains_on_relief_canvas_files_and_refuses_without_them(tmp_path):
+    """relief-canvas on tiny shards, then two real training steps of tiny-canvas; a shard
+    rebuilt since its canvases is refused before any work, naming the fix."""
+    pytest.importorskip("mediapipe")
+    data = make_training_shards(tmp_path / "shards", scenes=6, views=8, size=32)
+    refused = _train(data, tmp_path / "none", "--snet", "tiny-canvas", "--stages", "snet-l2", "--max-steps", "2",
+                     check=False)
+    assert refused.returncode == 2 and "without sound canvases; run relief-canvas" in refused.stderr
+    canvas = str(Path(sys.executable).with_name("relief-canvas"))
+    subprocess.run([canvas, str(data), "--quiet"], check=True, capture_output=True)
+    done = _train(data, tmp_path / "run", "--snet", "tiny-canvas", "--stages", "snet-l2", "--max-steps", "2",
+                  check=False)
+    assert done.returncode == 0, done.stderr[-2000:]
+    losses = [entry["loss"] for entry in _log(tmp_path / "run")]
+    assert losses and all(np.isfinite(losses))
+    # The data loader hands the canvases over with the photo, cropped and flipped alike.
+    from relief.canvas_store import load_canvases
+    from relief.shards import iter_raw_samples
+    from train.data import ShardCanvases, make_item
+
+    shard = sorted(Path(data).rglob("*.tar"))[0]
+    key, members = next(iter_raw_samples(shard))
+    canvas = ShardCanvases().photo(shard, key, 0)
+    assert canvas.shape == (4, 32, 32) and load_canvases(shard)[1]["version"] >= 2
+    from relief.shards import decode_sample
+
+    # A canvas that is the sample's own mask must come out as the item's mask, crop and flip.
+    mask = (decode_sample(key, members).mask > 0).astype(np.float32)
+    moved = 0  # items whose window is not the top-left one (random crops, some flipped)
+    for seed in range(8):
+        item = make_item(members, key, 0, crop=16, rng=np.random.default_rng(seed), canvas=np.stack([mask] * 4))
+        assert item["canvas"].shape == (4, 16, 16) and torch.equal(item["canvas"][1], item["mask"][0])
+        moved += not torch.equal(item["canvas"][1], torch.from_numpy(mask[:16, :16]))
+    assert moved > 0

@@ -48,10 +48,18 @@ def main(data, run_dir, resume, stages, epochs, snet, dnet, device, max_steps, q
     for name, variant in (("--snet", snet), ("--dnet", dnet)):
         if variant not in VARIANTS:
             raise click.UsageError(f"{name}: unknown network variant {variant!r}; choose from {', '.join(VARIANTS)}")
-        if VARIANTS[variant].get("canvas"):
-            # The data loader does not read relief-canvas's files yet (issue 25, next step).
-            raise click.UsageError(f"{name} {variant}: canvas variants cannot be trained yet (the training data "
-                                   "does not carry the canvases); choose a dome variant such as snet-dome-l")
+    if VARIANTS[snet].get("canvas"):
+        # A canvas network reads relief-canvas's files: all of them sound, before any work.
+        from relief.canvas_store import canvas_problem
+        from relief.shards import list_shards
+
+        folders = [data] + ([Path(params["val_data"])] if params.get("val_data") else [])
+        problems = [p for folder in folders for p in (canvas_problem(shard) for shard in list_shards(folder)) if p]
+        if problems:
+            for line in problems[:10]:
+                click.echo(f"error: {line}", err=True)
+            raise click.UsageError(f"--snet {snet}: {len(problems)} shard(s) without sound canvases; run "
+                                   f"relief-canvas {data} first")
     device = resolve_device(device)
     wanted = [s.strip() for s in stages.split(",") if s.strip()]
     known = {s.name: s for s in PAPER_STAGES}

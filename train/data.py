@@ -101,15 +101,17 @@ def count_samples(shards: list[Path]) -> int:
 
 
 def make_item(members: dict[str, bytes], key: str, photo: int, *, crop: int, rng: np.random.Generator | None,
-              augmentation: str = "camera") -> dict:
+              augmentation: str = "camera", canvas: np.ndarray | None = None) -> dict:
     """Decode one sample and build a training item for one of its photos.
 
     Returns:
         ``input`` (4, C, C) float32 (masked photo in [0, 1] and mask), ``dome`` (1, C, C) the
         mask's dome (of the whole view, then cropped: what a prior network sees at prediction),
         augmented by :func:`train.augment.augment` (``augmentation``: its style) in training,
-        ``height`` (1, C, C) target in pixel units, ``mask`` (1, C, C) float32. ``rng`` None: centre crop, no
-        flip, no jitter (validation).
+        ``height`` (1, C, C) target in pixel units, ``mask`` (1, C, C) float32, and with
+        ``canvas`` (``(4, H, W)`` of the whole view, :func:`photo_canvas`) its crop ``canvas``
+        (4, C, C), flipped with the photo. ``rng`` None: centre crop, no flip, no jitter
+        (validation).
     """
     sample = decode_sample(key, members)
     mask = (sample.mask > 0).astype(np.float32)
@@ -124,17 +126,46 @@ def make_item(members: dict[str, bytes], key: str, photo: int, *, crop: int, rng
         top, left = int(rng.integers(0, rows - size + 1)), int(rng.integers(0, cols - size + 1))
     window = (slice(top, top + size), slice(left, left + size))
     image, mask, height, dome = image[window], mask[window], height[window], dome[window]
+    canvas = canvas[(slice(None),) + window] if canvas is not None else None
     if rng is not None:
         if rng.random() < 0.5:
             image, mask, height, dome = image[:, ::-1], mask[:, ::-1], height[:, ::-1], dome[:, ::-1]
+            canvas = canvas[:, :, ::-1] if canvas is not None else None
         image = augment(image, rng, style=augmentation)
     # The network input exactly as prediction builds it (relief.predict.network_tensor).
-    return {
+    item = {
         "input": network_tensor(image, mask)[0],
         "dome": torch.from_numpy(np.ascontiguousarray(dome)[None]),
         "height": torch.from_numpy(np.ascontiguousarray(height)[None]),
         "mask": torch.from_numpy(np.ascontiguousarray(mask)[None]),
     }
+    if canvas is not None:
+        item["canvas"] = torch.from_numpy(np.ascontiguousarray(canvas, dtype=np.float32))
+    return item
+
+
+class ShardCanvases:
+    """The canvases of the shards (relief-canvas's files), each shard's loaded on first use."""
+
+    def __init__(self):
+        self._shard, self._arrays = None, {}
+
+    def photo(self, shard: Path, key: str, photo: int) -> np.ndarray:
+        """``(4, H, W)`` float32: the canvases of one photo (:func:`photo_canvas`)."""
+        from relief.canvas_store import load_canvases
+
+        if shard != self._shard:
+            self._arrays, _ = load_canvases(shard)
+            self._shard = shard
+        return photo_canvas(self._arrays, key, photo)
+
+
+def photo_canvas(arrays: dict[str, np.ndarray], key: str, photo: int) -> np.ndarray:
+    """One photo's canvases from :func:`relief.canvas_store.load_canvases`'s arrays, stacked
+    in :data:`relief.networks.CANVAS_CHANNELS`' order, ``(4, H, W)`` float32."""
+    from relief.networks import CANVAS_CHANNELS
+
+    return np.stack([arrays[f"{key}.photo{photo}.{name}"].astype(np.float32) for name in CANVAS_CHANNELS])
 
 
 class CorruptCounter:
@@ -156,8 +187,10 @@ class TrainStream(IterableDataset):
     """The training items of one process; call :meth:`set_epoch` before each epoch."""
 
     def __init__(self, split: Split, *, crop: int, batch_size: int, seed: int, workers: int,
-                 rank: int = 0, world: int = 1, shuffle_buffer: int = 32, augmentation: str = "camera"):
+                 rank: int = 0, world: int = 1, shuffle_buffer: int = 32, augmentation: str = "camera",
+                 canvases: bool = False):
         self.split, self.crop, self.batch_size, self.seed = split, crop, batch_size, seed
+        self.canvases = canvases
         self.augmentation = augmentation
         self.workers, self.rank, self.world, self.shuffle_buffer = max(workers, 1), rank, world, shuffle_buffer
         total = count_samples(split.train_shards)
@@ -190,13 +223,15 @@ class TrainStream(IterableDataset):
         skipped = max(0, -(-(self.skip_batches - worker) // workers)) * self.batch_size
         corrupt = CorruptCounter()
         stream = self._shuffled(mine, np.random.default_rng([self.seed, self.epoch, g, 1]), corrupt.warn)
+        canvases = ShardCanvases() if self.canvases else None
         for number in range(self.items_per_worker):
-            key, members, photos = next(stream)
+            shard, key, members, photos = next(stream)
             if number < skipped:
                 continue
             rng = np.random.default_rng([self.seed, self.epoch, g, 2, number])
-            item = make_item(members, key, photos[int(rng.integers(len(photos)))], crop=self.crop, rng=rng,
-                             augmentation=self.augmentation)
+            photo = photos[int(rng.integers(len(photos)))]
+            item = make_item(members, key, photo, crop=self.crop, rng=rng, augmentation=self.augmentation,
+                             canvas=canvases.photo(shard, key, photo) if canvases else None)
             item["corrupt"] = torch.tensor(corrupt.take())
             yield item
 
@@ -215,7 +250,7 @@ class TrainStream(IterableDataset):
                     if not photos:
                         continue
                     found = True
-                    buffer.append((key, members, photos))
+                    buffer.append((shard, key, members, photos))
                     if len(buffer) >= self.shuffle_buffer:
                         yield buffer.pop(int(rng.integers(len(buffer))))
             if not found and not buffer:
@@ -224,9 +259,11 @@ class TrainStream(IterableDataset):
                 yield buffer.pop(int(rng.integers(len(buffer))))
 
 
-def validation_items(split: Split, *, crop: int, limit: int | None = None, warn=None):
-    """Every validation item once, in a fixed order: held-out scenes, and validation lights."""
+def validation_items(split: Split, *, crop: int, limit: int | None = None, warn=None, canvases: bool = False):
+    """Every validation item once, in a fixed order: held-out scenes, and validation lights
+    (with their canvases when ``canvases``)."""
     count = 0
+    store = ShardCanvases() if canvases else None
     held = set(split.val_shards)
     for shard in split.val_shards + ([] if split.separate else split.train_shards):
         report = warn or (lambda m: print(f"warning: {m}", file=sys.stderr))
@@ -235,7 +272,8 @@ def validation_items(split: Split, *, crop: int, limit: int | None = None, warn=
                 report(f"{shard}: sample {key} lacks {', '.join(missing_members(members))}; skipped")
                 continue
             for photo in split.val_photos(json.loads(members["json"]), shard in held):
-                yield make_item(members, key, photo, crop=crop, rng=None)
+                yield make_item(members, key, photo, crop=crop, rng=None,
+                                canvas=store.photo(shard, key, photo) if store else None)
                 count += 1
                 if limit is not None and count >= limit:
                     return

@@ -33,7 +33,7 @@ from relief import torch_ops as T
 from relief.atomic import write_bytes_atomic
 from relief.core import shade
 from relief.model import save_model
-from relief.networks import build_network, needs_dome
+from relief.networks import build_network, needs_canvas, needs_dome
 from train.checkpoint import load_checkpoint, save_checkpoint
 from train.config import Stage, TrainConfig
 from train.data import Split, TrainStream, person_heights, validation_items
@@ -158,7 +158,7 @@ def _train_stage(run: Run, current: StageRun, budget: StepBudget) -> bool:
     config, state = run.config, current.state
     stream = TrainStream(run.split, crop=config.crop, batch_size=config.batch_size, seed=config.seed + current.index,
                          workers=config.workers, rank=run.rank, world=run.world, shuffle_buffer=config.shuffle_buffer,
-                         augmentation=config.augmentation)
+                         augmentation=config.augmentation, canvases=needs_canvas(current.model))
     while state.epoch < current.stage.epochs and state.bad_epochs < config.patience:
         if not _train_epoch(run, current, stream, budget):
             _checkpoint(run, current)
@@ -184,7 +184,8 @@ def _train_epoch(run: Run, current: StageRun, stream: TrainStream, budget: StepB
             if budget.spent:
                 return False
             inputs, height, mask = (batch[k].to(run.device) for k in ("input", "height", "mask"))
-            inputs = with_prior(current.model, inputs, batch["dome"].to(run.device))
+            inputs = with_prior(current.model, inputs, batch["dome"].to(run.device),
+                                batch["canvas"].to(run.device) if "canvas" in batch else None)
             loss = loss_fn(current.network(inputs), height, mask, config.loss)
             current.optimizer.zero_grad(set_to_none=True)
             loss.backward()
@@ -272,7 +273,8 @@ def _export(run: Run, current: StageRun) -> None:
             "style": stage.style,
             "loss": stage.loss,
             "loss_params": asdict(config.loss),
-            "input": "masked photo RGB in [0, 1] + mask" + (" + its dome" if needs_dome(current.model) else ""),
+            "input": "masked photo RGB in [0, 1] + mask" + (" + its dome" if needs_dome(current.model) else "")
+                     + (" + face and body canvases (relief-canvas)" if needs_canvas(current.model) else ""),
             "output": "height in pixel units" if stage.loss != "detail" else "detail Laplacian in pixel units",
             "trained_resolution": heights["resolution"],
             "crop": config.crop,
@@ -288,8 +290,11 @@ def _export(run: Run, current: StageRun) -> None:
         torch.distributed.barrier()
 
 
-def with_prior(model, inputs: torch.Tensor, dome: torch.Tensor) -> torch.Tensor:
-    """The network's input: the 4 channels, and the dome when ``model`` takes it."""
+def with_prior(model, inputs: torch.Tensor, dome: torch.Tensor, canvas: torch.Tensor | None = None) -> torch.Tensor:
+    """The network's input: the 4 channels, the dome when ``model`` takes it, and the
+    canvases when it takes those."""
+    if needs_canvas(model):
+        return torch.cat([inputs, dome, canvas], dim=1)
     return torch.cat([inputs, dome], dim=1) if needs_dome(model) else inputs
 
 
@@ -298,9 +303,10 @@ def validate(model, stage: Stage, split: Split, config: TrainConfig, device: str
     """Mean loss of ``stage`` over the validation items (a fixed set, the same every time)."""
     model.eval()
     total, count = 0.0, 0
-    for item in validation_items(split, crop=config.crop, limit=VALIDATION_LIMIT):
+    for item in validation_items(split, crop=config.crop, limit=VALIDATION_LIMIT, canvases=needs_canvas(model)):
         inputs, height, mask = (item[k][None].to(device) for k in ("input", "height", "mask"))
-        inputs = with_prior(model, inputs, item["dome"][None].to(device))
+        inputs = with_prior(model, inputs, item["dome"][None].to(device),
+                            item["canvas"][None].to(device) if "canvas" in item else None)
         total += float(LOSSES[stage.loss](model(inputs), height, mask, config.loss))
         count += 1
     model.train()
