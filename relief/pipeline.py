@@ -33,6 +33,7 @@ from relief.masks import (
     sidecar_mask_path,
     write_instances_png,
 )
+from relief.networks import needs_canvas
 from relief.outputs import OUTPUT_ENDINGS, SHEET_NAME, export_files  # noqa: F401 - the faces' names for them
 from relief.persons import PersonSegmenter
 from relief.photos import PHOTO_SUFFIXES, read_photo
@@ -207,6 +208,16 @@ class PhotoRunner:
             style=config.style, model=config.model, detail_model=config.detail_model, device=config.device)
         self._segmenter = None
         self._mesher = None
+        self._poser = None
+
+    def poser(self):
+        """The pose model for the body canvas (:mod:`relief.canvas`), loaded on first need."""
+        if self._poser is None:
+            from relief.canvas import BodyPoser
+
+            with third_party_quiet(self.verbose):
+                self._poser = BodyPoser()
+        return self._poser
 
     def mesher(self):
         """The face mesh for the face canvas (:mod:`relief.canvas`), loaded on first need."""
@@ -272,14 +283,11 @@ class PhotoRunner:
         if self.config.mask_only:
             return result, None
 
-        prediction = predict_relief(photo.rgb, mask, networks=self.networks, structure_size=self.config.structure_size,
-                                    detail_weight=self.config.detail_weight)
-        result.structure_size, result.used_detail = prediction.structure_size, prediction.used_detail
-        result.seconds.update(prediction.seconds)
-        started = time.perf_counter()
         # Faces on the persons only (a face on a poster or in a crowd the mask left out is not theirs).
+        started = time.perf_counter()
+        conditioned = needs_canvas(self.networks.snet)
         faces, canvas = [], None
-        if self.config.face_emphasis > 0 or self.config.face_depth > 0:
+        if self.config.face_emphasis > 0 or self.config.face_depth > 0 or conditioned:
             rows, cols = mask.shape
 
             def on_person(box) -> bool:
@@ -287,10 +295,29 @@ class PhotoRunner:
                 return bool(mask[int(row), int(col)])
 
             faces = [box for box in self.segmenter().faces(photo.rgb) if on_person(box)]
-            if self.config.face_depth > 0 and faces:
+            if (self.config.face_depth > 0 or conditioned) and faces:
                 with third_party_quiet(self.verbose):
                     canvas = self.mesher().canvas(photo.rgb, faces)
+        network_canvas, canvas_record = None, None
+        if conditioned:
+            # The canvases a conditioned SNet takes: the faces' and the bodies' (relief.canvas).
+            with third_party_quiet(self.verbose):
+                body = self.poser().canvas(photo.rgb, instances)
+            face_depth = canvas.depth if canvas is not None else np.zeros(mask.shape, np.float32)
+            face_covered = canvas.covered if canvas is not None else np.zeros(mask.shape, bool)
+            network_canvas = np.stack([face_depth, face_covered, body.depth, body.covered]).astype(np.float32)
+            canvas_record = {"faces_meshed": 0 if canvas is None else int(sum(canvas.found)),
+                             "bodies_found": int(sum(body.found.values())), "order": body.order}
+        result.seconds["canvases"] = time.perf_counter() - started
+
+        prediction = predict_relief(photo.rgb, mask, networks=self.networks, structure_size=self.config.structure_size,
+                                    detail_weight=self.config.detail_weight, canvas=network_canvas)
+        result.structure_size, result.used_detail = prediction.structure_size, prediction.used_detail
+        result.seconds.update(prediction.seconds)
+        started = time.perf_counter()
         relief, result.composition = compose(prediction.height, mask, self.config, faces, canvas)
+        if canvas_record is not None:
+            result.composition["network_canvases"] = canvas_record
         result.seconds["composition"] = time.perf_counter() - started
         return result, relief
 

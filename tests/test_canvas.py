@@ -130,3 +130,28 @@ def test_add_face_depth_is_zero_outside_the_mask_and_never_below_the_base():
     assert np.array_equal(add_face_depth(height, mask, depth, covered, amount=0.0, face_px=30), height)
     empty = FaceCanvas(np.zeros((50, 50), np.float32), np.zeros((50, 50), bool), [False])
     assert np.array_equal(add_face_depth(height, mask, empty.depth, empty.covered, amount=1.0, face_px=30), height)
+
+
+def test_an_untrained_conditioned_snet_gives_the_dome_fallback_on_a_real_photo(tmp_path):
+    """relief-predict with an SNet conditioned on the canvases: the face and body canvases
+    are made and handed to it; untrained, its relief is the dome network's exactly."""
+    import torch
+
+    from relief.model import save_model
+    from relief.networks import build_network
+    from relief.pipeline import PhotoRunner
+    from relief.predict import PredictConfig
+
+    torch.manual_seed(0)
+    reliefs, reports = {}, {}
+    for variant in ("tiny-dome", "tiny-canvas"):
+        weights, _ = save_model(tmp_path / variant, build_network(variant).eval(), variant,
+                                {"stage": "snet-l2", "trained_resolution": 256})
+        config = PredictConfig(model=str(weights), face_depth=0.0, face_emphasis=0.0)
+        runner = PhotoRunner(config)
+        result, reliefs[variant] = runner.relief(PORTRAIT, tmp_path / f"out-{variant}")
+        reports[variant] = result.composition
+    record = reports["tiny-canvas"]["network_canvases"]
+    assert record["faces_meshed"] == 1 and record["bodies_found"] == 1 and record["order"] == [1]
+    assert "network_canvases" not in reports["tiny-dome"]
+    assert np.array_equal(reliefs["tiny-dome"], reliefs["tiny-canvas"])
