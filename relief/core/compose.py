@@ -126,11 +126,30 @@ def sink_frame_edges(height: np.ndarray, mask: np.ndarray, *, fade_px: float, in
         return height if inside is None else np.where(mask, height, 0.0)
     relief = np.where(mask, np.clip(height, 0.0, None) * frame_weight(mask, inside=inside), 0.0)
     if fade_px > 0:
-        from scipy.ndimage import distance_transform_edt
-
-        t = np.clip(distance_transform_edt(~cut) / fade_px, 0.0, 1.0)
-        relief *= t * t * (3.0 - 2.0 * t)
+        relief *= _smooth_step_from(cut, fade_px)
     return relief
+
+
+def _smooth_step_from(cut: np.ndarray, length_px: float, *, side: int = 1024) -> np.ndarray:
+    """A smooth step from 0 on ``cut`` to 1 at ``length_px`` from it, ``(H, W)`` float64; the
+    distances measured at most ``side`` pixels on the long side and resampled (a 12 MP photo's
+    distance transform alone took 1.5 s; the step is smooth over tens of pixels)."""
+    import cv2
+    from scipy.ndimage import distance_transform_edt
+
+    rows, cols = cut.shape
+    scale = min(1.0, side / max(rows, cols))
+    if scale < 1.0:
+        small = (max(2, round(cols * scale)), max(2, round(rows * scale)))
+        # Any cut pixel in a cell marks it (area average above 0).
+        cut_small = cv2.resize(cut.astype(np.float32), small, interpolation=cv2.INTER_AREA) > 0
+        distance = cv2.resize((distance_transform_edt(~cut_small) / scale).astype(np.float32), (cols, rows),
+                              interpolation=cv2.INTER_LINEAR).astype(np.float64)
+        distance[cut] = 0.0
+    else:
+        distance = distance_transform_edt(~cut)
+    t = np.clip(distance / length_px, 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
 
 
 def emphasise_faces(height: np.ndarray, mask: np.ndarray, faces, *, emphasis: float) -> np.ndarray:
@@ -165,6 +184,10 @@ def emphasise_faces(height: np.ndarray, mask: np.ndarray, faces, *, emphasis: fl
     return np.where(mask, height * (1.0 + emphasis * weight), 0.0)
 
 
+# add_face_depth works on the faces at most this many pixels across.
+FACE_WORK_SIDE = 256
+
+
 def add_face_depth(height: np.ndarray, mask: np.ndarray, face_depth: np.ndarray, covered: np.ndarray, *,
                    amount: float, face_px: float) -> np.ndarray:
     """The face canvas's depth added to the relief where it covers a person: its nose, eye
@@ -191,20 +214,43 @@ def add_face_depth(height: np.ndarray, mask: np.ndarray, face_depth: np.ndarray,
     >>> round(float(out[20, 20]), 2) > 1.3, float(out[0, 0])
     (True, 1.0)
     """
+    import cv2
     from scipy import ndimage
 
     height = np.asarray(height, np.float64)
     inside = covered & mask
     if amount <= 0 or not inside.any():
         return height
-    depth = np.where(inside, np.asarray(face_depth, np.float64), 0.0)
-    sigma = max(0.02 * face_px, 0.5)
+    # Worked out over the faces' box only, at most FACE_WORK_SIDE pixels across (the canvas
+    # is smooth), and resampled: a 12 MP photo's face costs what a small one's does.
+    rows_idx, cols_idx = np.nonzero(inside)
+    margin = int(np.ceil(0.1 * face_px)) + 2
+    y0, y1 = max(rows_idx.min() - margin, 0), min(rows_idx.max() + margin + 1, height.shape[0])
+    x0, x1 = max(cols_idx.min() - margin, 0), min(cols_idx.max() + margin + 1, height.shape[1])
+    box_inside = inside[y0:y1, x0:x1]
+    box_depth = np.where(box_inside, np.asarray(face_depth, np.float64)[y0:y1, x0:x1], 0.0)
+    factor = min(1.0, FACE_WORK_SIDE / max(box_inside.shape))
+    small = (max(2, round(box_inside.shape[1] * factor)), max(2, round(box_inside.shape[0] * factor)))
+    if factor < 1.0:
+        depth_small = cv2.resize(box_depth.astype(np.float32), small, interpolation=cv2.INTER_AREA).astype(np.float64)
+        inside_small = cv2.resize(box_inside.astype(np.float32), small, interpolation=cv2.INTER_AREA) > 0.5
+    else:
+        depth_small, inside_small = box_depth, box_inside
+    face_small = face_px * factor
+    sigma = max(0.02 * face_small, 0.5)
     # A normalised blur: the smoothing inside the face is not pulled down by the zeros outside.
-    weight = ndimage.gaussian_filter(inside.astype(np.float64), sigma)
-    smooth = ndimage.gaussian_filter(depth, sigma) / np.maximum(weight, 1e-6)
-    fade = np.clip(ndimage.distance_transform_edt(inside) / max(0.15 * face_px, 1.0), 0.0, 1.0)
+    weight = ndimage.gaussian_filter(inside_small.astype(np.float64), sigma)
+    smooth = ndimage.gaussian_filter(np.where(inside_small, depth_small, 0.0), sigma) / np.maximum(weight, 1e-6)
+    fade = np.clip(ndimage.distance_transform_edt(inside_small) / max(0.15 * face_small, 1.0), 0.0, 1.0)
     fade = fade * fade * (3 - 2 * fade)
-    added = np.where(inside, smooth * fade, 0.0)
+    added_small = np.where(inside_small, smooth * fade, 0.0)
+    if factor < 1.0:
+        added_box = cv2.resize(added_small.astype(np.float32), (box_inside.shape[1], box_inside.shape[0]),
+                               interpolation=cv2.INTER_LINEAR).astype(np.float64)
+    else:
+        added_box = added_small
+    added = np.zeros(height.shape)
+    added[y0:y1, x0:x1] = np.where(box_inside, added_box, 0.0)
     top = float(added.max())
     if top <= 0:
         return height
