@@ -136,9 +136,13 @@ def export_mesh(mesh: trimesh.Trimesh, file_type: str) -> bytes:
     if file_type == "stl":
         return _binary_stl(mesh)
     if file_type == "glb":
-        # The same shared vertices as the STL (the body stays watertight), scaled to metres.
+        # Scaled to metres; vertices split where faces meet at more than 30 degrees (the
+        # outline, the walls), so that a viewer's smooth shading does not smear a wall's
+        # normal across the flat background's large triangles. Merged by position (as a
+        # slicer or trimesh does) it is the STL's watertight body again.
         metres = trimesh.Trimesh(vertices=np.asarray(mesh.vertices) * 1e-3, faces=mesh.faces, process=False)
-        return trimesh.Scene(metres).export(file_type="glb", include_normals=True)
+        shaded = trimesh.graph.smooth_shade(metres, angle=np.radians(30.0))
+        return trimesh.Scene(shaded).export(file_type="glb", include_normals=True)
     data = mesh.export(file_type=file_type)
     return data.encode() if isinstance(data, str) else data
 

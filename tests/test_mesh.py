@@ -86,7 +86,9 @@ def test_glb_and_obj_hold_the_stl_vertices_to_a_micron(file_type):
         gltf = json.loads(data[20:20 + length])
         primitive = gltf["meshes"][0]["primitives"][0]
         normals = gltf["accessors"][primitive["attributes"]["NORMAL"]]
-        assert normals["count"] == len(mesh.vertices) and normals["type"] == "VEC3"
+        positions = gltf["accessors"][primitive["attributes"]["POSITION"]]
+        # One normal per vertex; vertices on sharp edges are split (one per side).
+        assert normals["count"] == positions["count"] >= len(mesh.vertices) and normals["type"] == "VEC3"
         assert gltf["asset"]["version"] == "2.0"
 
 
