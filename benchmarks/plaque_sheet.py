@@ -114,7 +114,8 @@ def main() -> None:
             tiles.append(view(mesh, side))
             labels.append(f"{label}: {report.width_mm:.0f}x{report.height_mm:.0f}x{report.thickness_mm:.1f} mm, "
                           f"{report.triangles} triangles, watertight {mesh.is_watertight}")
-            print(labels[-1])
+            # The mesh step: the relief solid, then the plaque's booleans and bend.
+            print(f"{labels[-1]}; mesh {report.seconds['mesh']:.2f} s")
     rows = [tiles[i:i + 2] for i in range(0, len(tiles), 2)]
     row_labels = [" | ".join(labels[i:i + 2]) for i in range(0, len(labels), 2)]
     print(contact_sheet(rows, row_labels, args.out, cell=(VIEW + 40, VIEW + 10)))
