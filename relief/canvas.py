@@ -208,7 +208,8 @@ class BodyCanvas:
         order: the person ids, nearest first, by where their feet are (the lowest ankle, heel
             or toe landmark, placed by the pose model also where the frame cuts them): on
             a ground plane seen from above it, the lower in the picture is the nearer (right
-            for 33 of 37 rendered pairs, against 23 by the bodies' scale).
+            in 33 of 37 rendered views of two or more persons, against 23 by the bodies'
+            scale: ``benchmarks/canvases.py --scenes 10 --every 3``).
         feet: person id -> the row of that lowest foot landmark, pixels.
         found: person id -> True where the pose model found that person's body.
         scale: person id -> pixels per metre of the body (0 where not found).
