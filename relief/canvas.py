@@ -55,7 +55,7 @@ def face_triangles() -> np.ndarray:
 
 
 class FaceMesher:
-    """mediapipe's face mesh, loaded once, for :func:`face_canvas`."""
+    """mediapipe's face mesh, loaded once, for :meth:`canvas`."""
 
     def __init__(self):
         import mediapipe as mp
@@ -121,7 +121,7 @@ class FaceMesher:
         return depth, covered
 
     def canvas(self, rgb: np.ndarray, boxes) -> FaceCanvas:
-        """:func:`face_canvas` with this mesher."""
+        """The face canvas of ``rgb`` (``(H, W, 3)`` uint8, or floats in [0, 1]) for the face ``boxes``."""
         rows, cols = rgb.shape[:2]
         depth = np.zeros((rows, cols), np.float32)
         covered = np.zeros((rows, cols), bool)
@@ -166,11 +166,6 @@ def relative_to_outline(points: np.ndarray, outline: np.ndarray) -> np.ndarray:
     coefficients, *_ = np.linalg.lstsq(basis(outline), points[outline, 2], rcond=None)
     points[:, 2] -= basis(slice(None)) @ coefficients
     return points
-
-
-def face_canvas(rgb: np.ndarray, boxes, mesher: FaceMesher | None = None) -> FaceCanvas:
-    """The face canvas of ``rgb`` (``(H, W, 3)`` uint8, or floats in [0, 1]) for the face ``boxes``."""
-    return (mesher or FaceMesher()).canvas(rgb, boxes)
 
 
 def _crop(rgb: np.ndarray, left: int, top: int, size: int) -> np.ndarray:

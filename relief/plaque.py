@@ -194,7 +194,7 @@ def _hangers(plaque: PlaqueShape, outer, width: float, height: float):
     import manifold3d
 
     section = manifold3d.CrossSection
-    (x0, y0), (x1, y1) = _bounds(outer)
+    x0, y0, x1, y1 = outer.bounds()
     cx, top = (x0 + x1) / 2, y1 - 0.25 * (y1 - y0)
     tolerance = plaque.tolerance_mm
     if plaque.hang == "keyhole":
@@ -225,11 +225,6 @@ def _stadium(cx: float, y_low: float, y_high: float, radius: float, tolerance: f
 
     circle = manifold3d.CrossSection.circle(radius, _segments(radius, tolerance))
     return manifold3d.CrossSection.batch_hull([circle.translate((cx, y_low)), circle.translate((cx, y_high))])
-
-
-def _bounds(section) -> tuple[tuple[float, float], tuple[float, float]]:
-    x0, y0, x1, y1 = section.bounds()
-    return (x0, y0), (x1, y1)
 
 
 def _bend(body, plaque: PlaqueShape, width: float):

@@ -90,8 +90,8 @@ def test_face_depth_raises_the_face_relief_and_zero_changes_nothing(mesher, port
     from relief.predict import PredictConfig
 
     runner = PhotoRunner(PredictConfig())
-    _, with_face = runner.relief(PORTRAIT, tmp_path)
-    assert _.composition["faces_meshed"] == 1
+    meshed, with_face = runner.relief(PORTRAIT, tmp_path)
+    assert meshed.composition["faces_meshed"] == 1
     runner.config = replace(runner.config, face_depth=0.0)
     result, without = runner.relief(PORTRAIT, tmp_path)
     assert result.composition["faces_meshed"] == 0
