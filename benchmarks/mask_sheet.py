@@ -1,5 +1,6 @@
 """A contact sheet of the automatic person masks on photos: each person tinted in its own
-colour, one column per method (detection first and the previous iterative pose method).
+colour, one column per method: detection first (the shipped one), the same with several
+persons per pose call (``several_poses.py``) and the first, iterative pose method.
 Prints the persons each finds and its seconds per photo.
 
     python benchmarks/mask_sheet.py examples/photos [MORE PHOTOS OR FOLDERS] --out docs/images/masks-examples.png
@@ -16,12 +17,12 @@ import time
 from pathlib import Path
 
 import numpy as np
+from several_poses import SeveralPosesDetectors
 
 from relief.persons import PersonSegmenter
 from relief.photos import read_photo
 from relief.sheets import contact_sheet
 
-from masks import UnrefinedSegmenter
 from old_masks import IterativePoseSegmenter
 
 COLOURS = np.array([(230, 25, 75), (60, 180, 75), (255, 225, 25), (0, 130, 200), (245, 130, 48), (145, 30, 180),
@@ -71,8 +72,9 @@ def main() -> None:
             if path.is_dir()
             else [source]
         )
-    methods = [("detection first, refined", PersonSegmenter()), ("without the refinement", UnrefinedSegmenter()),
-               ("previous: iterative pose", IterativePoseSegmenter())]
+    methods = [("detection first", PersonSegmenter()),
+               ("several persons per pose call", PersonSegmenter(detectors=SeveralPosesDetectors())),
+               ("first: iterative pose", IterativePoseSegmenter())]
     rows, labels = [], []
     for source in sources:
         name, rgb = load(source)

@@ -46,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 from PIL import Image
+from several_poses import SeveralPosesDetectors
 
 from relief.core.resample import detector_map
 from relief.labels import renumber
@@ -313,7 +314,8 @@ def main() -> None:
     parser.add_argument("--photos", type=int, default=240)
     parser.add_argument("--crowded", type=int, default=60)
     parser.add_argument("--real", type=int, default=120, help="photos of rendered persons on real backgrounds")
-    parser.add_argument("--methods", default="new,unrefined,old", help="which of new, unrefined, old to run")
+    parser.add_argument("--methods", default="new,several,unrefined,old",
+                        help="which of new, several (benchmarks/several_poses.py), unrefined, old to run")
     parser.add_argument("--pose-complexity", type=int, choices=(1, 2), default=1,
                         help="the pose model of the new method: 1 (full, in mediapipe's wheel) or 2 (heavy: copy "
                              "pose_landmark_heavy.tflite from the npm package @mediapipe/pose into mediapipe's "
@@ -347,8 +349,10 @@ def main() -> None:
              "real background": "goal: found >= 95%, IoU >= 0.90",
              "held-out lights": "no goal: backgrounds sets 1 and 2 never show"}
     known = {"new": ("new (detection first, refined outlines)", PersonSegmenter),
+             "several": ("several persons per pose call",
+                         lambda: PersonSegmenter(detectors=SeveralPosesDetectors())),
              "unrefined": ("new without the outline refinement", UnrefinedSegmenter),
-             "old": ("old (iterative pose)", IterativePoseSegmenter)}
+             "old": ("first (iterative pose)", IterativePoseSegmenter)}
     methods = [known[key] for key in args.methods.split(",")]
     for name, make in methods:
         method = make()

@@ -14,6 +14,9 @@ How the candidates become persons is :mod:`relief.persons`'.
 
 from __future__ import annotations
 
+import os
+import queue
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,8 +28,15 @@ from relief.logs import third_party_quiet
 # persons from about an eighth of the photo's height up (at 480, a quarter; measured on
 # OpenCV's pedestrian video: 5 of 8 pedestrians against none, 0.15 s against 0.06 s).
 HOG_SIDE = 960
+# The step between HOG's pyramid levels. 1.1 takes 55% of the time of 1.05 (0.10 against
+# 0.18 s on the video's frames) and finds the same persons on the masks benchmark's sets,
+# but misses a pedestrian in the video's frame 700.
+HOG_SCALE = 1.05
 TILES = (3, 2)  # columns, rows of overlapping tiles, each searched for its most prominent person
 TILE_OVERLAP = 0.25  # each tile reaches this share of a tile into its neighbours
+# mediapipe's pose graph runs on one core: the candidates' pose calls run on this many
+# threads, each with a graph of its own (0.71 -> 0.35 s for 18 calls on 2 cores).
+POSE_THREADS = max(1, min(4, os.cpu_count() or 1))
 FACE_CONFIDENCE = 0.5
 HOG_MIN_WEIGHT = 0.5
 # HOG's window (64 x 128 pixels) and padding: OpenCV's detector crashes the process on a
@@ -42,6 +52,18 @@ class Candidate:
     box: tuple[int, int, int, int]
     source: str  # "whole photo", "face", "window", "tile" or "hog"
     face: tuple[float, float, float, float] | None = None  # a face candidate's face box (x0, y0, x1, y1)
+
+
+@dataclass(frozen=True)
+class Pose:
+    """One person the pose landmarker found in an image: ``landmarks`` ``(33, 3)`` x and y in
+    the image's pixels (also outside it, where the model places a landmark the frame cuts)
+    and the landmark's visibility in [0, 1]; ``world`` ``(33, 3)`` metres from the hips'
+    middle; ``segmentation`` ``(h, w)`` float32 probability in [0, 1] of this person."""
+
+    landmarks: np.ndarray
+    world: np.ndarray
+    segmentation: np.ndarray
 
 
 def load_mediapipe():
@@ -89,18 +111,48 @@ class Detectors:
         mp = load_mediapipe()
         self.verbose = verbose
         self.bones = sorted(mp.solutions.pose.POSE_CONNECTIONS)
+        self._pose_graphs = queue.SimpleQueue()
         with third_party_quiet(verbose):
-            self._pose = mp.solutions.pose.Pose(static_image_mode=True, model_complexity=1, enable_segmentation=True)
+            for _ in range(POSE_THREADS):
+                self._pose_graphs.put(mp.solutions.pose.Pose(static_image_mode=True, model_complexity=1,
+                                                             enable_segmentation=True))
+        self._threads = ThreadPoolExecutor(POSE_THREADS, thread_name_prefix="pose")
+        with third_party_quiet(verbose):
             self._faces = mp.solutions.face_detection.FaceDetection(model_selection=1,
                                                                     min_detection_confidence=FACE_CONFIDENCE)
             self._selfie = mp.solutions.selfie_segmentation.SelfieSegmentation(model_selection=0)
         self._hog = cv2.HOGDescriptor()
         self._hog.setSVMDetector(cv2.HOGDescriptor_getDefaultPeopleDetector())
 
-    def pose(self, image: np.ndarray):
-        """mediapipe's pose result (landmarks and segmentation) for the most prominent person."""
-        with third_party_quiet(self.verbose):
-            return self._pose.process(np.ascontiguousarray(image))
+    def poses(self, image: np.ndarray) -> list[Pose]:
+        """The most prominent person the pose model finds in an 8-bit ``(h, w, 3)`` image, as
+        a list of none or one (a detector that finds several per call may give more).
+
+        Safe from several threads (each call takes a free graph). It does not quiet the C
+        libraries' messages itself: call it inside :meth:`quiet` or :meth:`map`."""
+        rows, cols = image.shape[:2]
+        graph = self._pose_graphs.get()
+        try:
+            found = graph.process(np.ascontiguousarray(image))
+        finally:
+            self._pose_graphs.put(graph)
+        if found.pose_landmarks is None or found.segmentation_mask is None:
+            return []
+        return [Pose(np.array([(p.x * cols, p.y * rows, p.visibility) for p in found.pose_landmarks.landmark]),
+                     np.array([(p.x, p.y, p.z) for p in found.pose_world_landmarks.landmark]),
+                     found.segmentation_mask.astype(np.float32))]
+
+    def map(self, function, items) -> list:
+        """``[function(item) for item in items]``, run on the pose threads (``function`` may
+        call :meth:`poses`), with the C libraries quiet. The results do not depend on the
+        threads: each pose call is independent of the others (static image mode)."""
+        with self.quiet():
+            return list(self._threads.map(function, items))
+
+    def quiet(self):
+        """A block in which the C libraries' messages go nowhere (unless verbose); only the
+        main thread may open one, as it redirects the process's file descriptors."""
+        return third_party_quiet(self.verbose)
 
     def selfie(self, image: np.ndarray) -> np.ndarray | None:
         """The selfie segmentation's ``(h, w)`` person probability (None if it gives none)."""
@@ -142,7 +194,7 @@ class Detectors:
         rows, cols = work.shape[:2]
         small, factor = detector_copy(work.astype(np.float32) / 255.0, HOG_SIDE)
         small = pad_to(small, HOG_MIN_SIZE)
-        boxes, weights = self._hog.detectMultiScale(small, winStride=(8, 8), padding=(8, 8), scale=1.05)
+        boxes, weights = self._hog.detectMultiScale(small, winStride=(8, 8), padding=(8, 8), scale=HOG_SCALE)
         found = []
         for (x, y, w, h), weight in zip(boxes, np.ravel(weights)):
             if weight < HOG_MIN_WEIGHT:

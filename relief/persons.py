@@ -6,17 +6,21 @@ segmentation; a candidate counts when at least two of its head and torso landmar
 shoulders, hips) fall on its segmentation, and a tile's candidate only when its outline
 stays off the tile's inner edges (else it is part of someone larger). The same person
 found twice (landmark boxes overlapping by half, or shared landmarks within a fifth of its
-size) is kept once. The union of the segmentations is then split between the persons by
-nearest skeleton (their landmarks joined by mediapipe's bones), which separates touching
-persons whose segmentations run into one another. Persons no detector found get one more
+size) is kept once, and so is a body found twice on one outline; a pose fitted to a part
+of someone larger (its landmarks or its outline on theirs) is not a person. The union of the segmentations
+is then split between the persons by nearest skeleton (their landmarks joined by
+mediapipe's bones), which separates touching persons whose segmentations run into one
+another. Persons no detector found get one more
 chance: regions of mediapipe's selfie segmentation that no found person covers are
-searched again by the pose model with the found persons painted out, and what it still
+searched again by the pose model with the found persons painted out (a smaller pose found
+there within a found person's reach is that person's missed part), and what it still
 cannot place, if large and sure (a close-up seen from the side or the back, a body cut by
 the frame), becomes a person of its own.
 
-Measured in ``benchmarks/masks.py`` against the previous method (now
-``benchmarks/old_masks.py``) and a person network of our own that lost to the detectors
-(docs/benchmarks.md, docs/training.md).
+Measured in ``benchmarks/masks.py`` against the first method (now
+``benchmarks/old_masks.py``), mediapipe's multi-person pose landmarker in place of the
+pose model (``benchmarks/several_poses.py``: it found no more persons) and a person network
+of our own that lost to the detectors (docs/benchmarks.md, docs/training.md).
 
 It returns an ``(H, W)`` uint8 instance mask: 0 background, k for person k, numbered left
 to right (:func:`relief.labels.renumber`).
@@ -46,6 +50,8 @@ SEARCH_REGIONS = 4  # unexplained segmentation regions searched again, largest f
 SEARCH_MIN_SHARE = 0.002
 NEAR_SHARE = 0.02  # a region this share of the photo's long side from a found person is beside them
 PART_SCALE = 3.0  # a person this many times smaller than one whose outline holds its landmarks is a part of it
+PART_REACH_SCALE = 1.5  # a searched pose this much smaller than a found person, within its reach, is a part of it
+SAME_OUTLINE_IOU = 0.7  # two finds on this much the same outline, one's landmarks inside the other's, are one body
 REACH = 0.35  # a person's pixels lie within this share of its skeleton's spread from its bones
 
 
@@ -87,8 +93,8 @@ class Person:
 class PersonSegmenter:
     """Detection-first instance masks (see the module doc); models load once."""
 
-    def __init__(self, *, verbose: bool = False):
-        self._detectors = Detectors(verbose=verbose)
+    def __init__(self, *, verbose: bool = False, detectors: Detectors | None = None):
+        self._detectors = detectors or Detectors(verbose=verbose)
 
     def instances(self, rgb: np.ndarray) -> np.ndarray:
         """``(H, W, 3)`` float RGB in [0, 1] -> ``(H, W)`` uint8 instance mask."""
@@ -105,8 +111,11 @@ class PersonSegmenter:
         persons: list[Person] = []
         candidates = self._detectors.candidates(work)
         faces = [candidate.face for candidate in candidates if candidate.face is not None]
-        for candidate in candidates:
-            self._add(persons, self._whole_person_in(work, candidate.box))
+        # The candidates are searched in parallel and their finds added in order, as one
+        # after the other would.
+        for found in self._detectors.map(lambda candidate: self._whole_persons_in(work, candidate.box), candidates):
+            for person in found:
+                self._add(persons, person)
         persons = _without_parts(persons)
         selfie = self._detectors.selfie(work)
         rows, cols = work.shape[:2]
@@ -118,7 +127,15 @@ class PersonSegmenter:
             for box in _unexplained_boxes(selfie, labels)[:SEARCH_REGIONS]:
                 found = labels > 0
                 before = len(persons)
-                self._add(persons, self._person_in(paint_out(work, found), box, free=~found))
+                with self._detectors.quiet():
+                    searched = self._persons_in(paint_out(work, found), box, free=~found)[0]
+                for person in searched:
+                    # A smaller pose whose landmarks lie within a found person's reach is
+                    # that person's missed part (a patterned shirt its segmentation left
+                    # out); one as large is someone beside or behind them.
+                    if not any(_spread(known) >= PART_REACH_SCALE * _spread(person) and
+                               _within_reach(person, known, bones) for known in persons):
+                        self._add(persons, person)
                 if len(persons) > before:
                     labels = _partition(persons, bones, (rows, cols))
         probability = np.max([person.probability for person in persons], axis=0) if persons \
@@ -167,60 +184,45 @@ class PersonSegmenter:
         labels = self.instances(rgb)
         return labels > 0, int(labels.max())
 
-    def _whole_person_in(self, work: np.ndarray, box) -> Person | None:
-        """The person in ``box``, whole: one whose outline reaches an edge of the box inside
-        the photo is looked for again in a box grown by half on each side, and refused if it
-        still reaches one (it is a part of someone larger, cut by the box into a tile-edge
-        rectangle; the other candidates find that person whole)."""
-        try:
-            return self._person_in(work, box, whole=True)
-        except _CutByBox:
-            pass
+    def _whole_persons_in(self, work: np.ndarray, box) -> list[Person]:
+        """The persons in ``box``, whole: those whose outline reaches an edge of the box
+        inside the photo are looked for again in a box grown by half on each side, and
+        refused if they still reach one (a part of someone larger, cut by the box into a
+        tile-edge rectangle; the other candidates find that person whole)."""
+        found, cut = self._persons_in(work, box, whole=True)
+        if not cut:
+            return found
         x0, y0, x1, y1 = box
         rows, cols = work.shape[:2]
         grown = clip_box((x0 - 0.5 * (x1 - x0), y0 - 0.5 * (y1 - y0), x1 + 0.5 * (x1 - x0), y1 + 0.5 * (y1 - y0)),
                          cols, rows)
-        if grown == tuple(box):
-            return None
-        try:
-            return self._person_in(work, grown, whole=True)
-        except _CutByBox:
-            return None
+        if grown != tuple(box):
+            found += self._persons_in(work, grown, whole=True)[0]
+        return found
 
-    def _person_in(self, work: np.ndarray, box, free: np.ndarray | None = None, whole: bool = False) -> Person | None:
-        """The person the pose model finds in ``box`` of the working copy, or None. With
-        ``whole``, a person whose outline reaches an edge of the box inside the photo raises
-        :class:`_CutByBox`."""
+    def _persons_in(self, work: np.ndarray, box, free: np.ndarray | None = None,
+                    whole: bool = False) -> tuple[list[Person], bool]:
+        """The persons the pose model finds in ``box`` of the working copy, and whether any
+        was refused for reaching an edge of the box inside the photo (only with ``whole``).
+        ``free``: where persons may be, ``(h, w)`` bool of the working copy."""
         x0, y0, x1, y1 = box
         crop = work[y0:y1, x0:x1]
         if min(crop.shape[:2]) < 16:
-            return None
+            return [], False
         crop_scaled, _ = detector_copy(crop.astype(np.float32) / 255.0, CROP_SIDE)
-        result = self._detectors.pose(crop_scaled)
-        if result.pose_landmarks is None or result.segmentation_mask is None:
-            return None
         rows, cols = crop.shape[:2]
-        probability = detector_map(result.segmentation_mask.astype(np.float32), (cols, rows))
-        if free is not None:
-            probability = np.where(free[y0:y1, x0:x1], probability, 0.0)
-        if whole and _reaches_inner_edge(probability > 0.5, box, work.shape[:2]):
-            raise _CutByBox
-        points, indices = [], []
-        skeleton = np.array([(x0 + point.x * cols, y0 + point.y * rows) for point in result.pose_landmarks.landmark])
-        for index, point in enumerate(result.pose_landmarks.landmark):
-            if point.visibility >= 0.5 and 0 <= point.x < 1 and 0 <= point.y < 1 and \
-                    probability[int(point.y * rows), int(point.x * cols)] > 0.5:
-                points.append((x0 + point.x * cols, y0 + point.y * rows))
-                indices.append(index)
-        # A real person has its head or torso (nose, shoulders, hips) on its outline.
-        if sum(index in KEY_LANDMARKS for index in indices) < 2:
-            return None
-        full = np.zeros(work.shape[:2], np.float32)
-        full[y0:y1, x0:x1] = probability
-        confidence = float(probability[probability > 0.5].mean())
-        if confidence < MIN_CONFIDENCE:
-            return None
-        return Person(np.array(points), np.array(indices), full, confidence, skeleton)
+        persons, cut = [], False
+        for pose in self._detectors.poses(crop_scaled):
+            probability = detector_map(pose.segmentation, (cols, rows))
+            if free is not None:
+                probability = np.where(free[y0:y1, x0:x1], probability, 0.0)
+            if whole and _reaches_inner_edge(probability > 0.5, box, work.shape[:2]):
+                cut = True
+                continue
+            person = _person(pose, probability, box, work.shape[:2], crop_scaled.shape[:2])
+            if person is not None:
+                persons.append(person)
+        return persons, cut
 
     @staticmethod
     def _add(persons: list[Person], person: Person | None) -> None:
@@ -240,8 +242,29 @@ class PersonSegmenter:
             persons.append(person)
 
 
-class _CutByBox(Exception):
-    """The person found in a box runs into an edge of the box inside the photo."""
+def _person(pose, probability: np.ndarray, box, shape: tuple[int, int], scaled: tuple[int, int]) -> Person | None:
+    """A pose found in ``box``'s crop (scaled to ``scaled`` rows, cols) as a :class:`Person`
+    of the working copy (``shape``), with its segmentation ``probability`` at the crop's
+    size; None unless it is a real person: two of its head and torso landmarks (nose,
+    shoulders, hips) seen and on its outline, and its outline sure."""
+    x0, y0, _, _ = box
+    rows, cols = probability.shape
+    factor = np.array([cols / scaled[1], rows / scaled[0]])
+    skeleton = pose.landmarks[:, :2] * factor
+    seen = (pose.landmarks[:, 2] >= 0.5) & (skeleton[:, 0] >= 0) & (skeleton[:, 0] < cols) & \
+        (skeleton[:, 1] >= 0) & (skeleton[:, 1] < rows)
+    indices = np.flatnonzero(seen)
+    on = probability[skeleton[indices, 1].astype(int), skeleton[indices, 0].astype(int)] > 0.5
+    indices = indices[on]
+    if np.isin(indices, KEY_LANDMARKS).sum() < 2:
+        return None
+    confidence = float(probability[probability > 0.5].mean())
+    if confidence < MIN_CONFIDENCE:
+        return None
+    full = np.zeros(shape, np.float32)
+    full[y0:y0 + rows, x0:x0 + cols] = probability
+    offset = np.array([x0, y0])
+    return Person(skeleton[indices] + offset, indices, full, confidence, skeleton + offset)
 
 
 def _reaches_inner_edge(outline: np.ndarray, box, shape: tuple[int, int], margin: int = 2) -> bool:
@@ -290,24 +313,40 @@ def _unexplained_boxes(probability: np.ndarray, labels: np.ndarray) -> list[tupl
 
 
 def _without_parts(persons: list[Person]) -> list[Person]:
-    """The persons without those that are a part of another: a person whose visible
-    landmarks lie, most of them, on the outline of a person ``PART_SCALE`` times its size (a
-    tile's crop of a face or a hand, taken by the pose model for a small whole person)."""
-    kept = []
-    for person in persons:
-        inside = False
-        for other in persons:
-            if other is person or _spread(other) < PART_SCALE * _spread(person):
-                continue
-            rows, cols = other.probability.shape
-            x = np.clip(person.points[:, 0].astype(int), 0, cols - 1)
-            y = np.clip(person.points[:, 1].astype(int), 0, rows - 1)
-            if (other.probability[y, x] > 0.5).mean() >= 0.6:
-                inside = True
-                break
-        if not inside:
-            kept.append(person)
-    return kept
+    """The persons without those that are a part of another or the same body found twice
+    (:func:`_part_of`)."""
+    return [person for person in persons if not any(other is not person and _part_of(person, other)
+                                                    for other in persons)]
+
+
+def _part_of(person: Person, other: Person) -> bool:
+    """Whether ``person`` is a part of ``other`` or ``other`` found again:
+
+    - its visible landmarks lie, most of them, on the outline of a person ``PART_SCALE``
+      times its size (a tile's crop of a face or a hand, taken by the pose model for a small
+      whole person);
+    - its outline lies, most of it, inside an outline ``PART_SCALE`` squared times its area
+      (a second pose the landmarker fits to someone's legs or arms);
+    - its outline is nearly ``other``'s and its visible landmarks lie inside ``other``'s,
+      who has more of them (one body taken for two overlapping persons; a person hidden
+      behind it but for an arm goes with it, which is the lesser harm: the body stays whole).
+    """
+    own, theirs = person.probability > 0.5, other.probability > 0.5
+    rows, cols = own.shape
+    x = np.clip(person.points[:, 0].astype(int), 0, cols - 1)
+    y = np.clip(person.points[:, 1].astype(int), 0, rows - 1)
+    if _spread(other) >= PART_SCALE * _spread(person) and theirs[y, x].mean() >= 0.6:
+        return True
+    area, overlap = int(own.sum()), int((own & theirs).sum())
+    if area and theirs.sum() >= PART_SCALE ** 2 * area and overlap >= 0.8 * area:
+        return True
+    (ax0, ay0), (ax1, ay1) = person.points.min(axis=0), person.points.max(axis=0)
+    (bx0, by0), (bx1, by1) = other.points.min(axis=0), other.points.max(axis=0)
+    inside = max(0.0, min(ax1, bx1) - max(ax0, bx0)) * max(0.0, min(ay1, by1) - max(ay0, by0))
+    union = area + int(theirs.sum()) - overlap
+    more = (len(other.indices), other.confidence) > (len(person.indices), person.confidence)
+    return bool(more and union and overlap >= SAME_OUTLINE_IOU * union
+                and inside >= 0.8 * max((ax1 - ax0) * (ay1 - ay0), 1.0))
 
 
 def _partition(persons: list[Person], bones, shape: tuple[int, int]) -> np.ndarray:
@@ -352,6 +391,21 @@ def _partition(persons: list[Person], bones, shape: tuple[int, int]) -> np.ndarr
     full = detector_map(labels, (cols, rows), nearest=True)
     union = np.max([person.probability for person in persons], axis=0) > 0.5
     return np.where(union, full, 0).astype(np.uint8)
+
+
+def _within_reach(person: Person, other: Person, bones) -> bool:
+    """Whether most (60%) of ``person``'s visible landmarks lie within ``other``'s reach
+    (``REACH`` times its spread) of ``other``'s whole skeleton's bones."""
+    skeleton = other.skeleton
+    if skeleton is None:
+        return False
+    a = skeleton[[i for i, _ in bones]]
+    b = skeleton[[j for _, j in bones]]
+    along = b - a  # (bones, 2)
+    offset = person.points[:, None, :] - a[None]  # (points, bones, 2)
+    t = np.clip((offset * along).sum(-1) / np.maximum((along ** 2).sum(-1), 1e-9), 0.0, 1.0)
+    distance = np.linalg.norm(offset - t[..., None] * along, axis=-1).min(axis=1)
+    return bool((distance <= REACH * _spread(other)).mean() >= 0.6)
 
 
 def _spread(person: Person) -> float:

@@ -105,3 +105,16 @@ def test_a_table_in_front_of_a_pasted_person_is_kept_out(segmenter):
     # pose model's nor the selfie segmentation sees the legs under a table as a person's.)
     found, above = ids[:440] > 0, truth[:440]
     assert (found & above).sum() / (found | above).sum() > 0.8
+
+
+def test_pose_calls_on_threads_give_the_masks_of_one_thread(monkeypatch):
+    import relief.detectors
+    from relief.persons import PersonSegmenter
+
+    segmenters = []
+    for threads in (1, 3):
+        monkeypatch.setattr(relief.detectors, "POSE_THREADS", threads)
+        segmenters.append(PersonSegmenter())
+    for photo in (_photo("synthetic-seed117.png"), _astronaut()):
+        alone, threaded = (segmenter.instances(photo) for segmenter in segmenters)
+        assert alone.max() >= 1 and np.array_equal(alone, threaded)

@@ -1,0 +1,63 @@
+"""The person masks' rules on hand-made persons (no model runs): a pose fitted to a part of
+someone is not a person, the same body found twice is one, and a smaller pose within a
+found person's reach is theirs."""
+
+import numpy as np
+
+from relief.persons import Person, _part_of, _within_reach, _without_parts
+
+SHAPE = (400, 400)
+BONES = [(0, 11), (0, 12), (11, 12), (11, 23), (12, 24), (23, 24), (23, 25), (24, 26), (25, 27), (26, 28)]
+
+
+def _standing(x: float, top: float, height: float) -> np.ndarray:
+    """A (33, 2) skeleton of a person standing upright at column ``x`` (pixels): the head at
+    ``top``, the ankles ``height`` below."""
+    skeleton = np.zeros((33, 2))
+    skeleton[:11] = (x, top + 0.05 * height)  # face landmarks
+    skeleton[11], skeleton[12] = (x - 0.12 * height, top + 0.2 * height), (x + 0.12 * height, top + 0.2 * height)
+    skeleton[13:23] = (x, top + 0.45 * height)  # arms along the body
+    skeleton[23], skeleton[24] = (x - 0.08 * height, top + 0.5 * height), (x + 0.08 * height, top + 0.5 * height)
+    skeleton[25], skeleton[26] = (x - 0.08 * height, top + 0.75 * height), (x + 0.08 * height, top + 0.75 * height)
+    skeleton[27:] = (x, top + height)
+    return skeleton
+
+
+def _person(skeleton: np.ndarray, box, seen=None, confidence: float = 0.95) -> Person:
+    """A person with this skeleton, its outline the box ``(x0, y0, x1, y1)``."""
+    indices = np.arange(33) if seen is None else np.asarray(seen)
+    probability = np.zeros(SHAPE, np.float32)
+    x0, y0, x1, y1 = box
+    probability[y0:y1, x0:x1] = 0.95
+    return Person(skeleton[indices], indices, probability, confidence, skeleton)
+
+
+def test_a_pose_fitted_to_someones_legs_is_a_part_of_them():
+    tall = _person(_standing(200, 20, 360), (130, 20, 270, 380))
+    # A small second pose on the lower legs, its outline inside the tall person's.
+    legs = _person(_standing(200, 300, 60), (185, 300, 215, 360), seen=[0, 11, 12, 23, 24])
+    assert _part_of(legs, tall)
+    assert not _part_of(tall, legs)
+    assert _without_parts([tall, legs]) == [tall]
+
+
+def test_two_persons_side_by_side_are_both_kept():
+    left = _person(_standing(100, 20, 360), (40, 20, 160, 380))
+    right = _person(_standing(300, 40, 340), (240, 40, 360, 380))
+    assert _without_parts([left, right]) == [left, right]
+
+
+def test_the_same_body_found_twice_is_kept_once_with_more_landmarks():
+    whole = _person(_standing(200, 20, 360), (130, 20, 270, 380))
+    # A second find on nearly the same outline, fewer landmarks seen, all inside the first's.
+    again = _person(_standing(205, 60, 300), (132, 22, 270, 380), seen=list(range(0, 25)))
+    assert _without_parts([whole, again]) == [whole]
+    assert _without_parts([again, whole]) == [whole]
+
+
+def test_a_smaller_pose_within_reach_is_a_part_and_a_far_one_is_not():
+    person = _person(_standing(200, 20, 360), (130, 20, 270, 380))
+    near = _person(_standing(215, 250, 100), (200, 250, 240, 350))
+    far = _person(_standing(360, 250, 100), (340, 250, 380, 350))
+    assert _within_reach(near, person, BONES)
+    assert not _within_reach(far, person, BONES)
