@@ -75,6 +75,28 @@ def load_canvases(shard: str | Path) -> tuple[dict[str, np.ndarray], dict]:
     return loaded, json.loads(record.read_text())
 
 
+class ShardCanvases:
+    """The canvases of the shards (relief-canvas's files), each shard's loaded on first use."""
+
+    def __init__(self):
+        self._shard, self._arrays = None, {}
+
+    def photo(self, shard: str | Path, key: str, photo: int) -> np.ndarray:
+        """``(4, H, W)`` float32: the canvases of one photo (:func:`photo_canvas`)."""
+        if shard != self._shard:
+            self._arrays, _ = load_canvases(shard)
+            self._shard = shard
+        return photo_canvas(self._arrays, key, photo)
+
+
+def photo_canvas(arrays: dict[str, np.ndarray], key: str, photo: int) -> np.ndarray:
+    """One photo's canvases from :func:`load_canvases`'s arrays, stacked
+    in :data:`relief.networks.CANVAS_CHANNELS`' order, ``(4, H, W)`` float32."""
+    from relief.networks import CANVAS_CHANNELS
+
+    return np.stack([arrays[f"{key}.photo{photo}.{name}"].astype(np.float32) for name in CANVAS_CHANNELS])
+
+
 def write_canvases(shard: str | Path, arrays: dict[str, np.ndarray], photos: dict[str, dict]) -> None:
     """Write the shard's canvases: the npz, then the JSON that commits it (both atomically)."""
     npz_path, record_path = canvas_paths(shard)

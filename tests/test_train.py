@@ -175,8 +175,9 @@ def test_two_process_torchrun_on_cpu(shards, tmp_path):
 
 
 def test_a_canvas_network_trains_on_relief_canvas_files_and_refuses_without_them(tmp_path):
-    """relief-canvas on tiny shards, then two real training steps of tiny-canvas; a shard
-    rebuilt since its canvases is refused before any work, naming the fix."""
+    """relief-canvas on tiny shards, then an epoch of real training steps of tiny-canvas;
+    a shard rebuilt since its canvases is refused before any work, naming the fix; relief-eval
+    scores the trained model with the stored canvases and refuses a shard without them."""
     pytest.importorskip("mediapipe")
     data = make_training_shards(tmp_path / "shards", scenes=6, views=8, size=32)
     refused = _train(data, tmp_path / "none", "--snet", "tiny-canvas", "--stages", "snet-l2", "--max-steps", "2",
@@ -184,15 +185,15 @@ def test_a_canvas_network_trains_on_relief_canvas_files_and_refuses_without_them
     assert refused.returncode == 2 and "without sound canvases; run relief-canvas" in refused.stderr
     canvas = str(Path(sys.executable).with_name("relief-canvas"))
     subprocess.run([canvas, str(data), "--quiet"], check=True, capture_output=True)
-    done = _train(data, tmp_path / "run", "--snet", "tiny-canvas", "--stages", "snet-l2", "--max-steps", "2",
+    done = _train(data, tmp_path / "run", "--snet", "tiny-canvas", "--stages", "snet-l2", "--epochs", "1",
                   check=False)
     assert done.returncode == 0, done.stderr[-2000:]
     losses = [entry["loss"] for entry in _log(tmp_path / "run")]
     assert losses and all(np.isfinite(losses))
     # The data loader hands the canvases over with the photo, cropped and flipped alike.
-    from relief.canvas_store import load_canvases
+    from relief.canvas_store import ShardCanvases, load_canvases
     from relief.shards import iter_raw_samples
-    from train.data import ShardCanvases, make_item
+    from train.data import make_item
 
     shard = sorted(Path(data).rglob("*.tar"))[0]
     key, members = next(iter_raw_samples(shard))
@@ -208,3 +209,14 @@ def test_a_canvas_network_trains_on_relief_canvas_files_and_refuses_without_them
         assert item["canvas"].shape == (4, 16, 16) and torch.equal(item["canvas"][1], item["mask"][0])
         moved += not torch.equal(item["canvas"][1], torch.from_numpy(mask[:16, :16]))
     assert moved > 0
+    # relief-eval gives the trained model the stored canvases, and refuses a shard without them.
+    from relief.canvas_store import canvas_paths
+
+    evaluate = [str(Path(sys.executable).with_name("relief-eval")), str(data), "--model",
+                str(tmp_path / "run" / "models" / "snet-l2.safetensors"), "--limit", "4", "--quiet"]
+    scored = subprocess.run(evaluate + ["--out", str(tmp_path / "eval")], capture_output=True, text=True)
+    assert scored.returncode == 0, scored.stderr[-2000:]
+    assert json.loads((tmp_path / "eval" / "eval.json").read_text())["canvases"]
+    canvas_paths(shard)[1].unlink()
+    refused = subprocess.run(evaluate + ["--out", str(tmp_path / "eval-without")], capture_output=True, text=True)
+    assert refused.returncode == 1 and "has no canvases" in refused.stderr and "takes canvases" in refused.stderr

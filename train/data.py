@@ -23,6 +23,7 @@ import numpy as np
 import torch
 from torch.utils.data import IterableDataset, get_worker_info
 
+from relief.canvas_store import ShardCanvases
 from relief.core import dome_height
 from relief.core.resample import photo_to_float
 from relief.predict import network_tensor
@@ -109,7 +110,7 @@ def make_item(members: dict[str, bytes], key: str, photo: int, *, crop: int, rng
         mask's dome (of the whole view, then cropped: what a prior network sees at prediction),
         augmented by :func:`train.augment.augment` (``augmentation``: its style) in training,
         ``height`` (1, C, C) target in pixel units, ``mask`` (1, C, C) float32, and with
-        ``canvas`` (``(4, H, W)`` of the whole view, :func:`photo_canvas`) its crop ``canvas``
+        ``canvas`` (``(4, H, W)`` of the whole view, :func:`relief.canvas_store.photo_canvas`) its crop ``canvas``
         (4, C, C), flipped with the photo. ``rng`` None: centre crop, no flip, no jitter
         (validation).
     """
@@ -142,30 +143,6 @@ def make_item(members: dict[str, bytes], key: str, photo: int, *, crop: int, rng
     if canvas is not None:
         item["canvas"] = torch.from_numpy(np.ascontiguousarray(canvas, dtype=np.float32))
     return item
-
-
-class ShardCanvases:
-    """The canvases of the shards (relief-canvas's files), each shard's loaded on first use."""
-
-    def __init__(self):
-        self._shard, self._arrays = None, {}
-
-    def photo(self, shard: Path, key: str, photo: int) -> np.ndarray:
-        """``(4, H, W)`` float32: the canvases of one photo (:func:`photo_canvas`)."""
-        from relief.canvas_store import load_canvases
-
-        if shard != self._shard:
-            self._arrays, _ = load_canvases(shard)
-            self._shard = shard
-        return photo_canvas(self._arrays, key, photo)
-
-
-def photo_canvas(arrays: dict[str, np.ndarray], key: str, photo: int) -> np.ndarray:
-    """One photo's canvases from :func:`relief.canvas_store.load_canvases`'s arrays, stacked
-    in :data:`relief.networks.CANVAS_CHANNELS`' order, ``(4, H, W)`` float32."""
-    from relief.networks import CANVAS_CHANNELS
-
-    return np.stack([arrays[f"{key}.photo{photo}.{name}"].astype(np.float32) for name in CANVAS_CHANNELS])
 
 
 class CorruptCounter:

@@ -14,6 +14,7 @@ import click
 import numpy as np
 
 from relief.atomic import write_bytes_atomic
+from relief.canvas_store import CanvasError, ShardCanvases, canvas_problem
 from relief.cli.common import device_option, out_option, prepare_out, resolve_device, shards_or_exit, verbosity_options
 from relief.core import shade
 from relief.evaluate import (
@@ -28,8 +29,9 @@ from relief.evaluate import (
     summarise,
 )
 from relief.model import STYLES, ModelError
+from relief.networks import needs_canvas
 from relief.predict import load_networks, predict_relief
-from relief.shards import ShardError, iter_dataset, photo_splits
+from relief.shards import ShardError, iter_samples, photo_splits
 from relief.sheets import contact_sheet
 
 SHEET_CASES = 4
@@ -37,21 +39,23 @@ SHEET_COLUMNS = ("photo", "oracle", "model", "luminance (global)", "dome (global
 
 
 def _photos(shards, alpha: float, limit: int):
-    """``(sample, rgb, mask, reference, light split)`` for the first ``limit`` views with depth
-    and a person: one photo per view, its lights taken in turn, so that a limit spans many
-    scenes (and the global scales have other scenes to be fitted on)."""
-    count = 0
-    for index, sample in enumerate(iter_dataset(shards)):
-        mask = sample.mask > 0
-        if sample.depth is None or mask.sum() < 50:
-            continue
-        reference = reference_relief(sample.height_target().astype(np.float64), mask, alpha)
-        chosen = index % len(sample.photos)
-        yield sample, sample.photos[chosen].astype(np.float32) / 255.0, mask, reference, \
-            photo_splits(sample.meta)[chosen]
-        count += 1
-        if count >= limit:
-            return
+    """``(shard, sample, photo index, rgb, mask, reference, light split)`` for the first
+    ``limit`` views with depth and a person: one photo per view, its lights taken in turn, so
+    that a limit spans many scenes (and the global scales have other scenes to be fitted on)."""
+    count = index = 0
+    for shard in shards:
+        for sample in iter_samples(shard):
+            index += 1
+            mask = sample.mask > 0
+            if sample.depth is None or mask.sum() < 50:
+                continue
+            reference = reference_relief(sample.height_target().astype(np.float64), mask, alpha)
+            chosen = (index - 1) % len(sample.photos)
+            yield shard, sample, chosen, sample.photos[chosen].astype(np.float32) / 255.0, mask, reference, \
+                photo_splits(sample.meta)[chosen]
+            count += 1
+            if count >= limit:
+                return
 
 
 @click.command(context_settings={"help_option_names": ["-h", "--help"], "show_default": True})
@@ -74,11 +78,20 @@ def main(data, out_dir, style, model, limit, structure_size, device, quiet, verb
     except ModelError as error:
         raise click.ClickException(str(error)) from None
     alpha = networks.snet_info["loss_params"]["alpha"]
+    # A conditioned SNet gets each photo's canvases as relief-canvas stored them (made by
+    # the detectors, as at prediction; the true mask only chose the faces' boxes).
+    canvases = ShardCanvases() if needs_canvas(networks.snet) else None
+    if canvases is not None:
+        problems = [problem for problem in map(canvas_problem, shards) if problem]
+        if problems:
+            variant = networks.snet_info.get("network", {}).get("variant")
+            raise click.ClickException(f"{problems[0]} (the model {variant} takes canvases; {len(problems)} of "
+                                       f"{len(shards)} shards lack sound ones)")
     try:
         # Pass 1: each baseline's least-squares scale terms, summed per scene, so that its
         # global scale for a photo is fitted on the other scenes' photos only.
         terms: dict = {}
-        for sample, rgb, mask, reference, _ in _photos(shards, alpha, limit):
+        for _, sample, _, rgb, mask, reference, _ in _photos(shards, alpha, limit):
             scene = terms.setdefault(sample.meta.get("scene", sample.key), {name: [0.0, 0.0] for name in BASELINES})
             for name, candidate in baseline_candidates(rgb, mask).items():
                 numerator, denominator = scale_terms(candidate, reference, mask)
@@ -86,16 +99,18 @@ def main(data, out_dir, style, model, limit, structure_size, device, quiet, verb
                 scene[name][1] += denominator
         # Pass 2: score the model (what relief-predict makes of the photo) and the baselines.
         rows, cases = [], []
-        for sample, rgb, mask, reference, split in _photos(shards, alpha, limit):
+        for shard, sample, chosen, rgb, mask, reference, split in _photos(shards, alpha, limit):
             scales = leave_one_out_scales(terms, sample.meta.get("scene", sample.key))
-            prediction = predict_relief(rgb, mask, networks=networks, structure_size=structure_size).height
+            canvas = canvases.photo(shard, sample.key, chosen) if canvases is not None else None
+            prediction = predict_relief(rgb, mask, networks=networks, structure_size=structure_size,
+                                        canvas=canvas).height
             methods = {"model": prediction, **baselines(rgb, mask, reference, scales)}
             row = {name: metrics(relief, reference, mask) for name, relief in methods.items()}
             framing = (sample.meta.get("camera") or {}).get("framing", "unknown")
             persons = int(len(np.unique(sample.mask)) - 1)
             rows.append({"light_split": split, "framing": framing, "persons": persons, "metrics": row})
             cases.append((row["model"]["angular_error_deg"], sample.key, rgb, methods))
-    except ShardError as error:
+    except (ShardError, CanvasError) as error:
         raise click.ClickException(str(error)) from None
     if not rows:
         raise click.ClickException(f"{data}: no samples with depth and a person to evaluate")
@@ -113,7 +128,8 @@ def main(data, out_dir, style, model, limit, structure_size, device, quiet, verb
     click.echo(table)
     write_bytes_atomic(out_dir / "eval.json", json.dumps({
         "data": str(data), "photos": len(rows), "model": networks.model_id,
-        "structure_size": structure_size or "relief-predict's rule (relief.predict.structure_side)", "summary": summary,
+        "structure_size": structure_size or "relief-predict's rule (relief.predict.structure_side)",
+        "canvases": "relief-canvas's files beside the shards" if canvases is not None else None, "summary": summary,
         "by_light_split": breakdowns["light_split"], "by_framing": breakdowns["framing"],
         "by_persons": breakdowns["persons"], "photos_by": counts,
         "global_scales": ("per scene, fitted on the other scenes' photos (leave one scene out)" if len(terms) > 1 else
