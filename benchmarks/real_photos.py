@@ -19,7 +19,11 @@ right and the top (raking light, 20 degrees), and an oblique 3D view. Figures pe
 - steepest outline slope: the highest slope on the outline's pixels, degrees (goal: at most
   the edge angle, nowhere vertical).
 
+With ``--model PATH``, "before" is the shipped model and "after" that SNet (v2 beside a v3
+candidate), both with every default.
+
     python benchmarks/real_photos.py [MORE PHOTOS] [--out docs/images/real-photos.png] [--shippable]
+                                     [--faces | --model SNET.safetensors]
 """
 
 from __future__ import annotations
@@ -43,6 +47,7 @@ OPENCV = Path("/usr/share/doc/opencv-doc/examples/data")
 OPENCV_PHOTOS = ("basketball1.png", "basketball2.png", "messi5.jpg")
 VIDEO_FRAMES = (100, 400, 700)
 VIEW_SIDE = 360
+SHIPPED_DNET = ROOT / "relief" / "models" / "default" / "dnet.safetensors"
 
 
 def real_photos(folder: Path, extra: list[str], *, opencv: bool = True) -> list[Path]:
@@ -138,13 +143,21 @@ def main() -> None:
                         help="only the photos whose licence lets the sheet be published (not OpenCV's)")
     parser.add_argument("--faces", action="store_true",
                         help="before: without the face canvas's depth (--face-depth 0), the rest as after")
+    parser.add_argument("--model", type=Path,
+                        help="before: the shipped model; after: this SNet model file (with the shipped DNet), "
+                             "every other setting the defaults in both")
     args = parser.parse_args()
     after = PredictConfig()
-    before = replace(after, face_depth=0.0) if args.faces else replace(
-        after, frame_edges="keep", scale_percentile=0.0, face_emphasis=0.0, face_depth=0.0,
-        export=replace(after.export, edge_angle_deg=0.0))
+    if args.model:
+        before = after
+        after = replace(after, model=str(args.model), detail_model=str(SHIPPED_DNET))
+    else:
+        before = replace(after, face_depth=0.0) if args.faces else replace(
+            after, frame_edges="keep", scale_percentile=0.0, face_emphasis=0.0, face_depth=0.0,
+            export=replace(after.export, edge_angle_deg=0.0))
     runners = {"before": PhotoRunner(before), "after": PhotoRunner(after)}
-    runners["after"].networks = runners["before"].networks  # the same networks, loaded once
+    if not args.model:
+        runners["after"].networks = runners["before"].networks  # the same networks, loaded once
     rows, labels = [], []
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)
