@@ -11,7 +11,8 @@ there (the dome beat the first model trained without it). A variant with ``canva
 and coverage, body depth and coverage): their weights in the stem and the head start at
 zero, so an untrained one gives the dome exactly, and :func:`widen_to_canvas` turns a
 trained dome network into a canvas one that gives that network's output until it is trained
-further. Any
+further. ``canvas="face"`` or ``"body"`` takes the same four channels but reads only that
+pair (the other is zeroed inside the network), for the ablation of issue 25. Any
 ``H, W`` works (odd sizes too): pooling rounds up and every upsampling goes to the exact
 size of its skip connection.
 
@@ -46,9 +47,16 @@ VARIANTS["tiny-dome"] = dict(VARIANTS["tiny"], prior="dome")
 VARIANTS["snet-canvas"] = dict(VARIANTS["snet-dome"], canvas=True)
 VARIANTS["snet-canvas-l"] = dict(VARIANTS["snet-dome-l"], canvas=True)
 VARIANTS["tiny-canvas"] = dict(VARIANTS["tiny-dome"], canvas=True)
+# One canvas only (the ablation's arms; the input stays the four channels, so the data,
+# relief-eval and relief-predict treat them as any canvas network).
+VARIANTS["snet-canvas-face"] = dict(VARIANTS["snet-dome"], canvas="face")
+VARIANTS["snet-canvas-body"] = dict(VARIANTS["snet-dome"], canvas="body")
+VARIANTS["tiny-canvas-face"] = dict(VARIANTS["tiny-dome"], canvas="face")
 IN_CHANNELS = 4
 # The canvas channels, in this order, after the dome.
 CANVAS_CHANNELS = ("face_depth", "face_covered", "body_depth", "body_covered")
+# What a variant's ``canvas`` reads of them: True (or "both"), "face" or "body".
+CANVAS_READS = {True: (1, 1, 1, 1), "both": (1, 1, 1, 1), "face": (1, 1, 0, 0), "body": (0, 0, 1, 1)}
 # The canvases' depth channels (pixels) are divided by this: a body is some tens of pixels
 # deep at the training size.
 CANVAS_INPUT_NORM = 64.0
@@ -117,7 +125,7 @@ class ReliefNet(nn.Module):
 
     def __init__(self, *, stem: int, entry: int, growth: int, down_layers: tuple[int, ...],
                  up_layers: tuple[int, ...], half: int, compression: float, prior: str | None = None,
-                 canvas: bool = False):
+                 canvas: bool | str = False):
         super().__init__()
         if len(up_layers) != len(down_layers) - 1:
             raise ValueError("up_layers needs one entry per down level but the deepest")
@@ -125,6 +133,8 @@ class ReliefNet(nn.Module):
             raise ValueError(f"unknown prior {prior!r}; choose from {', '.join(PRIORS)}")
         if canvas and prior is None:
             raise ValueError("a canvas network corrects the dome: give prior='dome' with canvas=True")
+        if canvas and canvas not in CANVAS_READS:
+            raise ValueError(f"unknown canvas {canvas!r}; choose True, 'both', 'face' or 'body'")
         self.prior, self.canvas = prior, canvas
         self.in_channels = IN_CHANNELS + (prior is not None) + (len(CANVAS_CHANNELS) if canvas else 0)
         self.stem = _conv_bn_relu(self.in_channels, stem, stride=2)
@@ -168,7 +178,9 @@ class ReliefNet(nn.Module):
             parts = [x[:, :IN_CHANNELS], dome / DOME_INPUT_NORM]
             if self.canvas:
                 c = x[:, IN_CHANNELS + 1:]
-                parts += [c[:, 0:1] / CANVAS_INPUT_NORM, c[:, 1:2], c[:, 2:3] / CANVAS_INPUT_NORM, c[:, 3:4]]
+                norms = (CANVAS_INPUT_NORM, 1.0, CANVAS_INPUT_NORM, 1.0)
+                reads = CANVAS_READS[self.canvas]
+                parts += [c[:, i:i + 1] / norm * read for i, (norm, read) in enumerate(zip(norms, reads))]
             x = torch.cat(parts, dim=1)
         stem = self.stem(x)
         y = self.entry(stem)

@@ -127,6 +127,30 @@ def test_a_dome_network_widened_to_canvases_keeps_its_output_and_can_learn_from_
     assert (a - b).abs().max() > 0
 
 
+def test_a_face_only_canvas_network_learns_from_the_face_canvas_and_never_sees_the_body():
+    from relief.networks import build_network
+
+    torch.manual_seed(0)
+    network = build_network("tiny-canvas-face")
+    inputs, canvas = torch.rand(2, 5, 36, 44), torch.rand(2, 4, 36, 44) * 80
+    optimiser = torch.optim.SGD(network.parameters(), lr=1e-3)
+    for _ in range(3):
+        loss = (network(torch.cat([inputs, canvas], dim=1)) - canvas[:, 0:1] / 64).pow(2).mean()
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+    assert network.stem[0].weight[:, 7:].abs().sum() == 0  # the body pair's weights never moved
+    network.eval()
+    with torch.no_grad():
+        seen = network(torch.cat([inputs, canvas], dim=1))
+        no_body = canvas.clone()
+        no_body[:, 2:] = 0
+        no_face = canvas.clone()
+        no_face[:, :2] = 0
+        assert torch.equal(seen, network(torch.cat([inputs, no_body], dim=1)))
+        assert (seen - network(torch.cat([inputs, no_face], dim=1))).abs().max() > 0
+
+
 def test_a_canvas_network_needs_the_dome():
     from relief.networks import build_network
 
