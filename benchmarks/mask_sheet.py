@@ -1,6 +1,7 @@
 """A contact sheet of the automatic person masks on photos: each person tinted in its own
-colour, one column per method: detection first (the shipped one), the same with several
-persons per pose call (``several_poses.py``) and the first, iterative pose method.
+colour, one column per method: detection first (the shipped one), the same without
+NanoDet's person boxes (HOG's only, as before it), the same with several persons per pose
+call (``several_poses.py``) and the first, iterative pose method.
 Prints the persons each finds and its seconds per photo.
 
     python benchmarks/mask_sheet.py examples/photos [MORE PHOTOS OR FOLDERS] --out docs/images/masks-examples.png
@@ -19,6 +20,7 @@ from pathlib import Path
 import numpy as np
 from several_poses import SeveralPosesDetectors
 
+from relief.detectors import Detectors
 from relief.persons import PersonSegmenter
 from relief.photos import read_photo
 from relief.sheets import contact_sheet
@@ -73,6 +75,7 @@ def main() -> None:
             else [source]
         )
     methods = [("detection first", PersonSegmenter()),
+               ("without NanoDet", PersonSegmenter(detectors=Detectors(bodies=("hog",)))),
                ("several persons per pose call", PersonSegmenter(detectors=SeveralPosesDetectors())),
                ("first: iterative pose", IterativePoseSegmenter())]
     rows, labels = [], []

@@ -49,6 +49,7 @@ from PIL import Image
 from several_poses import SeveralPosesDetectors
 
 from relief.core.resample import detector_map
+from relief.detectors import Detectors
 from relief.labels import renumber
 from relief.persons import MIN_PERSON_SHARE, PersonSegmenter
 from relief.shards import iter_samples, list_shards
@@ -315,7 +316,8 @@ def main() -> None:
     parser.add_argument("--crowded", type=int, default=60)
     parser.add_argument("--real", type=int, default=120, help="photos of rendered persons on real backgrounds")
     parser.add_argument("--methods", default="new,several,unrefined,old",
-                        help="which of new, several (benchmarks/several_poses.py), unrefined, old to run")
+                        help="which of new, several (benchmarks/several_poses.py), unrefined, hog-only, "
+                             "nanodet-only, old to run")
     parser.add_argument("--pose-complexity", type=int, choices=(1, 2), default=1,
                         help="the pose model of the new method: 1 (full, in mediapipe's wheel) or 2 (heavy: copy "
                              "pose_landmark_heavy.tflite from the npm package @mediapipe/pose into mediapipe's "
@@ -352,6 +354,10 @@ def main() -> None:
              "several": ("several persons per pose call",
                          lambda: PersonSegmenter(detectors=SeveralPosesDetectors())),
              "unrefined": ("new without the outline refinement", UnrefinedSegmenter),
+             "hog-only": ("new without NanoDet's boxes (HOG's only)",
+                          lambda: PersonSegmenter(detectors=Detectors(bodies=("hog",)))),
+             "nanodet-only": ("new without HOG's boxes (NanoDet's only)",
+                              lambda: PersonSegmenter(detectors=Detectors(bodies=("nanodet",)))),
              "old": ("first (iterative pose)", IterativePoseSegmenter)}
     methods = [known[key] for key in args.methods.split(",")]
     for name, make in methods:

@@ -13,8 +13,6 @@ from __future__ import annotations
 import base64
 import hashlib
 import importlib.util
-import shutil
-import subprocess
 import tarfile
 import tempfile
 from pathlib import Path
@@ -23,6 +21,7 @@ from datagen.config import CACHE_ROOT
 from datagen.scene import Light
 from relief.atomic import sha256_of, write_bytes_atomic
 from relief.manifest import MANIFEST_PATH, ManifestError
+from relief.registry import RegistryError, npm_pack
 
 
 def blender_datafiles() -> Path:
@@ -104,7 +103,10 @@ def fetch_light_files(entries: list[dict], manifest_path: str | Path = MANIFEST_
     for (package, tarball_sha256), group in by_package.items():
         echo(f"fetching {len(group)} light file(s) from the npm package {package}")
         with tempfile.TemporaryDirectory() as tmp:
-            tarball = _npm_pack(package, Path(tmp))
+            try:
+                tarball = npm_pack(package, Path(tmp), "light files")
+            except RegistryError as error:
+                raise ManifestError(str(error)) from None
             digest = sha256_of(tarball)
             if digest != tarball_sha256:
                 raise ManifestError(f"{package}: the tarball has sha256 {digest}, the manifest says {tarball_sha256}; "
@@ -119,19 +121,6 @@ def fetch_light_files(entries: list[dict], manifest_path: str | Path = MANIFEST_
 def _has_file(entry: dict, manifest_path) -> bool:
     path = resolve_path(entry, manifest_path)
     return path.exists() and sha256_of(path) == entry["sha256"]
-
-
-def _npm_pack(package: str, folder: Path) -> Path:
-    npm = shutil.which("npm")
-    if npm is None:
-        raise ManifestError(f"npm is needed once to fetch {package} (light files); install Node.js and npm")
-    result = subprocess.run([npm, "pack", package, "--silent", "--pack-destination", str(folder)],
-                            capture_output=True, text=True, cwd=folder)
-    tarballs = sorted(folder.glob("*.tgz"))
-    if result.returncode != 0 or not tarballs:
-        detail = " ".join(result.stderr.split())[-300:]
-        raise ManifestError(f"npm pack {package} failed ({detail}); check the connection to the npm registry")
-    return tarballs[0]
 
 
 def _write_member(archive: tarfile.TarFile, entry: dict, manifest_path) -> None:

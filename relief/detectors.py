@@ -1,13 +1,14 @@
-"""The offline person detectors and where they look: mediapipe 0.10.21 and OpenCV's HOG.
+"""The offline person detectors and where they look: mediapipe 0.10.21, NanoDet and OpenCV's HOG.
 
 :class:`Detectors` loads mediapipe's pose model (landmarks and a person segmentation for
 one person per call), its full-range face detector (many faces, small ones too), its
-selfie segmentation and OpenCV's HOG people detector (weights built into OpenCV), once.
+selfie segmentation, NanoDet's COCO persons (:mod:`relief.person_detector`) and OpenCV's
+HOG people detector (weights built into OpenCV), once.
 :meth:`Detectors.candidates` lists the regions of a photo worth giving to the pose model:
 the whole photo, a body's box below each face, three overlapping vertical windows (groups
 stand side by side; each window yields its most prominent person), a 3x2 grid of
 overlapping tiles (a person a tenth of the photo tall is too small for the pose model's
-own detector in the whole photo or a window) and HOG's upright bodies.
+own detector in the whole photo or a window), NanoDet's persons and HOG's upright bodies.
 
 How the candidates become persons is :mod:`relief.persons`'.
 """
@@ -43,6 +44,9 @@ HOG_MIN_WEIGHT = 0.5
 # smaller image (a segmentation fault below 128 rows, an assertion below 64 columns), so a
 # panorama's or a strip's copy is padded to this size first.
 HOG_MIN_SIZE = (64 + 16, 128 + 16)  # columns, rows
+# The body detectors whose boxes become candidates: NanoDet's persons (relief.person_detector)
+# and HOG's upright pedestrians (see docs/benchmarks.md for what each adds).
+BODY_DETECTORS = ("nanodet", "hog")
 
 
 @dataclass(frozen=True)
@@ -50,7 +54,7 @@ class Candidate:
     """A region of the photo that may hold a person: ``(x0, y0, x1, y1)`` in pixels."""
 
     box: tuple[int, int, int, int]
-    source: str  # "whole photo", "face", "window", "tile" or "hog"
+    source: str  # "whole photo", "face", "window", "tile", "body" (NanoDet) or "hog"
     face: tuple[float, float, float, float] | None = None  # a face candidate's face box (x0, y0, x1, y1)
 
 
@@ -105,9 +109,13 @@ def pad_to(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
 class Detectors:
     """The loaded detectors (see the module doc); every call takes an 8-bit ``(h, w, 3)`` copy."""
 
-    def __init__(self, *, verbose: bool = False):
+    def __init__(self, *, verbose: bool = False, bodies: tuple[str, ...] = BODY_DETECTORS):
         import cv2
 
+        unknown = set(bodies) - {"nanodet", "hog"}
+        if unknown:
+            raise ValueError(f"unknown body detector(s) {', '.join(sorted(unknown))}; choose nanodet, hog")
+        self.bodies = tuple(bodies)
         mp = load_mediapipe()
         self.verbose = verbose
         self.bones = sorted(mp.solutions.pose.POSE_CONNECTIONS)
@@ -123,6 +131,10 @@ class Detectors:
             self._selfie = mp.solutions.selfie_segmentation.SelfieSegmentation(model_selection=0)
         self._hog = cv2.HOGDescriptor()
         self._hog.setSVMDetector(cv2.HOGDescriptor_getDefaultPeopleDetector())
+        if "nanodet" in self.bodies:
+            from relief.person_detector import PersonDetector
+
+            self._nanodet = PersonDetector()
 
     def poses(self, image: np.ndarray) -> list[Pose]:
         """The most prominent person the pose model finds in an 8-bit ``(h, w, 3)`` image, as
@@ -188,7 +200,19 @@ class Detectors:
                 box = ((i - TILE_OVERLAP) * width, (j - TILE_OVERLAP) * height,
                        (i + 1 + TILE_OVERLAP) * width, (j + 1 + TILE_OVERLAP) * height)
                 candidates.append(Candidate(clip_box(box, cols, rows), "tile"))
-        return candidates + self._hog_bodies(work)
+        if "nanodet" in self.bodies:
+            candidates += self._nanodet_bodies(work)
+        return candidates + (self._hog_bodies(work) if "hog" in self.bodies else [])
+
+    def _nanodet_bodies(self, work: np.ndarray) -> list[Candidate]:
+        rows, cols = work.shape[:2]
+        found = []
+        for (x0, y0, x1, y1), _ in self._nanodet.boxes(work):
+            w, h = x1 - x0, y1 - y0
+            # Its boxes are tight: the pose model wants some of the surroundings (as HOG's window has).
+            found.append(Candidate(clip_box((x0 - 0.25 * w, y0 - 0.1 * h, x1 + 0.25 * w, y1 + 0.1 * h), cols, rows),
+                                   "body"))
+        return found
 
     def _hog_bodies(self, work: np.ndarray) -> list[Candidate]:
         rows, cols = work.shape[:2]

@@ -1,0 +1,99 @@
+"""Person boxes from NanoDet, a COCO object detector trained on real photos (torch).
+
+The pose model finds one person per call and its own detector misses small, crowded and
+cut persons; OpenCV's HOG finds upright pedestrians only. NanoDet (RangiLyu, Apache-2.0;
+the TensorFlow.js conversion in ``relief/models/person-detector``, see
+``relief/models/THIRD_PARTY.md``) sees COCO's persons: small, side-on, partly hidden, in
+groups. Its person boxes become candidates for the pose model (:mod:`relief.detectors`),
+which still has to explain each one before it is a person.
+
+The network: a 416x416 input (the photo squeezed to it, BGR, normalised by ImageNet's
+means and deviations in 8-bit units), three levels of cells (strides 8, 16, 32) with 80
+class probabilities each and a box as four distances (left, top, right, bottom) from the
+cell's corner, each a distribution over 11 bins of one stride (Generalized Focal Loss's
+integral regression). Boxes over ``PERSON_SCORE`` are kept after non-maximum suppression.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from relief.core.resample import resize_image
+
+MODEL_FILE = Path(__file__).parent / "models" / "person-detector" / "nanodet.json"
+INPUT_SIDE = 416
+MEAN_BGR = np.array([103.53, 116.28, 123.675], np.float32)
+STD_BGR = np.array([57.375, 57.12, 58.395], np.float32)
+# (stride, class probabilities output, box distributions output) per level.
+LEVELS = ((8, "Identity", "Identity_3"), (16, "Identity_1", "Identity_4"), (32, "Identity_2", "Identity_5"))
+BINS = 11
+PERSON = 0  # COCO's first class
+# Person probability kept as a candidate: the pose model refuses what is not a body, so a
+# low threshold costs pose calls, not false persons (0.3 keeps the pedestrians of OpenCV's
+# video, 0.5 loses a third of them).
+PERSON_SCORE = 0.3
+NMS_IOU = 0.5
+
+
+class PersonDetector:
+    """NanoDet's person boxes; loaded once (0.1 s), about 0.1 s a photo on 2 cores."""
+
+    def __init__(self, model_file: str | Path = MODEL_FILE):
+        from relief.graph_model import GraphModel
+
+        self.model = GraphModel(model_file)
+        self.input = next(iter(self.model.signature["inputs"])).partition(":")[0]
+
+    def boxes(self, rgb: np.ndarray) -> list[tuple[tuple[float, float, float, float], float]]:
+        """Persons in an 8-bit (or [0, 1] float) ``(H, W, 3)`` RGB photo: ``((x0, y0, x1, y1), score)``
+        in the photo's pixels, the surest first."""
+        import torch
+
+        rows, cols = rgb.shape[:2]
+        image = np.asarray(rgb, np.float32) * (255.0 if rgb.dtype != np.uint8 and rgb.max() <= 1.0 else 1.0)
+        image = resize_image(image, (INPUT_SIDE, INPUT_SIDE), method="box" if max(rows, cols) > INPUT_SIDE
+                             else "bilinear")
+        normalised = (image[..., ::-1] - MEAN_BGR) / STD_BGR
+        x = torch.from_numpy(np.ascontiguousarray(normalised.transpose(2, 0, 1)[None]))
+        with torch.inference_mode():
+            outputs = self.model.run({self.input: x}, [name for level in LEVELS for name in level[1:]])
+        found, scores = [], []
+        for index, (stride, _, _) in enumerate(LEVELS):
+            probability = outputs[2 * index][0, :, PERSON].numpy()
+            keep = np.flatnonzero(probability > PERSON_SCORE)
+            if not len(keep):
+                continue
+            logits = outputs[2 * index + 1][0].numpy()[keep].reshape(len(keep), 4, BINS)
+            weights = np.exp(logits - logits.max(axis=2, keepdims=True))
+            distance = (weights / weights.sum(axis=2, keepdims=True) @ np.arange(BINS, dtype=np.float32)) * stride
+            cells = INPUT_SIDE // stride
+            cx, cy = (keep % cells) * stride, (keep // cells) * stride
+            found.append(np.stack([cx - distance[:, 0], cy - distance[:, 1], cx + distance[:, 2],
+                                   cy + distance[:, 3]], axis=1))
+            scores.append(probability[keep])
+        if not found:
+            return []
+        boxes = np.concatenate(found) * np.array([cols, rows, cols, rows], np.float32) / INPUT_SIDE
+        scores = np.concatenate(scores)
+        kept = _suppress(boxes, scores, NMS_IOU)
+        return [(tuple(float(v) for v in boxes[k]), float(scores[k])) for k in kept]
+
+
+def _suppress(boxes: np.ndarray, scores: np.ndarray, iou: float) -> list[int]:
+    """Greedy non-maximum suppression: indices of the kept boxes, surest first."""
+    order = list(np.argsort(-scores))
+    area = (boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])
+    kept = []
+    while order:
+        best = order.pop(0)
+        kept.append(int(best))
+        rest = np.array(order, dtype=np.int64)
+        if not len(rest):
+            break
+        w = np.clip(np.minimum(boxes[best, 2], boxes[rest, 2]) - np.maximum(boxes[best, 0], boxes[rest, 0]), 0, None)
+        h = np.clip(np.minimum(boxes[best, 3], boxes[rest, 3]) - np.maximum(boxes[best, 1], boxes[rest, 1]), 0, None)
+        overlap = w * h / (area[best] + area[rest] - w * h + 1e-9)
+        order = [int(k) for k, o in zip(rest, overlap) if o <= iou]
+    return kept
