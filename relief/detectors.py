@@ -183,8 +183,23 @@ class Detectors:
             boxes.append((x, y, x + box.width * cols, y + box.height * rows))
         return boxes
 
-    def candidates(self, work: np.ndarray) -> list[Candidate]:
-        """The regions of the 8-bit ``(h, w, 3)`` working copy to search, whole photo first."""
+    def body_boxes(self, work: np.ndarray) -> dict[str, list[tuple[tuple[float, float, float, float], float]]]:
+        """The body detectors' boxes on the 8-bit ``(h, w, 3)`` working copy, by detector:
+        ``((x0, y0, x1, y1), score)`` in its pixels. NanoDet's down to ``VERIFY_SCORE`` (those
+        over ``PERSON_SCORE`` become candidates; all of them vouch for a found person,
+        :func:`relief.persons.explained`), HOG's windows over ``HOG_MIN_WEIGHT``."""
+        from relief.person_detector import VERIFY_SCORE
+
+        found = {}
+        if "nanodet" in self.bodies:
+            found["nanodet"] = self._nanodet.boxes(work, min_score=VERIFY_SCORE)
+        if "hog" in self.bodies:
+            found["hog"] = self._hog_windows(work)
+        return found
+
+    def candidates(self, work: np.ndarray, bodies: dict | None = None) -> list[Candidate]:
+        """The regions of the 8-bit ``(h, w, 3)`` working copy to search, whole photo first;
+        ``bodies``: :meth:`body_boxes` of it when the caller has them already."""
         rows, cols = work.shape[:2]
         candidates = [Candidate((0, 0, cols, rows), "whole photo")]
         for x0, y0, x1, y1 in self.faces(work):
@@ -200,29 +215,36 @@ class Detectors:
                 box = ((i - TILE_OVERLAP) * width, (j - TILE_OVERLAP) * height,
                        (i + 1 + TILE_OVERLAP) * width, (j + 1 + TILE_OVERLAP) * height)
                 candidates.append(Candidate(clip_box(box, cols, rows), "tile"))
-        if "nanodet" in self.bodies:
-            candidates += self._nanodet_bodies(work)
-        return candidates + (self._hog_bodies(work) if "hog" in self.bodies else [])
+        bodies = self.body_boxes(work) if bodies is None else bodies
+        return candidates + self._nanodet_bodies(work, bodies.get("nanodet", [])) + \
+            self._hog_bodies(work, bodies.get("hog", []))
 
-    def _nanodet_bodies(self, work: np.ndarray) -> list[Candidate]:
+    def _nanodet_bodies(self, work: np.ndarray, boxes: list) -> list[Candidate]:
+        from relief.person_detector import PERSON_SCORE
+
         rows, cols = work.shape[:2]
         found = []
-        for (x0, y0, x1, y1), _ in self._nanodet.boxes(work):
+        for (x0, y0, x1, y1), score in boxes:
+            if score <= PERSON_SCORE:
+                continue
             w, h = x1 - x0, y1 - y0
             # Its boxes are tight: the pose model wants some of the surroundings (as HOG's window has).
             found.append(Candidate(clip_box((x0 - 0.25 * w, y0 - 0.1 * h, x1 + 0.25 * w, y1 + 0.1 * h), cols, rows),
                                    "body"))
         return found
 
-    def _hog_bodies(self, work: np.ndarray) -> list[Candidate]:
-        rows, cols = work.shape[:2]
+    def _hog_windows(self, work: np.ndarray) -> list[tuple[tuple[float, float, float, float], float]]:
         small, factor = detector_copy(work.astype(np.float32) / 255.0, HOG_SIDE)
         small = pad_to(small, HOG_MIN_SIZE)
         boxes, weights = self._hog.detectMultiScale(small, winStride=(8, 8), padding=(8, 8), scale=HOG_SCALE)
+        return [(tuple(float(v) / factor for v in (x, y, x + w, y + h)), float(weight))
+                for (x, y, w, h), weight in zip(boxes, np.ravel(weights)) if weight >= HOG_MIN_WEIGHT]
+
+    def _hog_bodies(self, work: np.ndarray, windows: list) -> list[Candidate]:
+        rows, cols = work.shape[:2]
         found = []
-        for (x, y, w, h), weight in zip(boxes, np.ravel(weights)):
-            if weight < HOG_MIN_WEIGHT:
-                continue
-            x, y, w, h = (v / factor for v in (x, y, w, h))
-            found.append(Candidate(clip_box((x - 0.25 * w, y - 0.1 * h, x + 1.25 * w, y + 1.1 * h), cols, rows), "hog"))
+        for (x0, y0, x1, y1), _ in windows:
+            w, h = x1 - x0, y1 - y0
+            found.append(Candidate(clip_box((x0 - 0.25 * w, y0 - 0.1 * h, x1 + 0.25 * w, y1 + 0.1 * h), cols, rows),
+                                   "hog"))
         return found

@@ -34,6 +34,10 @@ PERSON = 0  # COCO's first class
 # low threshold costs pose calls, not false persons (0.3 keeps the pedestrians of OpenCV's
 # video, 0.5 loses a third of them).
 PERSON_SCORE = 0.3
+# Down to this probability a NanoDet box vouches for a person the pose model found (the rule
+# of relief.persons.explained): on the masks benchmark's real backgrounds it refused 2 false
+# persons of 5 and no true one.
+VERIFY_SCORE = 0.1
 NMS_IOU = 0.5
 
 
@@ -46,9 +50,10 @@ class PersonDetector:
         self.model = GraphModel(model_file)
         self.input = next(iter(self.model.signature["inputs"])).partition(":")[0]
 
-    def boxes(self, rgb: np.ndarray) -> list[tuple[tuple[float, float, float, float], float]]:
-        """Persons in an 8-bit (or [0, 1] float) ``(H, W, 3)`` RGB photo: ``((x0, y0, x1, y1), score)``
-        in the photo's pixels, the surest first."""
+    def boxes(self, rgb: np.ndarray, min_score: float = PERSON_SCORE) -> list[tuple[tuple[float, float, float, float],
+                                                                                 float]]:
+        """Persons over ``min_score`` in an 8-bit (or [0, 1] float) ``(H, W, 3)`` RGB photo:
+        ``((x0, y0, x1, y1), score)`` in the photo's pixels, the surest first."""
         import torch
 
         rows, cols = rgb.shape[:2]
@@ -62,7 +67,7 @@ class PersonDetector:
         found, scores = [], []
         for index, (stride, _, _) in enumerate(LEVELS):
             probability = outputs[2 * index][0, :, PERSON].numpy()
-            keep = np.flatnonzero(probability > PERSON_SCORE)
+            keep = np.flatnonzero(probability > min_score)
             if not len(keep):
                 continue
             logits = outputs[2 * index + 1][0].numpy()[keep].reshape(len(keep), 4, BINS)

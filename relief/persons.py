@@ -7,7 +7,8 @@ shoulders, hips) fall on its segmentation, and a tile's candidate only when its 
 stays off the tile's inner edges (else it is part of someone larger). The same person
 found twice (landmark boxes overlapping by half, or shared landmarks within a fifth of its
 size) is kept once, and so is a body found twice on one outline; a pose fitted to a part
-of someone larger (its landmarks or its outline on theirs) is not a person. The union of the segmentations
+of someone larger (its landmarks or its outline on theirs) is not a person, nor is one that
+neither a face on it nor NanoDet's person box vouches for (:func:`explained`). The union of the segmentations
 is then split between the persons by nearest skeleton (their landmarks joined by
 mediapipe's bones), which separates touching persons whose segmentations run into one
 another. Persons no detector found get one more
@@ -53,6 +54,8 @@ PART_SCALE = 3.0  # a person this many times smaller than one whose outline hold
 PART_REACH_SCALE = 1.5  # a searched pose this much smaller than a found person, within its reach, is a part of it
 SAME_OUTLINE_IOU = 0.7  # two finds on this much the same outline, one's landmarks inside the other's, are one body
 REACH = 0.35  # a person's pixels lie within this share of its skeleton's spread from its bones
+EXPLAINING_FACE_SHARE = 0.1  # a face this share of an outline's width, on it, vouches for it
+EXPLAINING_BOX_IOU = 0.3  # a body detector's box overlapping an outline's box this much vouches for it
 
 
 @dataclass
@@ -109,7 +112,8 @@ class PersonSegmenter:
         probability ``(h, w)`` float32 in [0, 1] they rest on."""
         work, _ = detector_copy(rgb, DETECTION_SIDE)
         persons: list[Person] = []
-        candidates = self._detectors.candidates(work)
+        bodies = self._detectors.body_boxes(work)
+        candidates = self._detectors.candidates(work, bodies)
         faces = [candidate.face for candidate in candidates if candidate.face is not None]
         # The candidates are searched in parallel and their finds added in order, as one
         # after the other would.
@@ -117,6 +121,10 @@ class PersonSegmenter:
             for person in found:
                 self._add(persons, person)
         persons = _without_parts(persons)
+        if "nanodet" in self._detectors.bodies:
+            # Only a body a detector trained on real photos sees, or a face on it, is a person.
+            boxes = [box for found in bodies.values() for box, _ in found]
+            persons = [person for person in persons if explained(person, faces, boxes)]
         selfie = self._detectors.selfie(work)
         rows, cols = work.shape[:2]
         bones = self._detectors.bones
@@ -310,6 +318,32 @@ def _unexplained_boxes(probability: np.ndarray, labels: np.ndarray) -> list[tupl
             (size, clip_box((x.start - 0.4 * w, y.start - 0.2 * h, x.stop + 0.4 * w, y.stop + 0.2 * h), cols, rows))
         )
     return [box for _, box in sorted(boxes, reverse=True)]
+
+
+def explained(person: Person, faces: list, bodies: list) -> bool:
+    """Whether a found person is vouched for: a face box's centre on its outline, the face at
+    least ``EXPLAINING_FACE_SHARE`` of the outline's width, or a body detector's box
+    (``bodies``: NanoDet's persons, HOG's windows; pixel boxes ``(x0, y0, x1, y1)`` of the
+    working copy) on its outline's box (IoU ``EXPLAINING_BOX_IOU``). A pose fitted to a
+    table top, a row of lights or a wall has neither."""
+    rows, cols = np.nonzero(person.probability > 0.5)
+    if not len(rows):
+        return False
+    outline = (cols.min(), rows.min(), cols.max() + 1, rows.max() + 1)
+    for x0, y0, x1, y1 in faces:
+        cx, cy = int((x0 + x1) / 2), int((y0 + y1) / 2)
+        if outline[0] <= cx < outline[2] and outline[1] <= cy < outline[3] and person.probability[cy, cx] > 0.5 \
+                and x1 - x0 >= EXPLAINING_FACE_SHARE * (outline[2] - outline[0]):
+            return True
+    return any(box_iou(outline, box) >= EXPLAINING_BOX_IOU for box in bodies)
+
+
+def box_iou(a, b) -> float:
+    """Intersection over union of two ``(x0, y0, x1, y1)`` boxes."""
+    w = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
+    h = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - w * h
+    return float(w * h / union) if union > 0 else 0.0
 
 
 def _without_parts(persons: list[Person]) -> list[Person]:

@@ -1,10 +1,10 @@
 """The person masks' rules on hand-made persons (no model runs): a pose fitted to a part of
 someone is not a person, the same body found twice is one, and a smaller pose within a
-found person's reach is theirs."""
+found person's reach is theirs; a person needs a face on it or a detector's box to vouch for it."""
 
 import numpy as np
 
-from relief.persons import Person, _part_of, _within_reach, _without_parts
+from relief.persons import Person, _part_of, _within_reach, _without_parts, explained
 
 SHAPE = (400, 400)
 BONES = [(0, 11), (0, 12), (11, 12), (11, 23), (12, 24), (23, 24), (23, 25), (24, 26), (25, 27), (26, 28)]
@@ -61,3 +61,16 @@ def test_a_smaller_pose_within_reach_is_a_part_and_a_far_one_is_not():
     far = _person(_standing(360, 250, 100), (340, 250, 380, 350))
     assert _within_reach(near, person, BONES)
     assert not _within_reach(far, person, BONES)
+
+
+def test_a_person_needs_a_face_on_it_or_a_person_box_to_vouch_for_it():
+    person = _person(_standing(200, 20, 360), (130, 20, 270, 380))
+    assert not explained(person, faces=[], bodies=[])
+    assert explained(person, faces=[(185, 30, 215, 62)], bodies=[])  # a face on its head
+    assert not explained(person, faces=[(5, 30, 35, 62)], bodies=[])  # a face beside it
+    assert not explained(person, faces=[(198, 30, 202, 34)], bodies=[])  # a speck: not this body's face
+    assert explained(person, faces=[], bodies=[(140, 30, 260, 370)])  # NanoDet's box around it
+    assert not explained(person, faces=[], bodies=[(300, 30, 390, 370)])  # someone else's box
+    # A table top the pose model took for a body: wide and low, nobody's face or box on it.
+    table = _person(_standing(200, 250, 80), (20, 250, 380, 330))
+    assert not explained(table, faces=[(185, 30, 215, 62)], bodies=[(140, 30, 260, 370)])
