@@ -17,7 +17,15 @@ right and the top (raking light, 20 degrees), and an oblique 3D view. Figures pe
 - roughness: the outline's length against the length of the outline of the mask blurred by
   a Gaussian of 3 px (goal: at most 1.08);
 - steepest outline slope: the highest slope on the outline's pixels, degrees (goal: at most
-  the edge angle, nowhere vertical).
+  the edge angle, nowhere vertical);
+- faces (issue 25): the mean slope inside each face box, and the correlation of the relief
+  with the face canvas there (both high-passed: the nose, eye sockets and mouth count, the
+  head's dome not);
+- depth order: of the pairs of persons that touch, how many stand as the body canvas orders
+  them (the nearer one higher along their shared outline).
+
+A fifth column shows the canvases the detectors give the photo: the body canvas's nearness
+(nearer brighter), the face canvas's where it has a face.
 
 With ``--model PATH``, "before" is the shipped model and "after" that SNet (v2 beside a v3
 candidate), both with every default.
@@ -162,7 +170,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)
         photos = real_photos(folder, args.photos, opencv=not args.shippable)
-        faces_of, canvas_of = {}, {}
+        faces_of, canvas_of, body_of = {}, {}, {}
         for photo in photos:
             for name, runner in runners.items():
                 out = folder / name
@@ -177,19 +185,24 @@ def main() -> None:
                     canvas_of[photo] = _canvas(runners["after"], photo, faces_of[photo])
                 f = figures(heights, pixel_mm, faces_of[photo])
                 f.update(face_figures(heights, pixel_mm, faces_of[photo], canvas_of[photo]))
+                instances = np.asarray(Image.open(result.instances_file))
+                if photo not in body_of:
+                    body_of[photo] = _body(runners["after"], photo, instances)
+                f["order"] = depth_order(heights, instances, body_of[photo].order)
                 print(f"{photo.name}, {name}: top at frame {100 * f['top_at_frame']:.1f}% (goal < 5%), heads "
                       f"{f['heads']} of the 95th percentile (goal >= 0.5), roughness {f['roughness']:.3f} "
                       f"(goal <= 1.08), steepest outline {f['steepest_outline_deg']:.0f} degrees (goal <= "
                       f"{after.export.edge_angle_deg:.0f}); faces meshed {f['faces_meshed']}, slope in face boxes "
-                      f"{f['face_slope_deg']} degrees, correlation with the face canvas {f['canvas_correlation']}")
+                      f"{f['face_slope_deg']} degrees, correlation with the face canvas {f['canvas_correlation']}; "
+                      f"depth order as the body canvas in {f['order'][0]} of {f['order'][1]} touching pairs")
                 rows.append([_fit(raking(heights, pixel_mm, a)) for a in (180.0, 0.0, 90.0)]
-                            + [_fit(oblique(heights, pixel_mm))])
+                            + [_fit(oblique(heights, pixel_mm)), _fit(canvas_view(body_of[photo], canvas_of[photo]))])
                 labels.append(f"{photo.name}, {name}: top at frame {100 * f['top_at_frame']:.0f}%, heads "
                               f"{f['heads']}, roughness {f['roughness']:.2f}, steepest "
                               f"{f['steepest_outline_deg']:.0f} deg, face slope {f['face_slope_deg']}, "
-                              f"canvas corr. {f['canvas_correlation']}")
+                              f"canvas corr. {f['canvas_correlation']}, order {f['order'][0]}/{f['order'][1]}")
     contact_sheet(rows, labels, args.out, cell=(VIEW_SIDE, VIEW_SIDE),
-                  columns=["light from the left", "from the right", "from the top", "oblique"])
+                  columns=["light from the left", "from the right", "from the top", "oblique", "canvases"])
     print(args.out)
 
 
@@ -216,6 +229,41 @@ def face_figures(heights_mm: np.ndarray, pixel_mm: float, faces: list, canvas) -
                 theirs = canvas.depth - gaussian_filter(canvas.depth, sigma)
                 correlations.append(round(float(np.corrcoef(ours[region], theirs[region])[0, 1]), 2))
     return {"faces_meshed": int(sum(canvas.found)), "face_slope_deg": slopes, "canvas_correlation": correlations}
+
+
+def depth_order(heights_mm: np.ndarray, instances: np.ndarray, order: list[int]) -> tuple[int, int]:
+    """Of the pairs of persons in ``order`` (the body canvas's, nearest first) whose outlines
+    touch, how many have the nearer one higher: the median height within 4 px of the shared
+    outline on each side. Returns (agreeing pairs, touching pairs)."""
+    from scipy.ndimage import binary_dilation
+
+    agree = pairs = 0
+    for i, near in enumerate(order):
+        for far in order[i + 1:]:
+            a, b = instances == near, instances == far
+            a_band, b_band = a & binary_dilation(b, iterations=4), b & binary_dilation(a, iterations=4)
+            if a_band.sum() < 10 or b_band.sum() < 10:
+                continue
+            pairs += 1
+            agree += bool(np.median(heights_mm[a_band]) > np.median(heights_mm[b_band]))
+    return agree, pairs
+
+
+def canvas_view(body, face) -> np.ndarray:
+    """The canvases as one grey image: the bodies' nearness stretched together to [0.2, 0.9]
+    (nearer brighter), the face canvas's (its own range) where it has a face, black elsewhere."""
+    image = np.zeros(body.depth.shape, np.float64)
+    for depth, covered in ((body.depth, body.covered), (face.depth, face.covered)):
+        if covered.any():
+            low, high = np.percentile(depth[covered], (2, 98))
+            image[covered] = 0.2 + 0.7 * np.clip((depth[covered] - low) / max(high - low, 1e-6), 0, 1)
+    return image
+
+
+def _body(runner: PhotoRunner, photo: Path, instances: np.ndarray):
+    from relief.photos import read_photo
+
+    return runner.poser().canvas(read_photo(photo).rgb, instances.astype(np.int64))
 
 
 def _canvas(runner: PhotoRunner, photo: Path, faces: list):
