@@ -90,6 +90,15 @@ def clip_box(box, cols: int, rows: int) -> tuple[int, int, int, int]:
     return (int(max(0, x0)), int(max(0, y0)), int(min(cols, x1)), int(min(rows, y1)))
 
 
+def body_box(box, cols: int, rows: int) -> tuple[int, int, int, int]:
+    """A body detector's tight box ``(x0, y0, x1, y1)`` grown to the crop the pose model gets:
+    a quarter of its width to each side, a tenth of its height above and below (the pose
+    model wants some of the surroundings)."""
+    x0, y0, x1, y1 = box
+    w, h = x1 - x0, y1 - y0
+    return clip_box((x0 - 0.25 * w, y0 - 0.1 * h, x1 + 0.25 * w, y1 + 0.1 * h), cols, rows)
+
+
 def pad_to(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     """``image`` (``(h, w, ...)``) padded at the bottom and right with its edge pixels to at
     least ``size`` = (columns, rows); unchanged when it is large enough. Coordinates in the
@@ -224,13 +233,9 @@ class Detectors:
 
         rows, cols = work.shape[:2]
         found = []
-        for (x0, y0, x1, y1), score in boxes:
-            if score <= PERSON_SCORE:
-                continue
-            w, h = x1 - x0, y1 - y0
-            # Its boxes are tight: the pose model wants some of the surroundings (as HOG's window has).
-            found.append(Candidate(clip_box((x0 - 0.25 * w, y0 - 0.1 * h, x1 + 0.25 * w, y1 + 0.1 * h), cols, rows),
-                                   "body"))
+        for box, score in boxes:
+            if score > PERSON_SCORE:
+                found.append(Candidate(body_box(box, cols, rows), "body"))
         return found
 
     def _hog_windows(self, work: np.ndarray) -> list[tuple[tuple[float, float, float, float], float]]:
@@ -242,9 +247,4 @@ class Detectors:
 
     def _hog_bodies(self, work: np.ndarray, windows: list) -> list[Candidate]:
         rows, cols = work.shape[:2]
-        found = []
-        for (x0, y0, x1, y1), _ in windows:
-            w, h = x1 - x0, y1 - y0
-            found.append(Candidate(clip_box((x0 - 0.25 * w, y0 - 0.1 * h, x1 + 0.25 * w, y1 + 0.1 * h), cols, rows),
-                                   "hog"))
-        return found
+        return [Candidate(body_box(box, cols, rows), "hog") for box, _ in windows]

@@ -35,7 +35,7 @@ import numpy as np
 
 from relief.core.outline import refine_instances
 from relief.core.resample import detector_copy, detector_map
-from relief.detectors import Detectors, clip_box
+from relief.detectors import Detectors, body_box, clip_box
 from relief.labels import renumber
 
 DETECTION_SIDE = 768  # photos are searched at about this long side
@@ -48,6 +48,7 @@ SAME_PERSON_IOU = 0.5  # two landmark boxes overlapping this much are one person
 CLOSE_UP_SHARE = 0.03  # a selfie-segmentation region this large and this sure is a person
 CLOSE_UP_CONFIDENCE = 0.8
 SEARCH_REGIONS = 4  # unexplained segmentation regions searched again, largest first
+SEARCH_BODIES = 6  # NanoDet boxes no found person fills, searched again, surest first
 SEARCH_MIN_SHARE = 0.002
 NEAR_SHARE = 0.02  # a region this share of the photo's long side from a found person is beside them
 PART_SCALE = 3.0  # a person this many times smaller than one whose outline holds its landmarks is a part of it
@@ -129,23 +130,15 @@ class PersonSegmenter:
         rows, cols = work.shape[:2]
         bones = self._detectors.bones
         labels = _partition(persons, bones, (rows, cols))
-        # Regions the selfie segmentation marks that no found person covers: each searched
-        # again by the pose model, with the found persons painted out.
+        # Boxes of NanoDet's persons that no found person fills, then regions the selfie
+        # segmentation marks that no found person covers: each searched again by the pose
+        # model, with the found persons painted out (someone behind or beside a found person,
+        # whom the pose model's own detector passes over for the more prominent one).
+        for box in self._unfilled_bodies(bodies.get("nanodet", []), persons, (rows, cols))[:SEARCH_BODIES]:
+            labels = self._search(work, box, persons, labels, bones)
         if selfie is not None:
             for box in _unexplained_boxes(selfie, labels)[:SEARCH_REGIONS]:
-                found = labels > 0
-                before = len(persons)
-                with self._detectors.quiet():
-                    searched = self._persons_in(paint_out(work, found), box, free=~found)[0]
-                for person in searched:
-                    # A smaller pose whose landmarks lie within a found person's reach is
-                    # that person's missed part (a patterned shirt its segmentation left
-                    # out); one as large is someone beside or behind them.
-                    if not any(_spread(known) >= PART_REACH_SCALE * _spread(person) and
-                               _within_reach(person, known, bones) for known in persons):
-                        self._add(persons, person)
-                if len(persons) > before:
-                    labels = _partition(persons, bones, (rows, cols))
+                labels = self._search(work, box, persons, labels, bones)
         probability = np.max([person.probability for person in persons], axis=0) if persons \
             else np.zeros((rows, cols), np.float32)
         if selfie is not None:
@@ -231,6 +224,39 @@ class PersonSegmenter:
             if person is not None:
                 persons.append(person)
         return persons, cut
+
+    def _search(self, work: np.ndarray, box, persons: list[Person], labels: np.ndarray, bones) -> np.ndarray:
+        """Persons the pose model finds in ``box`` with the found ones (``labels``) painted
+        out, added to ``persons``; the labels partitioned again if any was."""
+        found = labels > 0
+        before = len(persons)
+        with self._detectors.quiet():
+            searched = self._persons_in(paint_out(work, found), box, free=~found)[0]
+        for person in searched:
+            # A smaller pose whose landmarks lie within a found person's reach is that
+            # person's missed part (a patterned shirt its segmentation left out); one as
+            # large is someone beside or behind them.
+            if not any(_spread(known) >= PART_REACH_SCALE * _spread(person) and
+                       _within_reach(person, known, bones) for known in persons):
+                self._add(persons, person)
+        return _partition(persons, bones, labels.shape) if len(persons) > before else labels
+
+    @staticmethod
+    def _unfilled_bodies(bodies: list, persons: list[Person], shape: tuple[int, int]) -> list[tuple]:
+        """NanoDet's candidate boxes (over ``PERSON_SCORE``) that no found person's outline
+        box matches (IoU ``EXPLAINING_BOX_IOU``), grown as candidates are, surest first."""
+        from relief.person_detector import PERSON_SCORE
+
+        outlines = []
+        for person in persons:
+            rows, cols = np.nonzero(person.probability > 0.5)
+            if len(rows):
+                outlines.append((cols.min(), rows.min(), cols.max() + 1, rows.max() + 1))
+        unfilled = []
+        for box, score in bodies:
+            if score > PERSON_SCORE and not any(box_iou(box, outline) >= EXPLAINING_BOX_IOU for outline in outlines):
+                unfilled.append(body_box(box, shape[1], shape[0]))
+        return unfilled
 
     @staticmethod
     def _add(persons: list[Person], person: Person | None) -> None:

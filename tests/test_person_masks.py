@@ -74,8 +74,6 @@ def test_a_person_cut_by_the_frame_is_found(segmenter):
     assert (found & truth).sum() / (found | truth).sum() > 0.8
 
 
-@pytest.mark.xfail(strict=True, reason="known miss (issue 23): the pose model's segmentation leaves out the skirt "
-                   "above a table in front of a person, so the person is found in part (IoU about 0.6)")
 def test_a_table_in_front_of_a_pasted_person_is_kept_out(segmenter):
     import skimage.data
 

@@ -74,3 +74,14 @@ def test_a_person_needs_a_face_on_it_or_a_person_box_to_vouch_for_it():
     # A table top the pose model took for a body: wide and low, nobody's face or box on it.
     table = _person(_standing(200, 250, 80), (20, 250, 380, 330))
     assert not explained(table, faces=[(185, 30, 215, 62)], bodies=[(140, 30, 260, 370)])
+
+
+def test_nanodet_boxes_no_found_person_fills_are_searched_again_grown():
+    from relief.persons import PersonSegmenter
+
+    person = _person(_standing(200, 20, 360), (130, 20, 270, 380))
+    bodies = [((140, 30, 260, 370), 0.9),  # around the found person: filled
+              ((300, 100, 380, 300), 0.8),  # someone beside them nobody found
+              ((20, 100, 60, 200), 0.2)]  # too unsure to search
+    unfilled = PersonSegmenter._unfilled_bodies(bodies, [person], SHAPE)
+    assert unfilled == [(280, 80, 400, 320)]  # grown by a quarter of its width, a tenth of its height
