@@ -15,7 +15,8 @@ The arms:
 Resumable: rerun the same command; finished arms are not retrained and finished
 evaluations not redone (a run folder holding other settings is refused by relief-train).
 Prints and writes ``OUT/ablation.md``: angular error, its ratio to the silhouette dome's
-(the same photos, relief-eval's baseline), within 10 degrees and its ratio, shaded SSIM,
+(the same photos, the better of relief-eval's two dome baselines), within 10 degrees and
+its ratio, shaded SSIM,
 band-pass correlation, and the angular error by framing.
 
     python benchmarks/canvas_ablation.py [DATA] [--out runs/ablation] [--train-scenes 50]
@@ -76,13 +77,18 @@ def evaluate(name: str, val: Path, out: Path, model: Path | None, limit: int) ->
     return json.loads(report.read_text())
 
 
+def best_dome(summary: dict) -> dict:
+    """The better of relief-eval's two dome baselines (global scale, best per-photo scale)."""
+    return min((v for k, v in summary.items() if k.startswith("dome")), key=lambda v: v["angular_error_deg"])
+
+
 def table(reports: dict[str, dict]) -> str:
     framings = sorted({f for r in reports.values() for f in r["by_framing"]})
     lines = ["| arm | angular error (deg) | x dome | within 10 deg | x dome | shaded SSIM | band-pass corr. | "
              + " | ".join(f"{f} (deg)" for f in framings) + " |",
              "|---|---|---|---|---|---|---|" + "---|" * len(framings)]
     for name, report in reports.items():
-        model, dome = report["summary"]["model"], report["summary"]["dome"]
+        model, dome = report["summary"]["model"], best_dome(report["summary"])
         by = [report["by_framing"].get(f, {}).get("model", {}).get("angular_error_deg") for f in framings]
         ratio = model["angular_error_deg"] / dome["angular_error_deg"]
         lines.append(
@@ -90,7 +96,7 @@ def table(reports: dict[str, dict]) -> str:
             f"{100 * model['within_10deg']:.1f}% | {model['within_10deg'] / max(dome['within_10deg'], 1e-9):.2f} | "
             f"{model['shaded_ssim']:.3f} | {model['bandpass_corr']:.3f} | "
             + " | ".join("-" if v is None else f"{v:.2f}" for v in by) + " |")
-    dome = next(iter(reports.values()))["summary"]["dome"]
+    dome = best_dome(next(iter(reports.values()))["summary"])
     photos = next(iter(reports.values()))["photos"]
     lines.append(f"| silhouette dome (baseline) | {dome['angular_error_deg']:.2f} | 1.00 | "
                  f"{100 * dome['within_10deg']:.1f}% | 1.00 | {dome['shaded_ssim']:.3f} | "
