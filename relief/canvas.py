@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from relief.core.raster import rasterise_depth
+from relief.detectors import close_with
 
 TRIANGLES_FILE = Path(__file__).parent / "models" / "face_mesh_triangles.json"
 # The crop around a face box: this many box sides, so the whole head and chin are in it.
@@ -62,6 +63,7 @@ class FaceMesher:
 
         self._mesh = mp.solutions.face_mesh.FaceMesh(static_image_mode=True, max_num_faces=1,
                                                      refine_landmarks=False, min_detection_confidence=0.3)
+        close_with(self, [self._mesh])
         self.triangles = face_triangles()
         self.outline = np.array(sorted({i for edge in mp.solutions.face_mesh.FACEMESH_FACE_OVAL for i in edge}))
 
@@ -225,6 +227,7 @@ class BodyPoser:
         import mediapipe as mp
 
         self._pose = mp.solutions.pose.Pose(static_image_mode=True, model_complexity=1, enable_segmentation=False)
+        close_with(self, [self._pose])
 
     def skeleton(self, rgb: np.ndarray, person: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """The pose of the person in the bool mask ``person``: ``(33, 2)`` columns and rows in

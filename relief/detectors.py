@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import os
 import queue
+import weakref
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -68,6 +69,22 @@ class Pose:
     landmarks: np.ndarray
     world: np.ndarray
     segmentation: np.ndarray
+
+
+def close_with(owner, graphs: list, executor: ThreadPoolExecutor | None = None) -> None:
+    """Close mediapipe's ``graphs`` (and shut ``executor`` down) when ``owner`` is collected.
+
+    A mediapipe solution keeps its graph's memory (about 70 MB for the pose model) until it
+    is closed, even when nothing refers to it any more: without this, every segmenter a
+    long-lived process made (a test run, a library user's loop) stayed in memory, 240 MB each.
+    Not at the interpreter's exit, where the process gives it all back anyway."""
+    def close(graphs=graphs, executor=executor):
+        if executor is not None:
+            executor.shutdown(wait=False)
+        for graph in graphs:
+            graph.close()
+
+    weakref.finalize(owner, close).atexit = False
 
 
 def load_mediapipe():
@@ -130,14 +147,16 @@ class Detectors:
         self.bones = sorted(mp.solutions.pose.POSE_CONNECTIONS)
         self._pose_graphs = queue.SimpleQueue()
         with third_party_quiet(verbose):
-            for _ in range(POSE_THREADS):
-                self._pose_graphs.put(mp.solutions.pose.Pose(static_image_mode=True, model_complexity=1,
-                                                             enable_segmentation=True))
+            graphs = [mp.solutions.pose.Pose(static_image_mode=True, model_complexity=1, enable_segmentation=True)
+                      for _ in range(POSE_THREADS)]
+        for graph in graphs:
+            self._pose_graphs.put(graph)
         self._threads = ThreadPoolExecutor(POSE_THREADS, thread_name_prefix="pose")
         with third_party_quiet(verbose):
             self._faces = mp.solutions.face_detection.FaceDetection(model_selection=1,
                                                                     min_detection_confidence=FACE_CONFIDENCE)
             self._selfie = mp.solutions.selfie_segmentation.SelfieSegmentation(model_selection=0)
+        close_with(self, graphs + [self._faces, self._selfie], self._threads)
         self._hog = cv2.HOGDescriptor()
         self._hog.setSVMDetector(cv2.HOGDescriptor_getDefaultPeopleDetector())
         if "nanodet" in self.bodies:

@@ -87,14 +87,20 @@ def photo(folder: Path, name: str, *, mask=True, size=(96, 128), mode="RGB", **s
     return path
 
 
-def _bomb_png(path: Path, width=100_000, height=100_000) -> Path:
-    """A PNG whose header claims ``width`` x ``height`` pixels, with almost no data."""
+def bomb_png_bytes(width=100_000, height=100_000) -> bytes:
+    """A PNG whose header claims ``width`` x ``height`` pixels, with almost no data (a real
+    one of 100000 x 100000 takes over 10 GB to make)."""
     def chunk(kind: bytes, data: bytes) -> bytes:
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
 
     header = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
-    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(b"\0" * 64))
-                     + chunk(b"IEND", b""))
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(b"\0" * 64))
+            + chunk(b"IEND", b""))
+
+
+def _bomb_png(path: Path, width=100_000, height=100_000) -> Path:
+    """:func:`bomb_png_bytes` written to ``path``."""
+    path.write_bytes(bomb_png_bytes(width, height))
     return path
 
 
@@ -355,13 +361,12 @@ def shards(folder: Path, kind: str = "good") -> Path:
             index.write_text(json.dumps({key: meta[key] for key in ("format", "version") if key in meta}))
     elif kind in ("bomb-member", "flipped-tar-header"):
         members = []
-        bomb = io.BytesIO()
-        Image.new("1", (100000, 100000)).save(bomb, format="PNG")
+        bomb = bomb_png_bytes()
         with tarfile.open(tars[0]) as tar:
             for info in tar:
                 payload = tar.extractfile(info).read()
                 if kind == "bomb-member" and info.name.endswith("mask.png"):
-                    payload = bomb.getvalue()
+                    payload = bomb
                 members.append((info, payload))
         with tarfile.open(tars[0], "w", format=tarfile.USTAR_FORMAT) as tar:
             for info, payload in members:

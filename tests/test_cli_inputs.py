@@ -219,14 +219,15 @@ def test_relief_eval_refuses_a_bomb_member_and_a_bad_shard_in_one_line(tmp_path)
 
     data = _dome_shards(tmp_path / "data", scenes=1, views=2, size=32)
     shard = next(data.glob("*.tar"))
+    from bad_inputs import bomb_png_bytes
+
     # Replace the first mask member by a PNG that claims 100000 x 100000 pixels.
-    bomb = io.BytesIO()
-    Image.new("1", (100000, 100000)).save(bomb, format="PNG")
+    bomb = bomb_png_bytes()
     members = []
     with tarfile.open(shard) as tar:
         for info in tar:
             payload = tar.extractfile(info).read()
-            members.append((info, bomb.getvalue() if info.name.endswith("v00.mask.png") else payload))
+            members.append((info, bomb if info.name.endswith("v00.mask.png") else payload))
     with tarfile.open(shard, "w", format=tarfile.USTAR_FORMAT) as tar:
         for info, payload in members:
             info.size = len(payload)

@@ -114,3 +114,24 @@ def test_regions_number_a_binary_mask_left_to_right():
     mask[2:8, 3:6] = True
     ids = regions(mask)
     assert ids[5, 4] == 1 and ids[5, 22] == 2 and ids[0, 0] == 0 and ids.dtype == np.uint8
+
+
+def test_a_dropped_segmenter_and_canvas_makers_close_their_mediapipe_graphs():
+    """mediapipe keeps a graph's memory until it is closed (240 MB a segmenter): a process
+    that makes segmenters one after another (the tests, a library user's loop) must not keep
+    them all."""
+    import gc
+
+    from relief.canvas import BodyPoser, FaceMesher
+    from relief.detectors import load_mediapipe
+    from relief.persons import PersonSegmenter
+
+    # mediapipe's first import in a process keeps its caller's frames (and so the first
+    # segmenter) alive for good; import it here first, as any earlier test would have.
+    load_mediapipe()
+    segmenter, poser, mesher = PersonSegmenter(), BodyPoser(), FaceMesher()
+    graphs = [segmenter._detectors._faces, segmenter._detectors._selfie, poser._pose, mesher._mesh]
+    assert all(graph._graph is not None for graph in graphs)
+    del segmenter, poser, mesher
+    gc.collect()
+    assert all(graph._graph is None for graph in graphs)
