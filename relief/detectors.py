@@ -251,11 +251,7 @@ class Detectors:
         from relief.person_detector import PERSON_SCORE
 
         rows, cols = work.shape[:2]
-        found = []
-        for box, score in boxes:
-            if score > PERSON_SCORE:
-                found.append(Candidate(body_box(box, cols, rows), "body"))
-        return found
+        return [Candidate(body_box(box, cols, rows), "body") for box, score in boxes if score > PERSON_SCORE]
 
     def _hog_windows(self, work: np.ndarray) -> list[tuple[tuple[float, float, float, float], float]]:
         small, factor = detector_copy(work.astype(np.float32) / 255.0, HOG_SIDE)

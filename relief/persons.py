@@ -8,7 +8,8 @@ stays off the tile's inner edges (else it is part of someone larger). The same p
 found twice (landmark boxes overlapping by half, or shared landmarks within a fifth of its
 size) is kept once, and so is a body found twice on one outline; a pose fitted to a part
 of someone larger (its landmarks or its outline on theirs) is not a person, nor is one that
-neither a face on it nor NanoDet's person box vouches for (:func:`explained`). The union of the segmentations
+neither a face on it nor a body detector's box (NanoDet's, HOG's) vouches for
+(:func:`explained`). The union of the segmentations
 is then split between the persons by nearest skeleton (their landmarks joined by
 mediapipe's bones), which separates touching persons whose segmentations run into one
 another. Persons no detector found get one more
@@ -72,6 +73,11 @@ class Person:
     # pixels: the whole skeleton, for how far the person may reach (a bust's hips are below
     # the frame, and its chest is between them and the shoulders).
     skeleton: np.ndarray | None = None
+
+    def outline_box(self) -> tuple[int, int, int, int] | None:
+        """The box ``(x0, y0, x1, y1)`` of its outline (probability over 0.5), pixels; None if empty."""
+        rows, cols = np.nonzero(self.probability > 0.5)
+        return (int(cols.min()), int(rows.min()), int(cols.max()) + 1, int(rows.max()) + 1) if len(rows) else None
 
     def torso(self) -> float:
         """The person's scale: the spread of its visible landmarks, pixels."""
@@ -247,11 +253,7 @@ class PersonSegmenter:
         box matches (IoU ``EXPLAINING_BOX_IOU``), grown as candidates are, surest first."""
         from relief.person_detector import PERSON_SCORE
 
-        outlines = []
-        for person in persons:
-            rows, cols = np.nonzero(person.probability > 0.5)
-            if len(rows):
-                outlines.append((cols.min(), rows.min(), cols.max() + 1, rows.max() + 1))
+        outlines = [box for box in (person.outline_box() for person in persons) if box is not None]
         unfilled = []
         for box, score in bodies:
             if score > PERSON_SCORE and not any(box_iou(box, outline) >= EXPLAINING_BOX_IOU for outline in outlines):
@@ -352,10 +354,9 @@ def explained(person: Person, faces: list, bodies: list) -> bool:
     (``bodies``: NanoDet's persons, HOG's windows; pixel boxes ``(x0, y0, x1, y1)`` of the
     working copy) on its outline's box (IoU ``EXPLAINING_BOX_IOU``). A pose fitted to a
     table top, a row of lights or a wall has neither."""
-    rows, cols = np.nonzero(person.probability > 0.5)
-    if not len(rows):
+    outline = person.outline_box()
+    if outline is None:
         return False
-    outline = (cols.min(), rows.min(), cols.max() + 1, rows.max() + 1)
     for x0, y0, x1, y1 in faces:
         cx, cy = int((x0 + x1) / 2), int((y0 + y1) / 2)
         if outline[0] <= cx < outline[2] and outline[1] <= cy < outline[3] and person.probability[cy, cx] > 0.5 \
