@@ -279,8 +279,7 @@ def _faces(runner: PhotoRunner, photo: Path) -> list:
 
     rgb = read_photo(photo).rgb
     work, factor = detector_copy(rgb, 768)
-    detectors = runner.segmenter()._detectors
-    boxes = [c.face for c in detectors.candidates(work) if c.face is not None]
+    boxes = runner.segmenter()._detectors.faces(work)
     return [tuple(v / factor for v in box) for box in boxes]
 
 

@@ -20,7 +20,6 @@ from pathlib import Path
 
 import numpy as np
 
-DTYPES = {"DT_FLOAT": np.float32, "DT_INT32": np.int32, "DT_INT64": np.int64, "DT_BOOL": np.bool_}
 STORED = {"float32": np.float32, "int32": np.int32, "bool": np.bool_, "float16": np.float16,
           "uint8": np.uint8, "uint16": np.uint16}
 
@@ -222,11 +221,6 @@ def _sparse_to_dense(node, indices, shape, values, default):
     return dense
 
 
-def _cast(node, x):
-    target = DTYPES[_attr(node, "DstT")]
-    return _array(x).astype(target) if not hasattr(x, "permute") else x.to(_tensor(np.zeros(0, target)).dtype)
-
-
 def _leaky_relu(node, x):
     from torch.nn import functional as F
 
@@ -239,10 +233,8 @@ def _sigmoid(node, x):
 
 OPS = {
     "Identity": lambda node, x: x,
-    "Add": _binary(lambda a, b: a + b), "AddV2": _binary(lambda a, b: a + b),
-    "Sub": _binary(lambda a, b: a - b), "Mul": _binary(lambda a, b: a * b),
-    "Cast": _cast, "Pad": _pad, "PadV2": _pad, "Transpose": lambda node, x, perm: _tensor(x).permute(
-        *[int(v) for v in _array(perm)]),
+    "Add": _binary(lambda a, b: a + b), "AddV2": _binary(lambda a, b: a + b), "Pad": _pad, "PadV2": _pad,
+    "Transpose": lambda node, x, perm: _tensor(x).permute(*[int(v) for v in _array(perm)]),
     "Conv2D": _conv2d, "MaxPool": _max_pool, "ResizeBilinear": _resize_bilinear, "LeakyRelu": _leaky_relu,
     "Sigmoid": _sigmoid, "ConcatV2": _concat, "Reshape": _reshape, "SplitV": _split_v,
     "SparseToDense": _sparse_to_dense,
