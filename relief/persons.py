@@ -54,6 +54,7 @@ SEARCH_MIN_SHARE = 0.002
 NEAR_SHARE = 0.02  # a region this share of the photo's long side from a found person is beside them
 PART_SCALE = 3.0  # a person this many times smaller than one whose outline holds its landmarks is a part of it
 PART_REACH_SCALE = 1.5  # a searched pose this much smaller than a found person, within its reach, is a part of it
+ON_BONES_SHARE = 0.04  # a pose whose landmarks lie this near another's bones (share of its spread) is on its body
 SAME_OUTLINE_IOU = 0.7  # two finds on this much the same outline, one's landmarks inside the other's, are one body
 REACH = 0.35  # a person's pixels lie within this share of its skeleton's spread from its bones
 EXPLAINING_FACE_SHARE = 0.1  # a face this share of an outline's width, on it, vouches for it
@@ -127,7 +128,10 @@ class PersonSegmenter:
         for found in self._detectors.map(lambda candidate: self._whole_persons_in(work, candidate.box), candidates):
             for person in found:
                 self._add(persons, person)
-        persons = _without_parts(persons)
+        from relief.person_detector import PERSON_SCORE
+
+        sure = [box for box, score in bodies.get("nanodet", []) if score >= PERSON_SCORE]
+        persons = _without_parts(persons, self._detectors.bones, sure)
         if "nanodet" in self._detectors.bodies:
             # Only a body a detector trained on real photos sees, or a face on it, is a person.
             boxes = [box for found in bodies.values() for box, _ in found]
@@ -373,14 +377,15 @@ def box_iou(a, b) -> float:
     return float(w * h / union) if union > 0 else 0.0
 
 
-def _without_parts(persons: list[Person]) -> list[Person]:
+def _without_parts(persons: list[Person], bones=(), boxes=()) -> list[Person]:
     """The persons without those that are a part of another or the same body found twice
-    (:func:`_part_of`)."""
-    return [person for person in persons if not any(other is not person and _part_of(person, other)
+    (:func:`_part_of`; ``bones``: the pose model's landmark pairs, ``boxes``: a person
+    detector's sure boxes ``(x0, y0, x1, y1)``)."""
+    return [person for person in persons if not any(other is not person and _part_of(person, other, bones, boxes)
                                                     for other in persons)]
 
 
-def _part_of(person: Person, other: Person) -> bool:
+def _part_of(person: Person, other: Person, bones=(), boxes=()) -> bool:
     """Whether ``person`` is a part of ``other`` or ``other`` found again:
 
     - its visible landmarks lie, most of them, on the outline of a person ``PART_SCALE``
@@ -390,7 +395,14 @@ def _part_of(person: Person, other: Person) -> bool:
       (a second pose the landmarker fits to someone's legs or arms);
     - its outline is nearly ``other``'s and its visible landmarks lie inside ``other``'s,
       who has more of them (one body taken for two overlapping persons; a person hidden
-      behind it but for an arm goes with it, which is the lesser harm: the body stays whole).
+      behind it but for an arm goes with it, which is the lesser harm: the body stays whole);
+    - its landmarks lie on ``other``'s bones (their median distance under ``ON_BONES_SHARE``
+      of ``other``'s spread), all of them on ``other``'s outline and its outline inside
+      ``other``'s, who has more landmarks seen: the same body refitted in a smaller crop,
+      skewed, which the landmark boxes do not match (a woman found whole and again as two
+      narrower poses on her torso and her side), unless one of ``boxes`` is its own (it
+      matches its outline's box, by IoU 0.5, better than ``other``'s): a child in front of
+      an adult's legs, whom the adult's segmentation takes in, lies on the adult's bones too.
     """
     own, theirs = person.probability > 0.5, other.probability > 0.5
     rows, cols = own.shape
@@ -406,8 +418,14 @@ def _part_of(person: Person, other: Person) -> bool:
     inside = max(0.0, min(ax1, bx1) - max(ax0, bx0)) * max(0.0, min(ay1, by1) - max(ay0, by0))
     union = area + int(theirs.sum()) - overlap
     more = (len(other.indices), other.confidence) > (len(person.indices), person.confidence)
-    return bool(more and union and overlap >= SAME_OUTLINE_IOU * union
-                and inside >= 0.8 * max((ax1 - ax0) * (ay1 - ay0), 1.0))
+    if more and union and overlap >= SAME_OUTLINE_IOU * union and inside >= 0.8 * max((ax1 - ax0) * (ay1 - ay0), 1.0):
+        return True
+    if not (more and len(bones) and other.skeleton is not None and area and overlap >= 0.9 * area
+            and theirs[y, x].mean() >= 0.9
+            and np.median(_bone_distances(person.points, other.skeleton, bones)) <= ON_BONES_SHARE * _spread(other)):
+        return False
+    own_box, their_box = person.outline_box(), other.outline_box()
+    return not any(box_iou(box, own_box) >= 0.5 and box_iou(box, own_box) > box_iou(box, their_box) for box in boxes)
 
 
 def _partition(persons: list[Person], bones, shape: tuple[int, int]) -> np.ndarray:
@@ -457,16 +475,20 @@ def _partition(persons: list[Person], bones, shape: tuple[int, int]) -> np.ndarr
 def _within_reach(person: Person, other: Person, bones) -> bool:
     """Whether most (60%) of ``person``'s visible landmarks lie within ``other``'s reach
     (``REACH`` times its spread) of ``other``'s whole skeleton's bones."""
-    skeleton = other.skeleton
-    if skeleton is None:
+    if other.skeleton is None:
         return False
+    return bool((_bone_distances(person.points, other.skeleton, bones) <= REACH * _spread(other)).mean() >= 0.6)
+
+
+def _bone_distances(points: np.ndarray, skeleton: np.ndarray, bones) -> np.ndarray:
+    """``(n,)`` each of ``points`` ``(n, 2)``'s distance to the nearest of ``bones`` (index
+    pairs) of ``skeleton`` ``(33, 2)``, pixels."""
     a = skeleton[[i for i, _ in bones]]
     b = skeleton[[j for _, j in bones]]
     along = b - a  # (bones, 2)
-    offset = person.points[:, None, :] - a[None]  # (points, bones, 2)
+    offset = points[:, None, :] - a[None]  # (points, bones, 2)
     t = np.clip((offset * along).sum(-1) / np.maximum((along ** 2).sum(-1), 1e-9), 0.0, 1.0)
-    distance = np.linalg.norm(offset - t[..., None] * along, axis=-1).min(axis=1)
-    return bool((distance <= REACH * _spread(other)).mean() >= 0.6)
+    return np.linalg.norm(offset - t[..., None] * along, axis=-1).min(axis=1)
 
 
 def _spread(person: Person) -> float:

@@ -1,6 +1,6 @@
 """The person masks' rules on hand-made persons (no model runs): a pose fitted to a part of
 someone is not a person, the same body found twice is one, and a smaller pose within a
-found person's reach is theirs; a person needs a face on it or a detector's box to vouch for it."""
+found person's reach is theirs, and so is a skewed refit on their bones; a person needs a face on it or a detector's box to vouch for it."""
 
 import numpy as np
 
@@ -53,6 +53,37 @@ def test_the_same_body_found_twice_is_kept_once_with_more_landmarks():
     again = _person(_standing(205, 60, 300), (132, 22, 270, 380), seen=list(range(0, 25)))
     assert _without_parts([whole, again]) == [whole]
     assert _without_parts([again, whole]) == [whole]
+
+
+def _on_bones_of(adult: Person, box, confidence: float) -> Person:
+    """A pose whose landmarks lie on ``adult``'s hip and leg bones (their ends and middles),
+    with other indices (a skewed fit), its outline the box."""
+    skeleton = adult.skeleton
+    points = np.array([skeleton[23], skeleton[24], (skeleton[23] + skeleton[25]) / 2, (skeleton[24] + skeleton[26]) / 2,
+                       skeleton[25], skeleton[26], (skeleton[25] + skeleton[27]) / 2])
+    indices = np.array([0, 11, 12, 23, 24, 25, 26])
+    full = np.zeros((33, 2))
+    full[indices] = points
+    probability = np.zeros(SHAPE, np.float32)
+    x0, y0, x1, y1 = box
+    probability[y0:y1, x0:x1] = 0.95
+    return Person(points, indices, probability, confidence, full)
+
+
+def test_a_skewed_refit_on_someones_bones_is_theirs_unless_a_detector_boxes_it_apart():
+    adult = _person(_standing(200, 20, 360), (130, 20, 270, 380))
+    # A second pose on the adult's legs, its outline inside the adult's (the adult's
+    # segmentation takes in whatever stands in front of them too).
+    refit = _on_bones_of(adult, (140, 190, 260, 380), confidence=0.9)
+    assert _part_of(refit, adult, BONES)
+    assert _without_parts([adult, refit], BONES) == [adult]
+    assert not _part_of(adult, refit, BONES)
+    # The same geometry is a child in front of the adult's legs when a person detector has a
+    # box of the child's own size there; the adult's box does not count for the child.
+    assert _without_parts([adult, refit], BONES, boxes=[(138, 185, 262, 380)]) == [adult, refit]
+    assert _without_parts([adult, refit], BONES, boxes=[(128, 18, 272, 380)]) == [adult]
+    # Without the pose model's bones the rule has nothing to measure.
+    assert not _part_of(refit, adult)
 
 
 def test_a_smaller_pose_within_reach_is_a_part_and_a_far_one_is_not():
