@@ -220,3 +220,33 @@ def test_a_canvas_network_trains_on_relief_canvas_files_and_refuses_without_them
     canvas_paths(shard)[1].unlink()
     refused = subprocess.run(evaluate + ["--out", str(tmp_path / "eval-without")], capture_output=True, text=True)
     assert refused.returncode == 1 and "has no canvases" in refused.stderr and "takes canvases" in refused.stderr
+
+
+def test_a_run_starts_from_a_model_file_widened_to_canvases_and_records_it(shards, tmp_path):
+    """--init-model: the first SNet stage starts from a model file's weights (a dome network
+    widened to its canvas variant gives the same output whatever the canvases); the export
+    records what it started from; a model of another network, or none, is refused."""
+    from relief.atomic import sha256_of
+    from relief.model import load_model
+    from train.trainer import start_from
+
+    _train(shards, tmp_path / "first", "--stages", "snet-l2", "--epochs", "2", "--snet", "tiny-dome")
+    model = tmp_path / "first" / "models" / "snet-l2.safetensors"
+    dome, _ = load_model(model)
+    same, widened = start_from(model, "tiny-dome").eval(), start_from(model, "tiny-canvas").eval()
+    inputs, canvas = torch.rand(1, 5, 32, 32), torch.rand(1, 4, 32, 32) * 20
+    with torch.no_grad():
+        assert torch.equal(dome(inputs), same(inputs))
+        assert torch.equal(dome(inputs), widened(torch.cat([inputs, canvas], dim=1)))
+    _train(shards, tmp_path / "second", "--stages", "snet-l2", "--epochs", "1", "--snet", "tiny-dome",
+           "--init-model", str(model))
+    info = json.loads((tmp_path / "second" / "models" / "snet-l2.json").read_text())
+    assert info["started_from"]["weights_sha256"] == sha256_of(model) and info["started_from"]["variant"] == "tiny-dome"
+    assert info["train_config"]["init_model"] == str(model.resolve())
+    # The same seed and data order: started from trained weights, the first step's loss is lower.
+    assert _log(tmp_path / "second")[0]["loss"] < _log(tmp_path / "first")[0]["loss"]
+    other = _train(shards, tmp_path / "other", "--stages", "snet-l2", "--epochs", "1", "--snet", "tiny",
+                   "--init-model", str(model), check=False)
+    assert other.returncode == 1 and "does not fit --snet tiny" in other.stderr, other.stderr[-1000:]
+    missing = _train(shards, tmp_path / "missing", "--init-model", str(tmp_path / "none.safetensors"), check=False)
+    assert missing.returncode == 2 and "--init-model" in missing.stderr

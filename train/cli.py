@@ -82,6 +82,14 @@ def main(data, run_dir, resume, stages, epochs, snet, dnet, device, max_steps, q
                                "(every N-th scene validates) or --val-data DIR")
     if val_data:
         config = replace(config, val_data=str(Path(val_data).resolve()))
+    if config.init_model:
+        from relief.model import ModelError, read_model_info
+
+        try:
+            read_model_info(config.init_model)
+        except ModelError as error:
+            raise click.UsageError(f"--init-model: {error}") from None
+        config = replace(config, init_model=str(Path(config.init_model).resolve()))
     prepare_out(run_dir)
     shards_or_exit(Path(data), "trained")
     if val_data:

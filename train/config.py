@@ -54,6 +54,10 @@ class TrainConfig:
         val_every: every ``val_every``-th shard (scene) is held out for validation; photos
             under lights of the manifest's validation split are held out too.
         val_data: a separate shard folder to validate on instead (then all of ``data`` trains).
+        init_model: a model file (a relief-train export) whose weights start the first SNet
+            stage that starts from no earlier stage; a dome network's weights widen to a
+            canvas variant (:func:`relief.networks.widen_to_canvas`), which then gives the
+            dome network's output until it learns from the canvases.
         patience: validations without improvement before a stage stops early.
         checkpoint_every: steps between checkpoints (and at the end of every epoch).
         log_every: steps between TensorBoard scalars; images every 10 logs.
@@ -75,6 +79,9 @@ class TrainConfig:
     val_data: str | None = setting(None, kind="path", folder=True, optional=True,
                                    help="Validate on this shard folder instead (then every scene of DATA trains; "
                                         "--val-every is unused).")
+    init_model: str | None = setting(None, kind="path", optional=True,
+                                     help="Start the first SNet stage from this model file's weights (a dome network "
+                                          "widens to a canvas variant), instead of at random.")
     patience: int = setting(
         3, kind="int", low=1, high=1000, help="Epochs without validation gain before a stage stops."
     )

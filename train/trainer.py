@@ -30,7 +30,7 @@ from torch.utils.data import DataLoader
 
 from relief import __version__
 from relief import torch_ops as T
-from relief.atomic import write_bytes_atomic
+from relief.atomic import sha256_of, write_bytes_atomic
 from relief.core import shade
 from relief.model import save_model
 from relief.networks import build_network, needs_canvas, needs_dome
@@ -142,6 +142,8 @@ def _resume(run: Run, index: int, stage: Stage) -> StageRun:
     model = build_network(stage.network).to(run.device)
     if stage.init_from:
         load_checkpoint(run.run_dir / "checkpoints" / stage.init_from / "best.safetensors", model, None)
+    elif run.config.init_model and stage.name == _first_snet(run.config):
+        model = start_from(run.config.init_model, stage.network).to(run.device)
     optimizer = torch.optim.Adam(model.parameters(), lr=run.config.lr)
     folder = run.run_dir / "checkpoints" / stage.name
     state = StageState()
@@ -151,6 +153,34 @@ def _resume(run: Run, index: int, stage: Stage) -> StageRun:
         state = StageState(**saved["progress"])
     network = torch.nn.parallel.DistributedDataParallel(model) if run.world > 1 else model
     return StageRun(index, stage, model, network, optimizer, folder, state)
+
+
+def _first_snet(config: TrainConfig) -> str | None:
+    """The SNet stage ``config.init_model`` starts: the first that starts from no earlier stage."""
+    return next((s.name for s in config.stages if s.loss != "detail" and not s.init_from), None)
+
+
+def start_from(model_file: str | Path, variant: str) -> torch.nn.Module:
+    """A ``variant`` network holding a model file's weights: the same network, or a dome
+    network widened to the canvas variant of it; ValueError when they do not fit."""
+    from relief.model import ModelError, load_model
+    from relief.networks import VARIANTS, widen_to_canvas
+
+    try:
+        network, info = load_model(model_file)
+    except ModelError as error:
+        raise ValueError(f"--init-model: {error}") from None
+    network_spec = {k: v for k, v in info.get("network", {}).items() if k != "variant"}
+    wanted = build_network(variant)
+    try:
+        if VARIANTS[variant].get("canvas") and not network_spec.get("canvas"):
+            return widen_to_canvas(network.state_dict(), variant)
+        wanted.load_state_dict(network.state_dict())
+    except (RuntimeError, ValueError) as error:
+        raise ValueError(f"--init-model {model_file}: its network ({info.get('network', {}).get('variant')}) does not "
+                         f"fit --snet {variant} ({str(error).splitlines()[0]}); give a model of the same variant or "
+                         "its dome variant") from None
+    return wanted
 
 
 def _train_stage(run: Run, current: StageRun, budget: StepBudget) -> bool:
@@ -280,6 +310,8 @@ def _export(run: Run, current: StageRun) -> None:
             "crop": config.crop,
             "person_height_fraction": heights,
             "training_data": run.data_id,
+            **({"started_from": _started_from(config.init_model)}
+               if config.init_model and stage.name == _first_snet(config) else {}),
             "validation": {"loss": state.best, "epochs": state.epoch, "corrupt_samples_skipped": state.corrupt},
             "train_config": config.as_dict(),
             "photo2relief": __version__,
@@ -288,6 +320,16 @@ def _export(run: Run, current: StageRun) -> None:
         save_model(run.run_dir / "models" / stage.name, current.model, stage.network, info)
     if run.world > 1:
         torch.distributed.barrier()
+
+
+def _started_from(model_file: str) -> dict:
+    """What a stage started from: the model file, its weights' SHA-256, stage and training data."""
+    from relief.model import model_files, read_model_info
+
+    info = read_model_info(model_file)
+    return {"model": str(model_file), "weights_sha256": sha256_of(model_files(model_file)[0]),
+            "stage": info.get("stage"), "variant": info.get("network", {}).get("variant"),
+            "training_data": info.get("training_data"), "started_from": info.get("started_from")}
 
 
 def with_prior(model, inputs: torch.Tensor, dome: torch.Tensor, canvas: torch.Tensor | None = None) -> torch.Tensor:
