@@ -15,7 +15,7 @@
    (default data/scenes2-256): intersection over union with the true person mask, the
    share of photos where every person was found, and time per photo.
 
-    python benchmarks/predict.py [--data DIR] [--photos 30] [--no-slicer]
+    python benchmarks/predict.py [--data DIR] [--photos 30] [--no-slicer] [--model SNET_FILE]
 """
 
 from __future__ import annotations
@@ -138,9 +138,11 @@ def main() -> None:
     parser.add_argument("--data", type=Path, default=ROOT / "data" / "scenes2-256")
     parser.add_argument("--photos", type=int, default=30)
     parser.add_argument("--no-slicer", action="store_true", help="skip the prusa-slicer timings")
+    parser.add_argument("--model", type=Path, help="an SNet model file instead of the shipped default")
     args = parser.parse_args()
-    new = PhotoRunner(PredictConfig(export=ExportOptions(formats=("preview", "stl"))))  # relief-predict's defaults
-    old = PhotoRunner(PredictConfig(export=ExportOptions(formats=("preview", "stl"), mesh_method="grid")))
+    model = str(args.model) if args.model else None
+    new = PhotoRunner(PredictConfig(model=model, export=ExportOptions(formats=("preview", "stl"))))  # the defaults
+    old = PhotoRunner(PredictConfig(model=model, export=ExportOptions(formats=("preview", "stl"), mesh_method="grid")))
     print(f"machine: {os.cpu_count()} cores; model {new.networks.model_id['snet']}; "
           "structure size by relief.predict.structure_side")
     stls = {}
