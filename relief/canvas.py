@@ -196,7 +196,8 @@ POSE_SIDE = 256
 
 @dataclass
 class BodyCanvas:
-    """The persons' bodies as depth, in photo pixels.
+    """The persons' bodies as depth, in the canvas's pixels (the photo's, or those of the
+    smaller copy :meth:`BodyPoser.canvas` was asked for).
 
     Attributes:
         depth: ``(H, W)`` float32 nearness (larger is nearer) of the nearest body, in pixels
@@ -258,8 +259,19 @@ class BodyPoser:
         world = np.array([(p.x, p.y, p.z) for p in result.pose_world_landmarks.landmark])
         return image_points, world
 
-    def canvas(self, rgb: np.ndarray, instances: np.ndarray) -> BodyCanvas:
-        """The body canvas of the persons of ``instances`` (``(H, W)`` ids, 0 = background)."""
+    def canvas(self, rgb: np.ndarray, instances: np.ndarray, side: int | None = None) -> BodyCanvas:
+        """The body canvas of the persons of ``instances`` (``(H, W)`` ids, 0 = background),
+        at the photo's size or, with ``side``, worked out on a copy of at most ``side``
+        pixels on its long side (a 12 MP photo's took 2.7 s at full size, for a network that
+        reads it at 384 px; the segmenter found the persons at 768 px)."""
+        if side and max(instances.shape) > side:
+            import cv2
+
+            from relief.core.resample import detector_copy
+
+            rgb, _ = detector_copy(rgb if rgb.dtype != np.uint8 else rgb.astype(np.float32) / 255.0, side)
+            instances = cv2.resize(instances.astype(np.uint8), (rgb.shape[1], rgb.shape[0]),
+                                   interpolation=cv2.INTER_NEAREST)
         rows, cols = instances.shape
         depth = np.zeros((rows, cols), np.float32)
         covered = np.zeros((rows, cols), bool)

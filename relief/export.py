@@ -6,7 +6,7 @@ Shared by ``relief-from-depth`` and ``relief-predict`` so both give the same fil
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -234,8 +234,14 @@ def export_relief(relief: np.ndarray, out_dir: str | Path, stem: str, options: E
     mesh_formats = [fmt for fmt in options.formats if fmt in MESH_FORMATS]
     if mesh_formats:
         started = time.perf_counter()
-        mesh = relief_solid(scaled, size, engrave=options.polarity == "engrave", max_triangles=options.max_triangles,
-                            method=options.mesh_method, max_error_mm=options.mesh_error_mm)
+        # The mesh's top is the height map's, to the micrometre: the sinking and the drafted
+        # edges may have lowered its highest point, and relief_solid would stretch the top
+        # back to the full depth (0.4% on a portrait, beyond the adaptive mesh's error bound).
+        span = float(np.ptp(heights_mm))
+        solid = replace(size, relief_depth_mm=span) if span > 0 else size
+        mesh = relief_solid(heights_mm, solid, engrave=options.polarity == "engrave",
+                            max_triangles=options.max_triangles, method=options.mesh_method,
+                            max_error_mm=options.mesh_error_mm)
         error = mesh.metadata["max_error_mm"]
         mesh = make_plaque(mesh, plaque_width, plaque_height, options.plaque())
         report.triangles = int(len(mesh.faces))

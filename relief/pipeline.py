@@ -21,6 +21,7 @@ import numpy as np
 
 from relief import __version__
 from relief.atomic import sha256_of, write_bytes_atomic
+from relief.core import shrink_area
 from relief.core.compose import add_face_depth, emphasise_faces, frame_cut, robust_level, sink_frame_edges
 from relief.export import ExportOptions, ExportReport, export_relief
 from relief.io import InputError, write_grey_png
@@ -37,7 +38,7 @@ from relief.networks import needs_canvas
 from relief.outputs import OUTPUT_ENDINGS, SHEET_NAME, export_files  # noqa: F401 - the faces' names for them
 from relief.persons import PersonSegmenter
 from relief.photos import PHOTO_SUFFIXES, read_photo
-from relief.predict import PredictConfig, load_networks, predict_relief
+from relief.predict import MAX_STRUCTURE_SIDE, PredictConfig, load_networks, predict_relief
 
 
 def collect_photos(inputs: list[Path]) -> tuple[list[Path], list[str]]:
@@ -181,7 +182,8 @@ def compose(height: np.ndarray, mask: np.ndarray, config: PredictConfig, faces=(
     record = {"frame_edges": config.frame_edges, "frame_fade": config.frame_fade,
               "face_emphasis": config.face_emphasis, "face_depth": config.face_depth, "faces": len(faces),
               "faces_meshed": 0 if canvas is None else int(sum(canvas.found)),
-              "scale_percentile": config.scale_percentile, "cut_by_frame": bool(frame_cut(mask).any())}
+              "face_depth_added": False, "scale_percentile": config.scale_percentile,
+              "cut_by_frame": bool(frame_cut(mask).any())}
     if config.frame_edges == "sink" and record["cut_by_frame"]:
         height = sink_frame_edges(height, mask, fade_px=config.frame_fade * max(mask.shape))
     if config.face_emphasis > 0 and len(faces):
@@ -189,9 +191,25 @@ def compose(height: np.ndarray, mask: np.ndarray, config: PredictConfig, faces=(
     if config.face_depth > 0 and canvas is not None and record["faces_meshed"]:
         side = float(np.median([max(x1 - x0, y1 - y0) for x0, y0, x1, y1 in faces]))
         height = add_face_depth(height, mask, canvas.depth, canvas.covered, amount=config.face_depth, face_px=side)
+        record["face_depth_added"] = True
     if config.scale_percentile > 0:
         height = robust_level(height, mask, percentile=config.scale_percentile)
     return height, record
+
+
+def _network_canvas(face, body) -> np.ndarray:
+    """A conditioned SNet's ``(4, h, w)`` canvases at the body canvas's size (SNet never
+    runs larger, :data:`relief.predict.MAX_STRUCTURE_SIDE`): the face canvas (``None``:
+    none) shrunk to it, its depth scaled with the pixels."""
+    rows, cols = body.depth.shape
+    if face is None:
+        face_depth, face_covered = np.zeros((rows, cols), np.float32), np.zeros((rows, cols), np.float32)
+    elif face.depth.shape == (rows, cols):
+        face_depth, face_covered = face.depth, face.covered
+    else:
+        face_depth = shrink_area(face.depth, (cols, rows)) * (cols / face.depth.shape[1])
+        face_covered = shrink_area(face.covered.astype(np.float32), (cols, rows)) > 0.5
+    return np.stack([face_depth, face_covered, body.depth, body.covered]).astype(np.float32)
 
 
 class PhotoRunner:
@@ -302,10 +320,8 @@ class PhotoRunner:
         if conditioned:
             # The canvases a conditioned SNet takes: the faces' and the bodies' (relief.canvas).
             with third_party_quiet(self.verbose):
-                body = self.poser().canvas(photo.rgb, instances)
-            face_depth = canvas.depth if canvas is not None else np.zeros(mask.shape, np.float32)
-            face_covered = canvas.covered if canvas is not None else np.zeros(mask.shape, bool)
-            network_canvas = np.stack([face_depth, face_covered, body.depth, body.covered]).astype(np.float32)
+                body = self.poser().canvas(photo.rgb, instances, side=MAX_STRUCTURE_SIDE)
+            network_canvas = _network_canvas(canvas, body)
             canvas_record = {"faces_meshed": 0 if canvas is None else int(sum(canvas.found)),
                              "bodies_found": int(sum(body.found.values())), "order": body.order}
         result.seconds["canvases"] = time.perf_counter() - started

@@ -208,9 +208,10 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
         detail_weight: how much of DNet's detail to add (1 = as predicted).
         max_detail_pixels: DNet and the fusion work on the photo scaled down to at most
             this many pixels; the relief is then resampled to the photo's size.
-        canvas: for an SNet conditioned on canvases, ``(4, H, W)`` float32
-            (:data:`relief.networks.CANVAS_CHANNELS`, depths in the photo's pixels); None
-            gives it empty canvases (flagged as nothing found), its fallback.
+        canvas: for an SNet conditioned on canvases, ``(4, h, w)`` float32
+            (:data:`relief.networks.CANVAS_CHANNELS`), at the photo's size or a smaller one
+            of its aspect, depths in the canvas's own pixels; None gives it empty canvases
+            (flagged as nothing found), its fallback.
     """
     full_rows, full_cols = mask.shape
     if rgb.shape != (full_rows, full_cols, 3):

@@ -57,6 +57,27 @@ def test_body_canvases_follow_the_true_depth_and_order_the_persons(rendered, pos
     assert len(orders) >= 5 and np.mean(orders) >= 0.75, orders
 
 
+def test_a_smaller_canvas_of_a_large_photo_is_the_full_one_shrunk(rendered, poser):
+    """``side``: the canvas worked out on a smaller copy is about the full-size one shrunk
+    (depths scaled with the pixels), the same persons found in the same order."""
+    from PIL import Image
+
+    from relief.core import shrink_area
+
+    sample = next(s for s in rendered if len(np.unique(s.mask)) > 1)
+    photo = np.asarray(Image.fromarray(sample.photos[0]).resize((384, 384), Image.Resampling.BICUBIC))
+    instances = np.asarray(Image.fromarray(sample.mask).resize((384, 384), Image.Resampling.NEAREST)).astype(np.int64)
+    full, small = poser.canvas(photo, instances), poser.canvas(photo, instances, side=192)
+    assert small.depth.shape == small.covered.shape == (192, 192) and small.order == full.order
+    assert small.found == full.found and any(full.found.values())
+    shrunk = shrink_area(full.depth, (192, 192)) / 2
+    inside = small.covered & (shrink_area(full.covered.astype(np.float32), (192, 192)) > 0.99)
+    assert inside.sum() > 100 and (small.covered != (shrink_area(full.covered.astype(np.float32), (192, 192)) > 0.5)).mean() < 0.02
+    # The pose model sees the person at another size, so the bones move by a little.
+    assert np.corrcoef(small.depth[inside], shrunk[inside])[0, 1] > 0.9
+    assert np.median(np.abs(small.depth[inside] - shrunk[inside])) < 0.1 * np.ptp(shrunk[inside])
+
+
 def test_a_region_without_a_body_is_flagged_and_left_empty(poser):
     rng = np.random.default_rng(0)
     noise = rng.integers(0, 256, (160, 160, 3), dtype=np.uint8)

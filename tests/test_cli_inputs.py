@@ -237,7 +237,18 @@ def test_relief_eval_refuses_a_bomb_member_and_a_bad_shard_in_one_line(tmp_path)
     index = json.loads(index_path.read_text())
     index["tar_size"] = shard.stat().st_size
     index_path.write_text(json.dumps(index))
-    result = _run("relief-eval", data, "--out", tmp_path / "eval")
+    # A network without canvases (the shipped one takes them, and would first ask for
+    # relief-canvas's files): the bad member is what this is about.
+    from dataclasses import asdict
+
+    from relief.model import save_model
+    from relief.networks import build_network
+    from train.losses import LossParams
+
+    model, _ = save_model(tmp_path / "model" / "snet-l2", build_network("tiny-dome"), "tiny-dome",
+                          {"stage": "snet-l2", "style": "l2", "loss": "l2", "trained_resolution": 32,
+                           "loss_params": asdict(LossParams())})
+    result = _run("relief-eval", data, "--out", tmp_path / "eval", "--model", model)
     _no_traceback(result)
     assert result.returncode == 1 and "cannot be decoded" in result.stderr
     assert "decompression bomb" in result.stderr or "larger than any sample" in result.stderr

@@ -193,7 +193,8 @@ SHIPPED = Path(__file__).resolve().parent / "data" / "shipped-model"
 
 
 def test_the_shipped_models_relief_is_unchanged(tmp_path):
-    # The stored EXR was written by relief-predict with the v2 default model (2026-12-15):
+    # The stored EXR was written by relief-predict with the v3 default model (2026-12-17):
+    # the body canvases of both persons (the pose model's; no face is meshed at this size),
     # SNet at 384x288 (1.5x the training size), standing on the background, DNet at
     # 400x300, fused. Any change to reading, resizing, the networks, the fusion or the
     # export shows here; a new shipped model rewrites it. The composition (issue 24, tested
@@ -207,6 +208,7 @@ def test_the_shipped_models_relief_is_unchanged(tmp_path):
     assert result.exit_code == 0, result.output
     report = json.loads((tmp_path / "three-persons.json").read_text())
     assert report["used_detail"] and report["structure_size"] == [384, 288]
+    assert report["composition"]["network_canvases"]["bodies_found"] == 2
     ours = read_exr(tmp_path / "three-persons.relief.exr")[0]["Y"]
     expected = read_exr(SHIPPED / "three-persons.expected.exr")[0]["Y"]
     # 1e-5 of the depth (50 nm of 5 mm): torch's CPU kernels round the last float32 bits
