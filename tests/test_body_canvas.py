@@ -71,8 +71,9 @@ def test_a_smaller_canvas_of_a_large_photo_is_the_full_one_shrunk(rendered, pose
     assert small.depth.shape == small.covered.shape == (192, 192) and small.order == full.order
     assert small.found == full.found and any(full.found.values())
     shrunk = shrink_area(full.depth, (192, 192)) / 2
-    inside = small.covered & (shrink_area(full.covered.astype(np.float32), (192, 192)) > 0.99)
-    assert inside.sum() > 100 and (small.covered != (shrink_area(full.covered.astype(np.float32), (192, 192)) > 0.5)).mean() < 0.02
+    coverage = shrink_area(full.covered.astype(np.float32), (192, 192))
+    inside = small.covered & (coverage > 0.99)
+    assert inside.sum() > 100 and (small.covered != (coverage > 0.5)).mean() < 0.02
     # The pose model sees the person at another size, so the bones move by a little.
     assert np.corrcoef(small.depth[inside], shrunk[inside])[0, 1] > 0.9
     assert np.median(np.abs(small.depth[inside] - shrunk[inside])) < 0.1 * np.ptp(shrunk[inside])

@@ -1,6 +1,7 @@
 """The person masks' rules on hand-made persons (no model runs): a pose fitted to a part of
 someone is not a person, the same body found twice is one, and a smaller pose within a
-found person's reach is theirs, and so is a skewed refit on their bones; a person needs a face on it or a detector's box to vouch for it."""
+found person's reach is theirs, and so is a skewed refit on their bones; a person needs
+a face on it or a detector's box to vouch for it."""
 
 import numpy as np
 
