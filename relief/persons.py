@@ -401,7 +401,7 @@ def _part_of(person: Person, other: Person, bones=(), boxes=()) -> bool:
       ``other``'s, who has more landmarks seen: the same body refitted in a smaller crop,
       skewed, which the landmark boxes do not match (a woman found whole and again as two
       narrower poses on her torso and her side), unless one of ``boxes`` is its own (it
-      matches its outline's box, by IoU 0.5, better than ``other``'s): a child in front of
+      matches its outline's box, by IoU ``EXPLAINING_BOX_IOU``, better than ``other``'s): a child in front of
       an adult's legs, whom the adult's segmentation takes in, lies on the adult's bones too.
     """
     own, theirs = person.probability > 0.5, other.probability > 0.5
@@ -425,7 +425,8 @@ def _part_of(person: Person, other: Person, bones=(), boxes=()) -> bool:
             and np.median(_bone_distances(person.points, other.skeleton, bones)) <= ON_BONES_SHARE * _spread(other)):
         return False
     own_box, their_box = person.outline_box(), other.outline_box()
-    return not any(box_iou(box, own_box) >= 0.5 and box_iou(box, own_box) > box_iou(box, their_box) for box in boxes)
+    return not any(box_iou(box, own_box) >= EXPLAINING_BOX_IOU and box_iou(box, own_box) > box_iou(box, their_box)
+                   for box in boxes)
 
 
 def _partition(persons: list[Person], bones, shape: tuple[int, int]) -> np.ndarray:
