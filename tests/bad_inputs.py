@@ -23,6 +23,7 @@ import json
 import os
 import shutil
 import struct
+import subprocess
 import sys
 import tarfile
 import zlib
@@ -206,6 +207,30 @@ def odd_good_photo(folder: Path, kind: str) -> Path:
         "16-bit-tiff": ("odd.tiff", "I;16", {}),
     }[kind]
     return photo(folder, name, mode=mode, **save)
+
+
+def dome_model(folder: Path) -> Path:
+    """An untrained tiny dome SNet's model file (no canvases): relief-eval's cases about the
+    shards run with it, so that the shipped model's need for relief-canvas's files does
+    not answer for them."""
+    from dataclasses import asdict
+
+    from relief.model import save_model
+    from relief.networks import build_network
+    from train.losses import LossParams
+
+    weights, _ = save_model(folder / "dome" / "snet-l2", build_network("tiny-dome"), "tiny-dome",
+                            {"stage": "snet-l2", "style": "l2", "loss": "l2", "trained_resolution": 32,
+                             "loss_params": asdict(LossParams())})
+    return weights
+
+
+def canvased_shards(folder: Path) -> Path:
+    """:func:`shards` with relief-canvas's files beside them (the real detectors)."""
+    data = shards(folder)
+    subprocess.run([str(Path(sys.executable).with_name("relief-canvas")), str(data), "--quiet"], check=True,
+                   capture_output=True)
+    return data
 
 
 def corrupt_model(folder: Path, kind: str, style="l2") -> Path:
@@ -626,12 +651,22 @@ def all_cases() -> list[Case]:
         ("flipped-tar-header", INPUT, ".tar"),
     ]:
         def eval_case(folder, kind=kind):
-            return [shards(folder, kind), "--out", folder / "eval", "--quiet"]
+            return [shards(folder, kind), "--out", folder / "eval", "--quiet", "--model", dome_model(folder)]
         add(Case(f"eval-shards-{kind}", "relief-eval", eval_case, expect, needle))
 
     def eval_good(folder):
-        return [shards(folder), "--out", folder / "eval", "--quiet", "--limit", "4"]
+        return [shards(folder), "--out", folder / "eval", "--quiet", "--limit", "4", "--model", dome_model(folder)]
     add(Case("eval-good", "relief-eval", eval_good, OK, outputs=("eval.json",)))
+
+    # The shipped model takes canvases: with relief-canvas's files it scores, without them
+    # it names the command that makes them.
+    def eval_good_canvases(folder):
+        return [canvased_shards(folder), "--out", folder / "eval", "--quiet", "--limit", "4"]
+    add(Case("eval-good-canvases", "relief-eval", eval_good_canvases, OK, outputs=("eval.json",)))
+
+    def eval_no_canvases(folder):
+        return [shards(folder), "--out", folder / "eval", "--quiet", "--limit", "4"]
+    add(Case("eval-no-canvases", "relief-eval", eval_no_canvases, INPUT, "run relief-canvas"))
 
     def eval_flags(*flags):
         def build(folder):
