@@ -401,8 +401,9 @@ def _part_of(person: Person, other: Person, bones=(), boxes=()) -> bool:
       ``other``'s, who has more landmarks seen: the same body refitted in a smaller crop,
       skewed, which the landmark boxes do not match (a woman found whole and again as two
       narrower poses on her torso and her side), unless one of ``boxes`` is its own (it
-      matches its outline's box, by IoU ``EXPLAINING_BOX_IOU``, better than ``other``'s): a child in front of
-      an adult's legs, whom the adult's segmentation takes in, lies on the adult's bones too.
+      matches its outline's box, by IoU ``EXPLAINING_BOX_IOU``, better than ``other``'s):
+      a child in front of an adult's legs, whom the adult's segmentation takes in, lies on
+      the adult's bones too.
     """
     own, theirs = person.probability > 0.5, other.probability > 0.5
     rows, cols = own.shape

@@ -170,11 +170,10 @@ def start_from(model_file: str | Path, variant: str) -> torch.nn.Module:
         network, info = load_model(model_file)
     except ModelError as error:
         raise ValueError(f"--init-model: {error}") from None
-    network_spec = {k: v for k, v in info.get("network", {}).items() if k != "variant"}
-    wanted = build_network(variant)
     try:
-        if VARIANTS[variant].get("canvas") and not network_spec.get("canvas"):
+        if VARIANTS[variant].get("canvas") and not info.get("network", {}).get("canvas"):
             return widen_to_canvas(network.state_dict(), variant)
+        wanted = build_network(variant)
         wanted.load_state_dict(network.state_dict())
     except (RuntimeError, ValueError) as error:
         raise ValueError(f"--init-model {model_file}: its network ({info.get('network', {}).get('variant')}) does not "
