@@ -250,3 +250,39 @@ def test_a_run_starts_from_a_model_file_widened_to_canvases_and_records_it(shard
     assert other.returncode == 1 and "does not fit --snet tiny" in other.stderr, other.stderr[-1000:]
     missing = _train(shards, tmp_path / "missing", "--init-model", str(tmp_path / "none.safetensors"), check=False)
     assert missing.returncode == 2 and "--init-model" in missing.stderr
+
+
+def test_the_init_model_is_hashed_when_the_run_starts(shards, tmp_path):
+    """The init model's SHA-256 is recorded in the run's config at the start: replaced before
+    a resume, the file is refused; the export names the weights the run started from."""
+    import shutil
+
+    from relief.atomic import sha256_of
+    from train.trainer import _check_same
+
+    _train(shards, tmp_path / "first", "--stages", "snet-l2", "--epochs", "1", "--snet", "tiny-dome")
+    _train(shards, tmp_path / "other", "--stages", "snet-l2", "--epochs", "1", "--snet", "tiny-dome", "--seed", "1")
+    start = tmp_path / "start"
+    start.mkdir()
+    for suffix in (".safetensors", ".json"):
+        shutil.copy(tmp_path / "first" / "models" / f"snet-l2{suffix}", start / f"snet-l2{suffix}")
+    first_sha = sha256_of(start / "snet-l2.safetensors")
+    args = ("--stages", "snet-l2", "--epochs", "1", "--snet", "tiny-dome", "--init-model", str(start / "snet-l2.json"))
+    _train(shards, tmp_path / "run", *args, "--max-steps", "1")
+    assert json.loads((tmp_path / "run" / "config.json").read_text())["init_model_sha256"] == first_sha
+    # Replaced between the start and the resume: refused, naming the setting.
+    for suffix in (".safetensors", ".json"):
+        shutil.copy(tmp_path / "other" / "models" / f"snet-l2{suffix}", start / f"snet-l2{suffix}")
+    refused = _train(shards, tmp_path / "run", *args, "--resume", check=False)
+    assert refused.returncode == 1 and "init_model_sha256" in refused.stderr, refused.stderr[-1000:]
+    # Put back, the run resumes and its model names the first weights.
+    for suffix in (".safetensors", ".json"):
+        shutil.copy(tmp_path / "first" / "models" / f"snet-l2{suffix}", start / f"snet-l2{suffix}")
+    _train(shards, tmp_path / "run", *args, "--resume")
+    info = json.loads((tmp_path / "run" / "models" / "snet-l2.json").read_text())
+    assert info["started_from"]["weights_sha256"] == first_sha
+    # A run saved before the setting existed resumes (the setting absent there, None here).
+    saved = json.loads((tmp_path / "first" / "config.json").read_text())
+    _check_same({k: v for k, v in saved.items() if k != "init_model_sha256"}, saved, tmp_path)
+    with pytest.raises(Exception, match="init_model_sha256"):
+        _check_same(saved, {**saved, "init_model_sha256": first_sha}, tmp_path)

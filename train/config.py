@@ -58,6 +58,10 @@ class TrainConfig:
             stage that starts from no earlier stage; a dome network's weights widen to a
             canvas variant (:func:`relief.networks.widen_to_canvas`), which then gives the
             dome network's output until it learns from the canvases.
+        init_model_sha256: the SHA-256 of ``init_model``'s weights when the run started
+            (recorded by :func:`train.trainer.train`, not given): a resumed run whose file
+            has changed since is refused, and the exported model names the weights it
+            really started from.
         patience: validations without improvement before a stage stops early.
         checkpoint_every: steps between checkpoints (and at the end of every epoch).
         log_every: steps between TensorBoard scalars; images every 10 logs.
@@ -82,6 +86,7 @@ class TrainConfig:
     init_model: str | None = setting(None, kind="path", optional=True,
                                      help="Start the first SNet stage from this model file's weights (a dome network "
                                           "widens to a canvas variant), instead of at random.")
+    init_model_sha256: str | None = None
     patience: int = setting(
         3, kind="int", low=1, high=1000, help="Epochs without validation gain before a stage stops."
     )

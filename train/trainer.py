@@ -21,7 +21,7 @@ import math
 import os
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -87,6 +87,7 @@ class Run:
     progress: bool
     writer: object | None
     person_heights: dict | None = None  # of the training views, measured at the first export
+    started_from: dict | None = None  # the init model, read when the run (or this call) started
 
 
 @dataclass
@@ -110,6 +111,12 @@ def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False, dev
     benchmarks); a later ``resume=True`` call continues exactly where it stopped.
     """
     run_dir = Path(run_dir)
+    started_from = None
+    if config.init_model:
+        # Hashed at the start, so that the model records the weights it started from (a file
+        # replaced later changes the hash, and a resumed run refuses it as other settings).
+        started_from = _started_from(config.init_model)
+        config = replace(config, init_model_sha256=started_from["weights_sha256"])
     rank, world = _init_distributed(device)
     if rank == 0:
         _claim_run(run_dir, config, resume)
@@ -117,7 +124,7 @@ def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False, dev
         torch.distributed.barrier()
     split = Split.of(config.data, config.val_every, config.val_data)
     run = Run(config, run_dir, split, _data_identity(config.data, split), rank, world, device, progress,
-              _tensorboard(run_dir, rank))
+              _tensorboard(run_dir, rank), started_from=started_from)
     budget = StepBudget(max_steps)
     results = {}
     for index, stage in enumerate(config.stages):
@@ -143,7 +150,7 @@ def _resume(run: Run, index: int, stage: Stage) -> StageRun:
     if stage.init_from:
         load_checkpoint(run.run_dir / "checkpoints" / stage.init_from / "best.safetensors", model, None)
     elif run.config.init_model and stage.name == _first_snet(run.config):
-        model = start_from(run.config.init_model, stage.network).to(run.device)
+        model = start_from(run.config.init_model, stage.network, run.config.init_model_sha256).to(run.device)
     optimizer = torch.optim.Adam(model.parameters(), lr=run.config.lr)
     folder = run.run_dir / "checkpoints" / stage.name
     state = StageState()
@@ -160,12 +167,21 @@ def _first_snet(config: TrainConfig) -> str | None:
     return next((s.name for s in config.stages if s.loss != "detail" and not s.init_from), None)
 
 
-def start_from(model_file: str | Path, variant: str) -> torch.nn.Module:
+def start_from(model_file: str | Path, variant: str, sha256: str | None = None) -> torch.nn.Module:
     """A ``variant`` network holding a model file's weights: the same network, or a dome
-    network widened to the canvas variant of it; ValueError when they do not fit."""
-    from relief.model import ModelError, load_model
+    network widened to the canvas variant of it; ValueError when they do not fit, or when
+    the weights' SHA-256 is not ``sha256`` (the file the run started from, replaced since)."""
+    from relief.model import ModelError, load_model, model_files
     from relief.networks import VARIANTS, widen_to_canvas
 
+    if sha256 is not None:
+        try:
+            now = sha256_of(model_files(model_file)[0])
+        except (ModelError, OSError) as error:
+            raise ValueError(f"--init-model: {error}") from None
+        if now != sha256:
+            raise ValueError(f"--init-model {model_file}: its weights changed since the run started (SHA-256 "
+                             f"{now[:12]}..., not {sha256[:12]}...); put the file back or start a new run")
     try:
         network, info = load_model(model_file)
     except ModelError as error:
@@ -309,8 +325,8 @@ def _export(run: Run, current: StageRun) -> None:
             "crop": config.crop,
             "person_height_fraction": heights,
             "training_data": run.data_id,
-            **({"started_from": _started_from(config.init_model)}
-               if config.init_model and stage.name == _first_snet(config) else {}),
+            **({"started_from": run.started_from}
+               if run.started_from and stage.name == _first_snet(config) else {}),
             "validation": {"loss": state.best, "epochs": state.epoch, "corrupt_samples_skipped": state.corrupt},
             "train_config": config.as_dict(),
             "photo2relief": __version__,
@@ -396,8 +412,10 @@ def _check_same(saved: dict, current: dict, where) -> None:
     if saved_nets != current_nets:
         raise ConfigMismatch(f"{where}: was trained with networks {saved_nets}, not {current_nets}; "
                              "resuming with another architecture is refused: start a new run")
+    # A setting added after the run started, left at None, is the setting the run had.
+    current = {k: v for k, v in current.items() if k in saved or v is not None}
     if saved != current:
-        changed = sorted(k for k in current if saved.get(k) != current[k])
+        changed = sorted(k for k in set(current) | set(saved) if saved.get(k) != current.get(k))
         raise ConfigMismatch(f"{where}: the run was started with other settings ({', '.join(changed)}); "
                              "resume with the same options or start a new run")
 
