@@ -137,6 +137,11 @@ def _alpha_of(path: Path) -> np.ndarray | None:
     return alpha.astype(np.float64) / 255.0 if alpha.min() < 255 else None
 
 
+# zlib's fastest level for the PNGs a user gets: a 12 MP 16-bit height map in a third of the
+# default level's (6) time, 10% larger; a preview in a third, 65% larger (a few MB at most).
+PNG_COMPRESS_LEVEL = 1
+
+
 def write_height_exr(path: str | os.PathLike, height: np.ndarray, *, attributes: dict | None = None) -> None:
     """Write a ``(H, W)`` height map as a float32 EXR (channel ``Y``), atomically."""
     write_exr(path, {"Y": np.asarray(height, dtype=np.float32)}, attributes=attributes)
@@ -152,14 +157,14 @@ def write_height_png16(path: str | os.PathLike, height: np.ndarray, *, top: floa
         raise ValueError(f"top must be positive, got {top}")
     levels = np.rint(np.clip(np.asarray(height, dtype=np.float64) / top, 0.0, 1.0) * 65535.0).astype(np.uint16)
     with atomic_path(path) as tmp:
-        Image.fromarray(levels).save(tmp, format="PNG")
+        Image.fromarray(levels).save(tmp, format="PNG", compress_level=PNG_COMPRESS_LEVEL)
 
 
 def write_grey_png(path: str | os.PathLike, brightness: np.ndarray) -> None:
     """Write a ``(H, W)`` brightness in [0, 1] as an 8-bit greyscale PNG, atomically."""
     grey = np.rint(np.clip(brightness, 0.0, 1.0) * 255.0).astype(np.uint8)
     with atomic_path(path) as tmp:
-        Image.fromarray(grey).save(tmp, format="PNG")
+        Image.fromarray(grey).save(tmp, format="PNG", compress_level=PNG_COMPRESS_LEVEL)
 
 
 def _read_exr_height(path: Path) -> tuple[np.ndarray, dict]:

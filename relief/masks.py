@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from relief.atomic import atomic_path
-from relief.io import InputError, read_mask
+from relief.io import PNG_COMPRESS_LEVEL, InputError, read_mask
 from relief.labels import regions
 
 MASK_SUFFIX = ".mask.png"
@@ -122,4 +122,4 @@ def write_instances_png(path: str | Path, instances: np.ndarray) -> None:
     palette[0] = 0
     image.putpalette(palette.ravel().tolist())
     with atomic_path(path) as tmp:
-        image.save(tmp, format="PNG")
+        image.save(tmp, format="PNG", compress_level=PNG_COMPRESS_LEVEL)
