@@ -303,7 +303,8 @@ class PhotoRunner:
 
         # Faces on the persons only (a face on a poster or in a crowd the mask left out is not theirs).
         started = time.perf_counter()
-        conditioned = needs_canvas(self.networks.snet)
+        # The canvases are drawn for an SNet that takes them, and for the body volume.
+        conditioned = needs_canvas(self.networks.snet) or self.config.body_volume > 0
         faces, canvas = [], None
         if self.config.face_emphasis > 0 or self.config.face_depth > 0 or conditioned:
             rows, cols = mask.shape
@@ -318,7 +319,7 @@ class PhotoRunner:
                     canvas = self.mesher().canvas(photo.rgb, faces)
         network_canvas, canvas_record = None, None
         if conditioned:
-            # The canvases a conditioned SNet takes: the faces' and the bodies' (relief.canvas).
+            # The faces' and the bodies' canvases (relief.canvas), at SNet's size at most.
             with third_party_quiet(self.verbose):
                 body = self.poser().canvas(photo.rgb, instances, side=MAX_STRUCTURE_SIDE)
             network_canvas = _network_canvas(canvas, body)
@@ -327,13 +328,16 @@ class PhotoRunner:
         result.seconds["canvases"] = time.perf_counter() - started
 
         prediction = predict_relief(photo.rgb, mask, networks=self.networks, structure_size=self.config.structure_size,
-                                    detail_weight=self.config.detail_weight, canvas=network_canvas)
+                                    detail_weight=self.config.detail_weight, canvas=network_canvas,
+                                    body_volume=self.config.body_volume)
         result.structure_size, result.used_detail = prediction.structure_size, prediction.used_detail
         result.seconds.update(prediction.seconds)
         started = time.perf_counter()
         relief, result.composition = compose(prediction.height, mask, self.config, faces, canvas)
         if canvas_record is not None:
             result.composition["network_canvases"] = canvas_record
+        result.composition["body_volume"] = self.config.body_volume
+        result.composition["body_volume_added"] = prediction.body_volume_added
         result.seconds["composition"] = time.perf_counter() - started
         return result, relief
 

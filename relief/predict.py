@@ -48,6 +48,7 @@ class PredictConfig:
         mask_only: write the masks and stop (no network runs).
         frame_edges, frame_fade, face_emphasis, face_depth, scale_percentile: the composition
             (:func:`relief.pipeline.compose`).
+        body_volume: the body canvas's share of the broad shapes (:func:`predict_relief`).
         device: ``cpu`` or ``cuda``.
         export: the output formats and physical size.
     """
@@ -83,6 +84,10 @@ class PredictConfig:
                                 help="Each face's own depth (nose, eye sockets, lips, chin), from a face mesh fitted "
                                      "to the photo, added to the relief: its highest point this share of the "
                                      "relief's depth; 0: none.")
+    body_volume: float = setting(0.0, kind="float", low=0, high=1, label="Body volume", web=False,
+                                 help="How much of the persons' broad shape (torso, limbs) comes from a body fitted "
+                                      "to the photo's pose instead of the network: 1 wholly, 0 none; faces and "
+                                      "details stay the network's. Rounds flat torsos; less accurate on renders.")
     scale_percentile: float = setting(99.0, kind="float", low=0, high=100, label="Scale from",
                                       help="The relief's depth is set by this percentile of the persons' heights, the "
                                            "few higher points compressed; 0: by the highest point (one spike then "
@@ -179,12 +184,14 @@ class Prediction:
         structure_size: ``(width, height)`` at which SNet ran.
         used_detail: whether DNet's detail was fused in.
         seconds: wall time of the ``network`` and ``fusion`` steps.
+        body_volume_added: whether the body canvas gave the broad shapes (``body_volume``).
     """
 
     height: np.ndarray
     structure_size: tuple[int, int]
     used_detail: bool
     seconds: dict
+    body_volume_added: bool = False
 
 
 # DNet and the fusion run on at most this many pixels; a larger photo's relief is computed
@@ -196,7 +203,7 @@ MAX_DETAIL_PIXELS = 4_000_000
 
 def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, structure_size: int | None = None,
                    detail_weight: float = 1.0, max_detail_pixels: int = MAX_DETAIL_PIXELS,
-                   canvas: np.ndarray | None = None) -> Prediction:
+                   canvas: np.ndarray | None = None, body_volume: float = 0.0) -> Prediction:
     """The relief of one photo of people.
 
     Args:
@@ -212,6 +219,8 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
             (:data:`relief.networks.CANVAS_CHANNELS`), at the photo's size or a smaller one
             of its aspect, depths in the canvas's own pixels; None gives it empty canvases
             (flagged as nothing found), its fallback.
+        body_volume: how much of the structure's broad shape comes from the body canvas
+            (:func:`relief.core.volume.with_body_volume`; needs ``canvas``, any SNet); 0: none.
     """
     full_rows, full_cols = mask.shape
     if rgb.shape != (full_rows, full_cols, 3):
@@ -238,7 +247,12 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
     started = time.perf_counter()
     # SNet's height stands on the background at zero: its gradients integrated with the
     # background held, at the structure resolution where it is cheap.
-    structure = stand_on_background(structure, mask_small)
+    with_body = body_volume > 0 and canvas_small is not None and \
+        bool(canvas_small[CANVAS_CHANNELS.index("body_covered")].any())
+    if with_body:
+        structure = _stand_with_body(structure, canvas_small, mask_small, body_volume, networks.snet_info)
+    else:
+        structure = stand_on_background(structure, mask_small)
     if detail is not None:
         height = fuse_scales(structure, detail, mask=mask, detail_weight=detail_weight)
     elif scale < 1.0:
@@ -249,7 +263,33 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
         height = upsample_height(height, (full_rows, full_cols))
     relief = np.where(full_mask, np.clip(height, 0.0, None), 0.0)
     return Prediction(relief, small, detail is not None,
-                      {"network": network_seconds, "fusion": time.perf_counter() - started})
+                      {"network": network_seconds, "fusion": time.perf_counter() - started}, with_body)
+
+
+# The body canvas gives the shapes broader than this share of the persons' height (the
+# Gaussian's standard deviation): the torso, the limbs. On the held-out v3 renders
+# (data/v3-heldout, 100 photos) the network's own broad shapes are the better ones: angular
+# error 13.87 degrees without, 13.96 at --body-volume 0.3 and 14.86 at 1 with 0.1 here
+# (0.03 cost more: 14.67 at 0.5, 16.78 at 1); on real photos, where the network is out of
+# its domain, it rounds flat torsos. So it is an option, off by default.
+BODY_VOLUME_SIGMA = 0.1
+
+
+def _stand_with_body(structure: np.ndarray, canvas: np.ndarray, mask: np.ndarray, weight: float,
+                     info: dict) -> np.ndarray:
+    """:func:`relief.core.stand_on_background` of the structure with its broad shapes from the
+    body canvas (``(4, h, w)`` at the structure's size)."""
+    from relief.core import integrate_poisson_masked
+    from relief.core.volume import with_body_volume
+
+    depth = canvas[CANVAS_CHANNELS.index("body_depth")]
+    covered = canvas[CANVAS_CHANNELS.index("body_covered")] > 0.5
+    sigma = max(1.0, BODY_VOLUME_SIGMA * (person_height_fraction(mask) or 1.0) * mask.shape[0])
+    alpha = float(info.get("loss_params", {}).get("alpha", 4.0))
+    face = canvas[CANVAS_CHANNELS.index("face_covered")] > 0.5
+    gx, gy = with_body_volume(structure, depth, covered, mask, weight=weight, sigma_px=sigma, alpha=alpha, keep=face)
+    relief = integrate_poisson_masked(gx, gy, mask, rtol=1e-4)
+    return np.where(mask, np.clip(relief, 0.0, None), 0.0)
 
 
 def canvas_at(canvas: np.ndarray, size: tuple[int, int]) -> np.ndarray:
