@@ -98,8 +98,6 @@ class FaceMesher:
         """The face's depth and coverage in the photo: rasterised over the face's bounding box
         at most :data:`RASTER_SIDE` pixels across, then resized to the photo's pixels
         (linear; the depth is piecewise linear and is smoothed afterwards anyway)."""
-        from scipy import ndimage
-
         rows, cols = shape
         x0, y0 = np.floor(points[:, :2].min(axis=0)).astype(int)
         x1, y1 = np.ceil(points[:, :2].max(axis=0)).astype(int)
@@ -114,10 +112,9 @@ class FaceMesher:
         patch, patch_covered = rasterise_depth(local, self.triangles, small)
         if step > 1.0:
             # Sample the small patch at every photo pixel of the box (linear, edge-clamped).
-            yy, xx = np.mgrid[0:height, 0:width].astype(np.float64) / step
-            patch = ndimage.map_coordinates(patch, [yy, xx], order=1, mode="nearest").astype(np.float32)
-            patch_covered = ndimage.map_coordinates(patch_covered.astype(np.float32), [yy, xx], order=1,
-                                                    mode="nearest") > 0.5
+            yy, xx = np.arange(height) / step, np.arange(width) / step
+            patch = _bilinear_at(patch, yy, xx).astype(np.float32)
+            patch_covered = _bilinear_at(patch_covered.astype(np.float64), yy, xx) > 0.5
         depth[y0:y1 + 1, x0:x1 + 1] = np.where(patch_covered, patch, 0.0)
         covered[y0:y1 + 1, x0:x1 + 1] = patch_covered
         return depth, covered
@@ -146,6 +143,23 @@ class FaceMesher:
 RASTER_SIDE = 128  # a face is rasterised at most this many pixels across, then resized
 
 
+def _bilinear_at(values: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """``(h, w)`` values sampled bilinearly on the grid of fractional ``rows`` x ``cols``
+    (clamped to the edges): ``(len(rows), len(cols))`` float64. Bilinear interpolation is
+    separable, so this is one linear pass along each axis (scipy's ``map_coordinates`` with
+    ``order=1, mode="nearest"`` on the full grid gives the same, several times slower)."""
+    def along(v: np.ndarray, at: np.ndarray, axis: int) -> np.ndarray:
+        n = v.shape[axis]
+        at = np.clip(at, 0.0, n - 1)
+        low = np.minimum(np.floor(at).astype(np.int64), max(n - 2, 0))
+        high = np.minimum(low + 1, n - 1)
+        t = at - low
+        shape = (-1, 1) if axis == 0 else (1, -1)
+        return np.take(v, low, axis=axis) * (1.0 - t).reshape(shape) + np.take(v, high, axis=axis) * t.reshape(shape)
+
+    return along(along(np.asarray(values, np.float64), rows, 0), cols, 1)
+
+
 def relative_to_outline(points: np.ndarray, outline: np.ndarray) -> np.ndarray:
     """``points`` (``(N, 3)``: column, row, nearness) with the nearness measured from the
     quadratic surface that fits the ``outline`` landmarks best (least squares): 0 along the
@@ -171,7 +185,10 @@ def relative_to_outline(points: np.ndarray, outline: np.ndarray) -> np.ndarray:
 
 
 def _crop(rgb: np.ndarray, left: int, top: int, size: int) -> np.ndarray:
+    """The ``size`` square from ``(left, top)``, edge pixels repeated where it leaves the photo."""
     rows, cols = rgb.shape[:2]
+    if left >= 0 and top >= 0 and left + size <= cols and top + size <= rows:
+        return np.ascontiguousarray(rgb[top:top + size, left:left + size])  # inside: a plain slice
     r = np.clip(np.arange(top, top + size), 0, rows - 1)
     c = np.clip(np.arange(left, left + size), 0, cols - 1)
     return np.ascontiguousarray(rgb[r[:, None], c[None, :]])

@@ -176,3 +176,18 @@ def test_a_large_photos_network_canvases_are_at_the_body_canvass_size():
     assert (canvas[2] == 3.0).all() and (canvas[3] == 1.0).all()
     empty = _network_canvas(None, body)
     assert not empty[:2].any() and (empty[2] == 3.0).all()
+
+
+def test_the_face_patch_is_resampled_as_scipy_would():
+    """The separable bilinear resampling of a rasterised face patch equals scipy's
+    map_coordinates (order 1, edges clamped) on the full grid."""
+    from scipy import ndimage
+
+    from relief.canvas import _bilinear_at
+
+    patch = np.random.default_rng(3).random((40, 31))
+    rows, cols = np.arange(500) / 12.5, np.arange(380) / 12.5
+    yy, xx = np.meshgrid(rows, cols, indexing="ij")
+    expected = ndimage.map_coordinates(patch, [yy, xx], order=1, mode="nearest")
+    assert np.allclose(_bilinear_at(patch, rows, cols), expected, atol=1e-12)
+    assert _bilinear_at(np.ones((1, 1)), np.array([0.0, 0.5]), np.array([0.0])).tolist() == [[1.0], [1.0]]

@@ -105,7 +105,12 @@ def detector_copy(rgb: np.ndarray, side: int) -> tuple[np.ndarray, float]:
     rows, cols = rgb.shape[:2]
     factor = side / max(rows, cols)
     size = (max(1, round(cols * factor)), max(1, round(rows * factor)))
-    image = np.clip(np.rint(rgb * 255), 0, 255).astype(np.uint8)
+    rgb = np.asarray(rgb)
+    # In place from here: a 12 MP photo is 144 MB a copy.
+    scaled = np.multiply(rgb, 255, dtype=np.result_type(rgb.dtype, np.float32))
+    np.rint(scaled, out=scaled)
+    np.clip(scaled, 0, 255, out=scaled)
+    image = scaled.astype(np.uint8)
     if size != (cols, rows):
         import cv2
 
