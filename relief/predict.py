@@ -279,7 +279,7 @@ def _stand_with_body(structure: np.ndarray, canvas: np.ndarray, mask: np.ndarray
                      info: dict) -> np.ndarray:
     """:func:`relief.core.stand_on_background` of the structure with its broad shapes from the
     body canvas (``(4, h, w)`` at the structure's size)."""
-    from relief.core import integrate_poisson_masked
+    from relief.core.relief import stand_gradients_on_background
     from relief.core.volume import with_body_volume
 
     depth = canvas[CANVAS_CHANNELS.index("body_depth")]
@@ -288,8 +288,7 @@ def _stand_with_body(structure: np.ndarray, canvas: np.ndarray, mask: np.ndarray
     alpha = float(info.get("loss_params", {}).get("alpha", 4.0))
     face = canvas[CANVAS_CHANNELS.index("face_covered")] > 0.5
     gx, gy = with_body_volume(structure, depth, covered, mask, weight=weight, sigma_px=sigma, alpha=alpha, keep=face)
-    relief = integrate_poisson_masked(gx, gy, mask, rtol=1e-4)
-    return np.where(mask, np.clip(relief, 0.0, None), 0.0)
+    return stand_gradients_on_background(gx, gy, mask)
 
 
 def canvas_at(canvas: np.ndarray, size: tuple[int, int]) -> np.ndarray:

@@ -110,8 +110,15 @@ def stand_on_background(height: np.ndarray, mask: np.ndarray, *, rtol: float = 1
         ``(H, W)`` float64, 0 outside the mask and >= 0 inside; all zero for an empty mask.
     """
     height = np.asarray(height, dtype=np.float64)
+    return stand_gradients_on_background(*gradient(height), mask, rtol=rtol)
+
+
+def stand_gradients_on_background(gx: np.ndarray, gy: np.ndarray, mask: np.ndarray, *,
+                                  rtol: float = 1e-4) -> np.ndarray:
+    """:func:`stand_on_background` of a gradient field ``(gx, gy)`` (``(H, W)`` each, pixel
+    units, the layout of :func:`relief.core.gradients.gradient`) instead of a height's."""
     mask = np.asarray(mask, dtype=bool)
     if not mask.any():
-        return np.zeros_like(height)
-    relief = integrate_poisson_masked(*gradient(height), mask, rtol=rtol)
+        return np.zeros(mask.shape)
+    relief = integrate_poisson_masked(gx, gy, mask, rtol=rtol)
     return np.where(mask, np.clip(relief, 0.0, None), 0.0)
