@@ -309,6 +309,14 @@ class UnrefinedSegmenter(PersonSegmenter):
         return detector_map(renumber(labels, min_share=MIN_PERSON_SHARE), (cols, rows), nearest=True)
 
 
+class GridlessDetectors(Detectors):
+    """The detectors without the fixed window and tile candidates (the whole photo, faces,
+    NanoDet's and HOG's bodies only): do those still find anyone the others do not lead to?"""
+
+    def candidates(self, work, bodies=None):
+        return [c for c in super().candidates(work, bodies) if c.source not in ("window", "tile")]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=ROOT / "data" / "v3-256")
@@ -317,7 +325,7 @@ def main() -> None:
     parser.add_argument("--real", type=int, default=120, help="photos of rendered persons on real backgrounds")
     parser.add_argument("--methods", default="new,several,unrefined,old",
                         help="which of new, several (benchmarks/several_poses.py), unrefined, hog-only, "
-                             "nanodet-only, old to run")
+                             "nanodet-only, no-grid, old to run")
     parser.add_argument("--pose-complexity", type=int, choices=(1, 2), default=1,
                         help="the pose model of the new method: 1 (full, in mediapipe's wheel) or 2 (heavy: copy "
                              "pose_landmark_heavy.tflite from the npm package @mediapipe/pose into mediapipe's "
@@ -358,6 +366,8 @@ def main() -> None:
                           lambda: PersonSegmenter(detectors=Detectors(bodies=("hog",)))),
              "nanodet-only": ("new without HOG's boxes (NanoDet's only)",
                               lambda: PersonSegmenter(detectors=Detectors(bodies=("nanodet",)))),
+             "no-grid": ("new without the window and tile candidates",
+                         lambda: PersonSegmenter(detectors=GridlessDetectors())),
              "old": ("first (iterative pose)", IterativePoseSegmenter)}
     methods = [known[key] for key in args.methods.split(",")]
     for name, make in methods:
