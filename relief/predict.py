@@ -268,7 +268,7 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
 
 # The body canvas gives the shapes broader than this share of the persons' height (the
 # Gaussian's standard deviation): the torso, the limbs. On the held-out v3 renders
-# (data/v3-heldout, 100 photos) the network's own broad shapes are the better ones: angular
+# (relief-eval data/v3-heldout --limit 100 --body-volume W) the network's own broad shapes are the better ones: angular
 # error 13.87 degrees without, 13.96 at --body-volume 0.3 and 14.86 at 1 with 0.1 here
 # (0.03 cost more: 14.67 at 0.5, 16.78 at 1); on real photos, where the network is out of
 # its domain, it rounds flat torsos. So it is an option, off by default.

@@ -668,6 +668,15 @@ def all_cases() -> list[Case]:
         return [shards(folder), "--out", folder / "eval", "--quiet", "--limit", "4"]
     add(Case("eval-no-canvases", "relief-eval", eval_no_canvases, INPUT, "run relief-canvas"))
 
+    # --body-volume reads the body canvas whatever the model: a dome model needs the files too.
+    def eval_body_volume(folder, canvased=True):
+        data = canvased_shards(folder) if canvased else shards(folder)
+        return [data, "--out", folder / "eval", "--quiet", "--limit", "4", "--model", dome_model(folder),
+                "--body-volume", "0.5"]
+    add(Case("eval-body-volume", "relief-eval", eval_body_volume, OK, outputs=("eval.json",)))
+    add(Case("eval-body-volume-no-canvases", "relief-eval", lambda folder: eval_body_volume(folder, False), INPUT,
+             "--body-volume reads the body canvas"))
+
     def eval_flags(*flags):
         def build(folder):
             return [shards(folder), "--out", folder / "eval", *[f(folder) if callable(f) else f for f in flags]]
@@ -676,6 +685,7 @@ def all_cases() -> list[Case]:
     for flags, option in [
         (["--limit", "0"], "--limit"),
         (["--limit", "-3"], "--limit"),
+        (["--body-volume", "2"], "--body-volume"),
         (["--style", "bogus"], "--style"),
         (["--model", "missing.safetensors"], "--model"),
         (["--device", "bogus"], "--device"),

@@ -66,9 +66,11 @@ def _photos(shards, alpha: float, limit: int):
 @click.option("--limit", type=click.IntRange(min=1), default=200, help="At most this many photos (one per view).")
 @click.option("--structure-size", type=click.IntRange(min=32, max=4096),
               help="SNet's long side for every photo [default: relief-predict's rule].")
+@click.option("--body-volume", type=click.FloatRange(0.0, 1.0), default=0.0,
+              help="relief-predict's --body-volume: broad shapes from the body canvas (needs relief-canvas's files).")
 @device_option
 @verbosity_options
-def main(data, out_dir, style, model, limit, structure_size, device, quiet, verbose):
+def main(data, out_dir, style, model, limit, structure_size, body_volume, device, quiet, verbose):
     """Score the relief model on held-out synthetic samples (e.g. `datagen build --split validation`)."""
     device = resolve_device(device)
     prepare_out(out_dir)
@@ -80,13 +82,15 @@ def main(data, out_dir, style, model, limit, structure_size, device, quiet, verb
     alpha = networks.snet_info["loss_params"]["alpha"]
     # A conditioned SNet gets each photo's canvases as relief-canvas stored them (made by
     # the detectors, as at prediction; the true mask only chose the faces' boxes).
-    canvases = ShardCanvases() if needs_canvas(networks.snet) else None
+    canvases = ShardCanvases() if needs_canvas(networks.snet) or body_volume > 0 else None
     if canvases is not None:
         problems = [problem for problem in map(canvas_problem, shards) if problem]
         if problems:
             variant = networks.snet_info.get("network", {}).get("variant")
-            raise click.ClickException(f"{problems[0]} (the model {variant} takes canvases; {len(problems)} of "
-                                       f"{len(shards)} shards lack sound ones)")
+            why = f"the model {variant} takes canvases" if needs_canvas(networks.snet) else \
+                "--body-volume reads the body canvas"
+            raise click.ClickException(f"{problems[0]} ({why}; {len(problems)} of {len(shards)} shards lack sound "
+                                       "ones)")
     try:
         # Pass 1: each baseline's least-squares scale terms, summed per scene, so that its
         # global scale for a photo is fitted on the other scenes' photos only.
@@ -103,7 +107,7 @@ def main(data, out_dir, style, model, limit, structure_size, device, quiet, verb
             scales = leave_one_out_scales(terms, sample.meta.get("scene", sample.key))
             canvas = canvases.photo(shard, sample.key, chosen) if canvases is not None else None
             prediction = predict_relief(rgb, mask, networks=networks, structure_size=structure_size,
-                                        canvas=canvas).height
+                                        canvas=canvas, body_volume=body_volume).height
             methods = {"model": prediction, **baselines(rgb, mask, reference, scales)}
             row = {name: metrics(relief, reference, mask) for name, relief in methods.items()}
             framing = (sample.meta.get("camera") or {}).get("framing", "unknown")
@@ -129,6 +133,7 @@ def main(data, out_dir, style, model, limit, structure_size, device, quiet, verb
     write_bytes_atomic(out_dir / "eval.json", json.dumps({
         "data": str(data), "photos": len(rows), "model": networks.model_id,
         "structure_size": structure_size or "relief-predict's rule (relief.predict.structure_side)",
+        "body_volume": body_volume,
         "canvases": "relief-canvas's files beside the shards" if canvases is not None else None, "summary": summary,
         "by_light_split": breakdowns["light_split"], "by_framing": breakdowns["framing"],
         "by_persons": breakdowns["persons"], "photos_by": counts,
