@@ -304,9 +304,9 @@ class PhotoRunner:
         # Faces on the persons only (a face on a poster or in a crowd the mask left out is not theirs).
         started = time.perf_counter()
         # The canvases are drawn for an SNet that takes them, and for the body volume.
-        conditioned = needs_canvas(self.networks.snet) or self.config.body_volume > 0
+        wants_canvases = needs_canvas(self.networks.snet) or self.config.body_volume > 0
         faces, canvas = [], None
-        if self.config.face_emphasis > 0 or self.config.face_depth > 0 or conditioned:
+        if self.config.face_emphasis > 0 or self.config.face_depth > 0 or wants_canvases:
             rows, cols = mask.shape
 
             def on_person(box) -> bool:
@@ -314,11 +314,11 @@ class PhotoRunner:
                 return bool(mask[int(row), int(col)])
 
             faces = [box for box in self.segmenter().faces(photo.rgb) if on_person(box)]
-            if (self.config.face_depth > 0 or conditioned) and faces:
+            if (self.config.face_depth > 0 or wants_canvases) and faces:
                 with third_party_quiet(self.verbose):
                     canvas = self.mesher().canvas(photo.rgb, faces)
         network_canvas, canvas_record = None, None
-        if conditioned:
+        if wants_canvases:
             # The faces' and the bodies' canvases (relief.canvas), at SNet's size at most.
             with third_party_quiet(self.verbose):
                 body = self.poser().canvas(photo.rgb, instances, side=MAX_STRUCTURE_SIDE)
