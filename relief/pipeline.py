@@ -161,6 +161,7 @@ class PhotoResult:
     size: tuple[int, int] = (0, 0)
     structure_size: tuple[int, int] = (0, 0)
     used_detail: bool = False
+    person_crops: list = field(default_factory=list)  # relief.predict.Prediction.person_crops
     seconds: dict = field(default_factory=dict)
     export: ExportReport | None = None
     mask_file: str = ""
@@ -329,8 +330,10 @@ class PhotoRunner:
 
         prediction = predict_relief(photo.rgb, mask, networks=self.networks, structure_size=self.config.structure_size,
                                     detail_weight=self.config.detail_weight, canvas=network_canvas,
-                                    body_volume=self.config.body_volume)
+                                    body_volume=self.config.body_volume,
+                                    instances=None if self.config.one_pass else instances)
         result.structure_size, result.used_detail = prediction.structure_size, prediction.used_detail
+        result.person_crops = prediction.person_crops
         result.seconds.update(prediction.seconds)
         started = time.perf_counter()
         relief, result.composition = compose(prediction.height, mask, self.config, faces, canvas)

@@ -17,10 +17,13 @@ from pathlib import Path
 
 import numpy as np
 
-from relief.core import dome_height, fuse_scales, network_inputs, shrink_area, stand_on_background, upsample_height
+from relief.core import dome_height, network_inputs, shrink_area, stand_on_background, upsample_height
+from relief.core.fusion import detail_layer, highpass
+from relief.core.paste import paste_person
 from relief.export import ExportOptions
 from relief.model import DEFAULT_MODEL_DIR, STYLES, ModelError, load_model, style_path
 from relief.networks import CANVAS_CHANNELS, needs_canvas, needs_dome, network_input
+from relief.person_crops import PersonCrop, plan_crops
 from relief.settings import check, setting
 
 # The fixed rule, for models that do not record their data's person sizes: SNet at 1.5x the
@@ -49,6 +52,7 @@ class PredictConfig:
         frame_edges, frame_fade, face_emphasis, face_depth, scale_percentile: the composition
             (:func:`relief.pipeline.compose`).
         body_volume: the body canvas's share of the broad shapes (:func:`predict_relief`).
+        one_pass: no persons' own structure passes (:mod:`relief.person_crops`).
         device: ``cpu`` or ``cuda``.
         export: the output formats and physical size.
     """
@@ -88,6 +92,9 @@ class PredictConfig:
                                  help="How much of the persons' broad shape (torso, limbs) comes from a body fitted "
                                       "to the photo's pose instead of the network: 1 wholly, 0 none; faces and "
                                       "details stay the network's. Rounds flat torsos; less accurate on renders.")
+    one_pass: bool = setting(False, kind="flag", web=False,
+                             help="SNet once over the whole photo: no pass of their own for persons far smaller than "
+                                  "its training persons (a street, a wide group).")
     scale_percentile: float = setting(99.0, kind="float", low=0, high=100, label="Scale from",
                                       help="The relief's depth is set by this percentile of the persons' heights, the "
                                            "few higher points compressed; 0: by the highest point (one spike then "
@@ -185,6 +192,9 @@ class Prediction:
         used_detail: whether DNet's detail was fused in.
         seconds: wall time of the ``network`` and ``fusion`` steps.
         body_volume_added: whether the body canvas gave the broad shapes (``body_volume``).
+        person_crops: the persons given a structure pass of their own
+            (:mod:`relief.person_crops`): ``{"person", "box", "size", "zoom"}`` each, the box
+            in the pixels DNet worked on.
     """
 
     height: np.ndarray
@@ -192,6 +202,7 @@ class Prediction:
     used_detail: bool
     seconds: dict
     body_volume_added: bool = False
+    person_crops: list = field(default_factory=list)
 
 
 # DNet and the fusion run on at most this many pixels; a larger photo's relief is computed
@@ -203,7 +214,8 @@ MAX_DETAIL_PIXELS = 4_000_000
 
 def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, structure_size: int | None = None,
                    detail_weight: float = 1.0, max_detail_pixels: int = MAX_DETAIL_PIXELS,
-                   canvas: np.ndarray | None = None, body_volume: float = 0.0) -> Prediction:
+                   canvas: np.ndarray | None = None, body_volume: float = 0.0,
+                   instances: np.ndarray | None = None) -> Prediction:
     """The relief of one photo of people.
 
     Args:
@@ -221,6 +233,9 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
             (flagged as nothing found), its fallback.
         body_volume: how much of the structure's broad shape comes from the body canvas
             (:func:`relief.core.volume.with_body_volume`; needs ``canvas``, any SNet); 0: none.
+        instances: ``(H, W)`` instance ids of the persons (0 = background): with them, a
+            person far smaller than the training persons gets a structure pass of its own
+            (:mod:`relief.person_crops`), except with ``body_volume``; None: one pass.
     """
     full_rows, full_cols = mask.shape
     if rgb.shape != (full_rows, full_cols, 3):
@@ -242,28 +257,80 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
     detail = None
     if scale < 1.0 and networks.dnet is not None:
         detail = run_network(networks.dnet, rgb, mask, device=networks.device)
+    with_body = body_volume > 0 and canvas_small is not None and \
+        bool(canvas_small[CANVAS_CHANNELS.index("body_covered")].any())
+    labels, pieces = None, []
+    if instances is not None and not with_body:
+        labels = _instances_at(instances, (cols, rows))
+        pieces = [(crop, _crop_structure(networks, rgb, mask, canvas, crop))
+                  for crop in plan_crops(labels, scale, networks.snet_info)]
     network_seconds = time.perf_counter() - started
 
     started = time.perf_counter()
     # SNet's height stands on the background at zero: its gradients integrated with the
     # background held, at the structure resolution where it is cheap.
-    with_body = body_volume > 0 and canvas_small is not None and \
-        bool(canvas_small[CANVAS_CHANNELS.index("body_covered")].any())
     if with_body:
         structure = _stand_with_body(structure, canvas_small, mask_small, body_volume, networks.snet_info)
     else:
         structure = stand_on_background(structure, mask_small)
+    layer = detail_layer(detail, mask) if detail is not None else None
     if detail is not None:
-        height = fuse_scales(structure, detail, mask=mask, detail_weight=detail_weight)
+        # relief.core.fuse_scales, its detail layer kept for the persons' own passes.
+        height = upsample_height(structure, detail.shape)
+        if layer is not None:
+            height = height + detail_weight * highpass(layer, detail.shape[1] / structure.shape[1])
     elif scale < 1.0:
         height = upsample_height(structure, (rows, cols))
     else:
         height = structure.astype(np.float64)
+    if pieces:
+        height = np.where(mask, np.clip(height, 0.0, None), 0.0)
+        for crop, piece in pieces:
+            height = paste_person(height, _piece(crop, piece, layer, detail_weight), labels, crop.label, crop.box)
     if (rows, cols) != (full_rows, full_cols):
         height = upsample_height(height, (full_rows, full_cols))
     relief = np.where(full_mask, np.clip(height, 0.0, None), 0.0)
+    crops = [{"person": crop.label, "box": list(crop.box), "size": list(crop.size), "zoom": round(crop.zoom, 3)}
+             for crop, _ in pieces]
     return Prediction(relief, small, detail is not None,
-                      {"network": network_seconds, "fusion": time.perf_counter() - started}, with_body)
+                      {"network": network_seconds, "fusion": time.perf_counter() - started}, with_body, crops)
+
+
+def _instances_at(instances: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """``(H, W)`` instance ids at ``size`` (``(width, height)``), nearest pixel."""
+    instances = np.asarray(instances)
+    rows, cols = instances.shape
+    if (cols, rows) == tuple(size):
+        return instances
+    pick_rows = np.minimum(((np.arange(size[1]) + 0.5) * rows / size[1]).astype(int), rows - 1)
+    pick_cols = np.minimum(((np.arange(size[0]) + 0.5) * cols / size[0]).astype(int), cols - 1)
+    return instances[pick_rows[:, None], pick_cols[None, :]]
+
+
+def _crop_structure(networks: Networks, rgb: np.ndarray, mask: np.ndarray, canvas: np.ndarray | None,
+                    crop: PersonCrop) -> np.ndarray:
+    """SNet on one person's crop (:class:`relief.person_crops.PersonCrop`; ``rgb`` ``(H, W, 3)``
+    and ``mask`` of the photo its box is in, ``canvas`` ``(4, h, w)`` of the photo's aspect or
+    None): ``crop.size`` heights in the crop's pixels."""
+    x0, y0, x1, y1 = crop.box
+    rgb_crop, mask_crop = network_inputs(rgb[y0:y1, x0:x1], mask[y0:y1, x0:x1], crop.size)
+    canvas_crop = None
+    if canvas is not None:
+        factor = canvas.shape[2] / mask.shape[1]
+        cx0, cy0 = int(x0 * factor), int(y0 * factor)
+        cx1, cy1 = max(cx0 + 1, int(round(x1 * factor))), max(cy0 + 1, int(round(y1 * factor)))
+        canvas_crop = canvas_at(canvas[:, cy0:cy1, cx0:cx1], crop.size)
+    return run_network(networks.snet, rgb_crop, mask_crop, device=networks.device, canvas=canvas_crop)
+
+
+def _piece(crop: PersonCrop, structure: np.ndarray, layer: np.ndarray | None, detail_weight: float) -> np.ndarray:
+    """A person's own structure over its box, in the photo's pixel units, with DNet's detail
+    (``layer``, :func:`relief.core.fusion.detail_layer`, or None) finer than the crop held."""
+    x0, y0, x1, y1 = crop.box
+    piece = upsample_height(structure, (y1 - y0, x1 - x0))
+    if layer is not None and crop.zoom < 1.0:
+        piece = piece + detail_weight * highpass(layer[y0:y1, x0:x1], 1.0 / crop.zoom)
+    return piece
 
 
 # The body canvas gives the shapes broader than this share of the persons' height (the

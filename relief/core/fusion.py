@@ -51,12 +51,23 @@ def fuse_scales(structure: np.ndarray, detail: np.ndarray, *, mask: np.ndarray |
     """
     detail = np.asarray(detail, dtype=np.float64)
     base = upsample_height(structure, detail.shape)
+    layer = detail_layer(detail, mask)
+    if layer is None:
+        return base
+    return base + detail_weight * highpass(layer, detail.shape[1] / structure.shape[1])
+
+
+def detail_layer(detail: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray | None:
+    """DNet's ``(H, W)`` output integrated into a detail height (its mean inside ``mask``
+    removed first, so that no bowl appears), pixel units; None when the mask is empty."""
+    detail = np.asarray(detail, dtype=np.float64)
     inside = np.ones(detail.shape, bool) if mask is None else np.asarray(mask, bool)
     if not inside.any():
-        return base
-    added = np.where(inside, detail - detail[inside].mean(), 0.0)
-    layer = solve_neumann_poisson(added)
-    factor = detail.shape[1] / structure.shape[1]
-    if factor > 1:
-        layer = layer - gaussian_filter(layer, sigma=factor, mode="nearest")
-    return base + detail_weight * layer
+        return None
+    return solve_neumann_poisson(np.where(inside, detail - detail[inside].mean(), 0.0))
+
+
+def highpass(layer: np.ndarray, factor: float) -> np.ndarray:
+    """What of a ``(H, W)`` detail height a structure ``factor`` times coarser cannot hold:
+    the height less its Gaussian blur of ``factor`` pixels (nothing is removed at 1 or less)."""
+    return layer - gaussian_filter(layer, sigma=factor, mode="nearest") if factor > 1 else layer
