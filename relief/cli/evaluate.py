@@ -68,9 +68,11 @@ def _photos(shards, alpha: float, limit: int):
               help="SNet's long side for every photo [default: relief-predict's rule].")
 @click.option("--body-volume", type=click.FloatRange(0.0, 1.0), default=0.0,
               help="relief-predict's --body-volume: broad shapes from the body canvas (needs relief-canvas's files).")
+@click.option("--one-pass", is_flag=True,
+              help="relief-predict's --one-pass: no structure pass of their own for small persons.")
 @device_option
 @verbosity_options
-def main(data, out_dir, style, model, limit, structure_size, body_volume, device, quiet, verbose):
+def main(data, out_dir, style, model, limit, structure_size, body_volume, one_pass, device, quiet, verbose):
     """Score the relief model on held-out synthetic samples (e.g. `datagen build --split validation`)."""
     device = resolve_device(device)
     prepare_out(out_dir)
@@ -106,8 +108,10 @@ def main(data, out_dir, style, model, limit, structure_size, body_volume, device
         for shard, sample, chosen, rgb, mask, reference, split in _photos(shards, alpha, limit):
             scales = leave_one_out_scales(terms, sample.meta.get("scene", sample.key))
             canvas = canvases.photo(shard, sample.key, chosen) if canvases is not None else None
+            # The true instance ids stand for the detectors' (relief-predict's persons).
             prediction = predict_relief(rgb, mask, networks=networks, structure_size=structure_size,
-                                        canvas=canvas, body_volume=body_volume).height
+                                        canvas=canvas, body_volume=body_volume,
+                                        instances=None if one_pass else sample.mask).height
             methods = {"model": prediction, **baselines(rgb, mask, reference, scales)}
             row = {name: metrics(relief, reference, mask) for name, relief in methods.items()}
             framing = (sample.meta.get("camera") or {}).get("framing", "unknown")
@@ -133,7 +137,7 @@ def main(data, out_dir, style, model, limit, structure_size, body_volume, device
     write_bytes_atomic(out_dir / "eval.json", json.dumps({
         "data": str(data), "photos": len(rows), "model": networks.model_id,
         "structure_size": structure_size or "relief-predict's rule (relief.predict.structure_side)",
-        "body_volume": body_volume,
+        "body_volume": body_volume, "one_pass": one_pass,
         "canvases": "relief-canvas's files beside the shards" if canvases is not None else None, "summary": summary,
         "by_light_split": breakdowns["light_split"], "by_framing": breakdowns["framing"],
         "by_persons": breakdowns["persons"], "photos_by": counts,
