@@ -317,6 +317,22 @@ class GridlessDetectors(Detectors):
         return [c for c in super().candidates(work, bodies) if c.source not in ("window", "tile")]
 
 
+class TwoBodyPoseSegmenter(PersonSegmenter):
+    """The detection-first persons before two rules (2026-12-17): a pose fitted across two
+    others kept as a third (``relief.persons._across_two``), one body fitted twice on
+    outlines that hold each other's landmarks kept twice (``_same_body_twice``)."""
+
+    def detect(self, rgb: np.ndarray):
+        import relief.persons as persons
+
+        rules = persons._across_two, persons._same_body_twice
+        persons._across_two = persons._same_body_twice = lambda *args: False
+        try:
+            return super().detect(rgb)
+        finally:
+            persons._across_two, persons._same_body_twice = rules
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=ROOT / "data" / "v3-256")
@@ -325,7 +341,7 @@ def main() -> None:
     parser.add_argument("--real", type=int, default=120, help="photos of rendered persons on real backgrounds")
     parser.add_argument("--methods", default="new,several,unrefined,old",
                         help="which of new, several (benchmarks/several_poses.py), unrefined, hog-only, "
-                             "nanodet-only, no-grid, old to run")
+                             "nanodet-only, no-grid, two-body, old to run")
     parser.add_argument("--pose-complexity", type=int, choices=(1, 2), default=1,
                         help="the pose model of the new method: 1 (full, in mediapipe's wheel) or 2 (heavy: copy "
                              "pose_landmark_heavy.tflite from the npm package @mediapipe/pose into mediapipe's "
@@ -368,6 +384,7 @@ def main() -> None:
                               lambda: PersonSegmenter(detectors=Detectors(bodies=("nanodet",)))),
              "no-grid": ("new without the window and tile candidates",
                          lambda: PersonSegmenter(detectors=GridlessDetectors())),
+             "two-body": ("new before the across-two and same-body-twice rules", TwoBodyPoseSegmenter),
              "old": ("first (iterative pose)", IterativePoseSegmenter)}
     methods = [known[key] for key in args.methods.split(",")]
     for name, make in methods:

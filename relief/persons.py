@@ -59,6 +59,9 @@ SAME_OUTLINE_IOU = 0.7  # two finds on this much the same outline, one's landmar
 REACH = 0.35  # a person's pixels lie within this share of its skeleton's spread from its bones
 EXPLAINING_FACE_SHARE = 0.1  # a face this share of an outline's width, on it, vouches for it
 EXPLAINING_BOX_IOU = 0.3  # a body detector's box overlapping an outline's box this much vouches for it
+SAME_BODY_BONES = 0.05  # two poses this near each other's bones, on each other's outlines, are one body
+ACROSS_SHARE = 0.25  # a pose with this share of its landmarks on each of two others' outlines ...
+ACROSS_TOGETHER = 0.75  # ... and this much on the two, its outline as much theirs, is fitted across them
 
 
 @dataclass
@@ -380,9 +383,35 @@ def box_iou(a, b) -> float:
 def _without_parts(persons: list[Person], bones=(), boxes=()) -> list[Person]:
     """The persons without those that are a part of another or the same body found twice
     (:func:`_part_of`; ``bones``: the pose model's landmark pairs, ``boxes``: a person
-    detector's sure boxes ``(x0, y0, x1, y1)``)."""
-    return [person for person in persons if not any(other is not person and _part_of(person, other, bones, boxes)
+    detector's sure boxes ``(x0, y0, x1, y1)``), and without poses fitted across two of the
+    others (:func:`_across_two`)."""
+    kept = [person for person in persons if not any(other is not person and _part_of(person, other, bones, boxes)
                                                     for other in persons)]
+    return [person for person in kept if not _across_two(person, [other for other in kept if other is not person])]
+
+
+def _across_two(person: Person, others: list[Person]) -> bool:
+    """Whether ``person`` is one pose fitted across two other persons side by side (the pose
+    model, given a crop of two pedestrians, can place one shoulder on each): its visible
+    landmarks lie on the outlines of two others, each holding at least
+    ``ACROSS_SHARE`` of them and the two together ``ACROSS_TOGETHER`` (a landmark on both
+    counts for neither), and its own outline is, as much, theirs. Its segmentation then
+    takes in both, and the split by nearest skeleton cut them into a patchwork of ids."""
+    own = person.probability > 0.5
+    area = int(own.sum())
+    if len(others) < 2 or not area:
+        return False
+    rows, cols = own.shape
+    x = np.clip(person.points[:, 0].astype(int), 0, cols - 1)
+    y = np.clip(person.points[:, 1].astype(int), 0, rows - 1)
+    holds = np.stack([other.probability[y, x] > 0.5 for other in others])  # (others, landmarks)
+    alone = holds & (holds.sum(axis=0) == 1)
+    shares = alone.mean(axis=1)
+    first, second = np.argsort(shares)[::-1][:2]
+    if shares[second] < ACROSS_SHARE or shares[first] + shares[second] < ACROSS_TOGETHER:
+        return False
+    covered = (others[first].probability > 0.5) | (others[second].probability > 0.5)
+    return bool((own & covered).sum() >= ACROSS_TOGETHER * area)
 
 
 def _part_of(person: Person, other: Person, bones=(), boxes=()) -> bool:
@@ -403,7 +432,9 @@ def _part_of(person: Person, other: Person, bones=(), boxes=()) -> bool:
       narrower poses on her torso and her side), unless one of ``boxes`` is its own (it
       matches its outline's box, by IoU ``EXPLAINING_BOX_IOU``, better than ``other``'s):
       a child in front of an adult's legs, whom the adult's segmentation takes in, lies on
-      the adult's bones too.
+      the adult's bones too;
+    - it and ``other``, who has more landmarks seen, are one body fitted twice
+      (:func:`_same_body_twice`).
     """
     own, theirs = person.probability > 0.5, other.probability > 0.5
     rows, cols = own.shape
@@ -421,6 +452,8 @@ def _part_of(person: Person, other: Person, bones=(), boxes=()) -> bool:
     more = (len(other.indices), other.confidence) > (len(person.indices), person.confidence)
     if more and union and overlap >= SAME_OUTLINE_IOU * union and inside >= 0.8 * max((ax1 - ax0) * (ay1 - ay0), 1.0):
         return True
+    if more and len(bones) and _same_body_twice(person, other, bones):
+        return True
     if not (more and len(bones) and other.skeleton is not None and area and overlap >= 0.9 * area
             and theirs[y, x].mean() >= 0.9
             and np.median(_bone_distances(person.points, other.skeleton, bones)) <= ON_BONES_SHARE * _spread(other)):
@@ -428,6 +461,26 @@ def _part_of(person: Person, other: Person, bones=(), boxes=()) -> bool:
     own_box, their_box = person.outline_box(), other.outline_box()
     return not any(box_iou(box, own_box) >= EXPLAINING_BOX_IOU and box_iou(box, own_box) > box_iou(box, their_box)
                    for box in boxes)
+
+
+def _same_body_twice(person: Person, other: Person, bones) -> bool:
+    """Whether two poses are one body fitted twice, one outline taking in more around it
+    (a bag, a post beside it), so that neither outline is nearly the other's: each one's
+    visible landmarks lie on the other's outline (90%) and on the other's bones (their
+    median distance within ``SAME_BODY_BONES`` of the other's spread). A child in front of
+    an adult lies on the adult's bones, but the adult's head and shoulders are not on the
+    child's outline."""
+    for a, b in ((person, other), (other, person)):
+        if b.skeleton is None:
+            return False
+        theirs = b.probability > 0.5
+        rows, cols = theirs.shape
+        x = np.clip(a.points[:, 0].astype(int), 0, cols - 1)
+        y = np.clip(a.points[:, 1].astype(int), 0, rows - 1)
+        if theirs[y, x].mean() < 0.9 or \
+                np.median(_bone_distances(a.points, b.skeleton, bones)) > SAME_BODY_BONES * _spread(b):
+            return False
+    return True
 
 
 def _partition(persons: list[Person], bones, shape: tuple[int, int]) -> np.ndarray:

@@ -117,3 +117,29 @@ def test_nanodet_boxes_no_found_person_fills_are_searched_again_grown():
               ((20, 100, 60, 200), 0.2)]  # too unsure to search
     unfilled = PersonSegmenter._unfilled_bodies(bodies, [person], SHAPE)
     assert unfilled == [(280, 80, 400, 320)]  # grown by a quarter of its width, a tenth of its height
+
+
+def test_a_pose_fitted_across_two_persons_side_by_side_is_not_a_third():
+    left = _person(_standing(120, 40, 320), (70, 40, 170, 360))
+    right = _person(_standing(230, 40, 320), (180, 40, 280, 360))
+    # One pose with a shoulder and a hip on each, its outline the two of them.
+    skeleton = _standing(175, 40, 320)
+    skeleton[[11, 23, 25, 27]] = skeleton[[11, 23, 25, 27]] - (40, 0)
+    skeleton[[12, 24, 26, 28]] = skeleton[[12, 24, 26, 28]] + (40, 0)
+    across = _person(skeleton, (70, 40, 280, 360), seen=[11, 12, 23, 24, 25, 26, 27, 28])
+    assert _without_parts([left, across, right]) == [left, right]
+    # A person standing between two others, its landmarks on its own body: kept.
+    middle = _person(_standing(175, 60, 300), (150, 60, 200, 360))
+    assert _without_parts([left, middle, right]) == [left, middle, right]
+
+
+def test_one_body_fitted_twice_with_a_wider_outline_is_kept_once():
+    whole = _person(_standing(200, 20, 360), (130, 16, 270, 384))
+    # The same body again, a little skewed, fewer landmarks seen, its outline taking in a bag
+    # beside it: neither outline is nearly the other's, but each holds the other's landmarks.
+    again = _person(_standing(203, 22, 356), (130, 16, 350, 384), seen=list(range(0, 25)), confidence=0.9)
+    assert _without_parts([whole, again], BONES) == [whole]
+    assert _without_parts([again, whole], BONES) == [whole]
+    # Two persons side by side, one's outline running onto the other: both kept.
+    beside = _person(_standing(300, 40, 340), (200, 40, 360, 380))
+    assert _without_parts([whole, beside], BONES) == [whole, beside]
