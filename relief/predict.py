@@ -261,7 +261,7 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
         bool(canvas_small[CANVAS_CHANNELS.index("body_covered")].any())
     labels, pieces = None, []
     if instances is not None and not with_body:
-        labels = _instances_at(instances, (cols, rows))
+        labels = np.where(mask, _instances_at(instances, (cols, rows)), 0)
         pieces = [(crop, _crop_structure(networks, rgb, mask, canvas, crop))
                   for crop in plan_crops(labels, scale, networks.snet_info)]
     network_seconds = time.perf_counter() - started
