@@ -69,18 +69,23 @@ def plan_crops(labels: np.ndarray, structure_scale: float, info: dict) -> list[P
     fractions = {**DEFAULT_FRACTIONS, **(info.get("person_height_fraction") or {})}
     smallest, share = resolution * fractions["p10"], fractions["p50"]
     target = CROP_FACTOR * resolution * share
+    from scipy.ndimage import find_objects
+
     rows, cols = labels.shape
     found = []
-    for label in (int(k) for k in np.unique(labels) if k):
-        ys, xs = np.nonzero(labels == label)
-        tall, wide = int(ys.max() - ys.min() + 1), int(xs.max() - xs.min() + 1)
+    # Every person's bounding box in one pass over the ids.
+    for label, extent in enumerate(find_objects(np.asarray(labels, dtype=np.int32)), start=1):
+        if extent is None:
+            continue
+        (y0, y1), (x0, x1) = (extent[0].start, extent[0].stop), (extent[1].start, extent[1].stop)
+        tall, wide = y1 - y0, x1 - x0
         if tall * structure_scale >= smallest:
             continue
         zoom = min(target / tall, MAX_CROP_ZOOM)
         if zoom < MIN_CROP_GAIN * structure_scale:
             continue
         side = max(tall, wide) / share
-        box = _square_box((xs.min() + xs.max() + 1) / 2, (ys.min() + ys.max() + 1) / 2, side, cols, rows)
+        box = _square_box((x0 + x1) / 2, (y0 + y1) / 2, side, cols, rows)
         size = (max(16, round((box[2] - box[0]) * zoom)), max(16, round((box[3] - box[1]) * zoom)))
         found.append((tall, PersonCrop(label, box, size)))
     return [crop for _, crop in sorted(found, key=lambda item: item[0])[:MAX_CROPS]]
