@@ -326,10 +326,28 @@ def paint_out(work: np.ndarray, found: np.ndarray) -> np.ndarray:
     if not found.any():
         return work
     background = ~binary_dilation(found, iterations=2)
-    fill = np.median(work[background], axis=0) if background.any() else np.array([127, 127, 127])
+    fill = median_colour(work[background]) if background.any() else np.array([127, 127, 127])
     painted = work.copy()
     painted[binary_dilation(found, iterations=6)] = fill.astype(np.uint8)
     return painted
+
+
+def median_colour(pixels: np.ndarray) -> np.ndarray:
+    """``np.median(pixels, axis=0)`` of ``(n, 3)`` uint8 pixels, from each channel's histogram
+    (a sort of n values per channel, 35 ms for a 768 px photo's background, was the search's
+    costliest step). Float64; the mean of the two middle values when n is even.
+
+    >>> median_colour(np.array([[1, 9, 0], [3, 2, 0], [8, 2, 255], [4, 7, 255]], np.uint8)).tolist()
+    [3.5, 4.5, 127.5]
+    """
+    n = len(pixels)
+    out = np.empty(pixels.shape[1])
+    for channel in range(pixels.shape[1]):
+        cumulative = np.cumsum(np.bincount(pixels[:, channel], minlength=256))
+        low = int(np.searchsorted(cumulative, (n - 1) // 2, side="right"))  # the value at sorted index (n-1)//2
+        high = int(np.searchsorted(cumulative, n // 2, side="right"))
+        out[channel] = (low + high) / 2
+    return out
 
 
 def _unexplained_boxes(probability: np.ndarray, labels: np.ndarray) -> list[tuple[int, int, int, int]]:

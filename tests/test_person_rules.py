@@ -143,3 +143,13 @@ def test_one_body_fitted_twice_with_a_wider_outline_is_kept_once():
     # Two persons side by side, one's outline running onto the other: both kept.
     beside = _person(_standing(300, 40, 340), (200, 40, 360, 380))
     assert _without_parts([whole, beside], BONES) == [whole, beside]
+
+
+def test_the_painted_out_colour_is_numpys_median():
+    from relief.persons import median_colour
+
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 7, 10, 4096):
+        pixels = rng.integers(0, 256, (n, 3), dtype=np.uint8)
+        pixels[: n // 2, 2] = 200  # ties across the middle
+        assert np.array_equal(median_colour(pixels), np.median(pixels, axis=0))
