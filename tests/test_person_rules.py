@@ -153,3 +153,15 @@ def test_the_painted_out_colour_is_numpys_median():
         pixels = rng.integers(0, 256, (n, 3), dtype=np.uint8)
         pixels[: n // 2, 2] = 200  # ties across the middle
         assert np.array_equal(median_colour(pixels), np.median(pixels, axis=0))
+
+
+def test_growing_a_mask_is_scipys_repeated_dilation():
+    from scipy.ndimage import binary_dilation
+
+    from relief.persons import grown
+
+    rng = np.random.default_rng(4)
+    mask = rng.random((60, 80)) > 0.97
+    mask[0, :5] = mask[-1, -3:] = True  # at the borders too
+    for steps in (1, 2, 6):
+        assert np.array_equal(grown(mask, steps), binary_dilation(mask, iterations=steps))
