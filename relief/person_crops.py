@@ -7,9 +7,9 @@ training persons were 51-88% of a 256 px view (the model records it). Such a per
 second pass in a square crop around it, framed as the median training view (the person
 filling that share of the crop's side) and sized so that the person is :data:`CROP_FACTOR`
 times as tall as a median training person, never more than :data:`MAX_CROP_ZOOM` times the
-photo's own pixels; :func:`relief.core.paste.paste_person`
-puts its relief back in the gradient domain, where the whole pass keeps how it stands
-against its neighbours. Plain numpy: the networks run in :mod:`relief.predict`.
+photo's own pixels; :func:`relief.core.paste.paste_person` puts its relief back in the
+gradient domain, where the whole pass keeps how it stands against its neighbours. Plain
+numpy: the networks run in :mod:`relief.predict`.
 """
 
 from __future__ import annotations
@@ -65,12 +65,12 @@ def plan_crops(labels: np.ndarray, structure_scale: float, info: dict) -> list[P
     >>> crop.box, crop.size, round(crop.zoom, 2)
     ((470, 290, 551, 371), (162, 162), 2.0)
     """
+    from scipy.ndimage import find_objects
+
     resolution = float(info["trained_resolution"])
     fractions = {**DEFAULT_FRACTIONS, **(info.get("person_height_fraction") or {})}
     smallest, share = resolution * fractions["p10"], fractions["p50"]
     target = CROP_FACTOR * resolution * share
-    from scipy.ndimage import find_objects
-
     rows, cols = labels.shape
     found = []
     # Every person's bounding box in one pass over the ids.

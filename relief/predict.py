@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from relief.core import dome_height, network_inputs, shrink_area, stand_on_background, upsample_height
+from relief.core import detector_map, dome_height, network_inputs, shrink_area, stand_on_background, upsample_height
 from relief.core.fusion import detail_layer, highpass
 from relief.core.paste import paste_person
 from relief.export import ExportOptions
@@ -261,7 +261,9 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
         bool(canvas_small[CANVAS_CHANNELS.index("body_covered")].any())
     labels, pieces = None, []
     if instances is not None and not with_body:
-        labels = np.where(mask, _instances_at(instances, (cols, rows)), 0)
+        instances = np.asarray(instances)
+        at_work = instances if instances.shape == mask.shape else detector_map(instances, (cols, rows), nearest=True)
+        labels = np.where(mask, at_work, 0)
         pieces = [(crop, _crop_structure(networks, rgb, mask, canvas, crop))
                   for crop in plan_crops(labels, scale, networks.snet_info)]
     network_seconds = time.perf_counter() - started
@@ -294,17 +296,6 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
              for crop, _ in pieces]
     return Prediction(relief, small, detail is not None,
                       {"network": network_seconds, "fusion": time.perf_counter() - started}, with_body, crops)
-
-
-def _instances_at(instances: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    """``(H, W)`` instance ids at ``size`` (``(width, height)``), nearest pixel."""
-    instances = np.asarray(instances)
-    rows, cols = instances.shape
-    if (cols, rows) == tuple(size):
-        return instances
-    pick_rows = np.minimum(((np.arange(size[1]) + 0.5) * rows / size[1]).astype(int), rows - 1)
-    pick_cols = np.minimum(((np.arange(size[0]) + 0.5) * cols / size[0]).astype(int), cols - 1)
-    return instances[pick_rows[:, None], pick_cols[None, :]]
 
 
 def _crop_structure(networks: Networks, rgb: np.ndarray, mask: np.ndarray, canvas: np.ndarray | None,
