@@ -166,13 +166,16 @@ class ExportReport:
     """What :func:`export_relief` wrote, with the physical figures.
 
     Sizes are millimetres rounded to 1 micron; with a mesh they are the mesh's own extent
-    (``thickness_mm`` its height above the base plane).
+    (``thickness_mm`` its height above the base plane). ``relief_top_mm`` is the picture's
+    highest point above its lowest: ``relief_depth_mm``, or less where the drafted edges
+    lowered every figure (small figures, :func:`relief.core.compose.draft_edges`).
     """
 
     files: dict[str, str] = field(default_factory=dict)
     width_mm: float = 0.0
     height_mm: float = 0.0
     relief_depth_mm: float = 0.0
+    relief_top_mm: float = 0.0
     base_mm: float = 0.0
     thickness_mm: float = 0.0
     triangles: int | None = None
@@ -214,6 +217,9 @@ def export_relief(relief: np.ndarray, out_dir: str | Path, stem: str, options: E
     if options.edge_angle_deg > 0:
         scaled = draft_edges(scaled, relief > 0, pixel_mm=pixel_mm, angle_deg=options.edge_angle_deg)
     heights_mm = scaled - min(scaled.min(), 0.0)
+    # Below relief_depth_mm where every figure is small: the drafted edges lower a figure
+    # too narrow for its height rather than cut it to a tent.
+    report.relief_top_mm = _micron(float(heights_mm.max()))
     attributes = {"units": "mm", "pixel_size": float(pixel_mm)}
 
     started = time.perf_counter()

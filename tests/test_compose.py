@@ -87,17 +87,46 @@ def test_the_outline_rises_no_steeper_than_the_draft_angle():
     y, x = np.mgrid[:60, :80]
     wall[10:50, 15:65] += 0.5 * np.sin(x[10:50, 15:65] / 3.0)  # detail on top
     mask = wall > 0
-    for angle in (30.0, 60.0):
-        edged = draft_edges(wall, mask, pixel_mm=0.5, angle_deg=angle)
-        slope = np.hypot(*np.gradient(edged, 0.5))
+    for angle, pixel_mm in ((30.0, 0.5), (60.0, 0.5), (60.0, 2.0)):
+        edged = draft_edges(wall, mask, pixel_mm=pixel_mm, angle_deg=angle)
+        slope = np.hypot(*np.gradient(edged, pixel_mm))
         ring = mask & (np.gradient(mask.astype(float))[0] != 0) | (np.gradient(mask.astype(float))[1] != 0)
         steepest = np.degrees(np.arctan(slope[ring].max()))
         assert steepest <= angle + 1.0, (angle, steepest)
-        # Inside, where the cone stands above the relief (at 60 degrees, 13 mm over the 5.5 mm
-        # block), the relief is untouched; at 30 degrees the block is too small for its height.
-        if angle == 60.0:
-            assert np.array_equal(edged[25:35, 35:45], wall[25:35, 35:45])
         assert (edged <= wall).all() and (edged[~mask] == 0).all()
+    # An 80 x 100 mm block is large for its 5.5 mm: inside, where the 60 degree cone stands
+    # far above it, the relief is untouched.
+    assert np.array_equal(edged[25:35, 35:45], wall[25:35, 35:45])
+
+
+def test_a_figure_too_narrow_for_its_height_is_lowered_not_cut_to_a_tent():
+    rows, cols = 420, 480
+    y, x = np.mgrid[:rows, :cols].astype(float)
+    # A small figure (6 x 14 mm at 0.2 mm a pixel) standing 4 mm with detail on its top, and
+    # a large one (80 x 82 mm, 5 mm) beside it.
+    small = ((x - 20) / 15) ** 2 + ((y - 35) / 35) ** 2 < 1
+    height = np.where(small, 4.0 + 0.3 * np.sin(y / 2.0), 0.0)
+    large = np.zeros((rows, cols), bool)
+    large[10:410, 60:470] = True
+    height[large] = 5.0 + 0.3 * np.sin(x[large] / 2.0)
+    mask = height > 0
+    pixel_mm = 0.2
+    for option, under_cone in (("lowered", 0.75), ("cut", 0.0)):
+        edged = draft_edges(height, mask, pixel_mm=pixel_mm, angle_deg=60.0, round_mm=0.01, under_cone=under_cone)
+        ratio = edged[small] / height[small]
+        if option == "lowered":
+            # Three quarters of the figure keep its shape, scaled by one factor; the rest is
+            # the rounded rim (a few where the rounding meets the cone).
+            factor = np.median(ratio)
+            assert 0.2 < factor < 0.8
+            assert np.mean(np.abs(ratio - factor) < 1e-6) >= 0.7
+            assert edged[small].max() < 0.8 * height[small].max()
+            # The large figure beside it is not lowered: only its rim is cut.
+            inner = large & (x > 80) & (x < 450) & (y > 30) & (y < 390)
+            assert np.array_equal(edged[inner], height[inner])
+        else:
+            # Cut alone, nine tenths of it is the cone: a tent whose ridge is the medial axis.
+            assert np.mean(ratio > 1 - 1e-6) < 0.15
 
 
 def test_faces_get_a_larger_share_of_the_depth():

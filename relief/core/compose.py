@@ -14,7 +14,9 @@ to the relief's depth; and the silhouette is a vertical wall no tool or print ma
 - :func:`emphasise_faces`: heads given a larger share of the depth, around the face
   detector's boxes.
 - :func:`draft_edges`: the silhouette's wall replaced by a rounded edge that never rises
-  steeper than a draft angle from the outline.
+  steeper than a draft angle from the outline; a figure too narrow for its height under
+  that draft is lowered as a whole first, so that it keeps its shape instead of becoming a
+  tent.
 """
 
 from __future__ import annotations
@@ -22,6 +24,11 @@ from __future__ import annotations
 import numpy as np
 
 from relief.core.gradients import sigmoid_variant
+
+# The share of a figure's pixels that :func:`draft_edges` keeps below its cone by lowering
+# the figure: with the rest cut, a rim of about a quarter of a small figure's width, its top
+# keeps the network's shape (looked at on OpenCV's pedestrian video, 6-12 mm figures).
+DRAFT_UNDER_CONE = 0.75
 
 
 def frame_cut(mask: np.ndarray, inside: np.ndarray | None = None) -> np.ndarray:
@@ -288,7 +295,7 @@ def robust_level(height: np.ndarray, mask: np.ndarray, *, percentile: float = 99
 
 
 def draft_edges(height_mm: np.ndarray, mask: np.ndarray, *, pixel_mm: float, angle_deg: float,
-                round_mm: float = 0.25) -> np.ndarray:
+                round_mm: float = 0.25, under_cone: float = DRAFT_UNDER_CONE) -> np.ndarray:
     """The silhouette's wall made a rounded edge with a draft angle.
 
     Each height is limited to what a cone rising at ``angle_deg`` from the outline reaches
@@ -296,19 +303,31 @@ def draft_edges(height_mm: np.ndarray, mask: np.ndarray, *, pixel_mm: float, ang
     ``round_mm`` so the edge is rounded where the cone meets the relief. Inside, away from
     the outline, nothing changes.
 
+    A figure (a connected part of the mask) so narrow for its height that the cone would
+    cut more than ``1 - under_cone`` of it is first lowered as a whole, by the factor that
+    leaves ``under_cone`` of its pixels below the cone: cut alone, a small figure's top
+    would become two planes meeting on its medial axis (a tent), where a carver makes a
+    distant figure lower and keeps its shape. Figures large for their height are not
+    touched.
+
     Args:
         height_mm: ``(H, W)`` relief in millimetres, 0 outside the mask.
         mask: ``(H, W)`` bool.
         pixel_mm: the size of a pixel, millimetres.
         angle_deg: the steepest slope at the outline, degrees from the base, in (0, 90).
         round_mm: the rounding's scale, millimetres.
+        under_cone: the share of each figure's pixels the lowering keeps below the cone, in
+            [0, 1); 0 lowers nothing.
     Returns:
         ``(H, W)`` float64 millimetres, 0 outside the mask, never above ``height_mm``.
 
-    >>> h = np.zeros((1, 12)); h[0, 2:10] = 4.0                       # a 4 mm wall
-    >>> edged = draft_edges(h, h > 0, pixel_mm=1.0, angle_deg=45.0, round_mm=0.01)
-    >>> [round(float(v), 2) for v in edged[0, :6]]
+    >>> h = np.zeros((1, 12)); h[0, 2:10] = 4.0              # a 4 mm wall, 8 mm wide
+    >>> cut = draft_edges(h, h > 0, pixel_mm=1.0, angle_deg=45.0, round_mm=0.01, under_cone=0)
+    >>> [round(float(v), 2) for v in cut[0, :6]]                      # a tent
     [0.0, 0.0, 0.5, 1.5, 2.5, 3.5]
+    >>> edged = draft_edges(h, h > 0, pixel_mm=1.0, angle_deg=45.0, round_mm=0.01)
+    >>> [round(float(v), 2) for v in edged[0, :6]]                    # lowered, its top flat
+    [0.0, 0.0, 0.5, 1.25, 1.25, 1.25]
     """
     if not 0 < angle_deg < 90:
         raise ValueError(f"draft angle must be between 0 and 90 degrees, got {angle_deg}")
@@ -317,16 +336,46 @@ def draft_edges(height_mm: np.ndarray, mask: np.ndarray, *, pixel_mm: float, ang
     # Distance from the outline, the wall standing half a pixel outside the last pixel.
     distance_mm = (_distance_inside(mask) - 0.5) * pixel_mm
     cone = np.maximum(distance_mm, 0.0) * np.tan(np.radians(angle_deg))
+    lowered = _lowered_under(height_mm, mask, cone, under_cone) if under_cone > 0 else height_mm
     k = max(round_mm, 1e-9)
-    soft = np.minimum(height_mm, cone)
+    soft = np.minimum(lowered, cone)
     # Smooth minimum: -k log(exp(-a/k) + exp(-b/k)), computed around the smaller of the two;
     # where the two are more than 12 k apart it is the plain minimum (the difference there is
     # below 2e-6 k), so the relief away from its outline keeps its heights exactly. Only the
     # band where they are closer (near the outline) pays for the logarithm.
-    apart = np.abs(height_mm - cone) / k
+    apart = np.abs(lowered - cone) / k
     near = mask & (apart < 12.0)
     soft[near] -= k * np.log1p(np.exp(-apart[near]))
-    return np.minimum(np.clip(np.where(mask, soft, 0.0), 0.0, None), height_mm)
+    return np.minimum(np.clip(np.where(mask, soft, 0.0), 0.0, None), lowered)
+
+
+def _lowered_under(height_mm: np.ndarray, mask: np.ndarray, cone: np.ndarray, share: float) -> np.ndarray:
+    """``height_mm`` with each connected figure of ``mask`` (8-connected) scaled by
+    ``min(1, q)``, ``q`` the ``1 - share`` quantile of ``cone / height`` over its pixels:
+    afterwards ``share`` of them stand below the cone. ``(H, W)`` float64, a copy."""
+    from scipy.ndimage import find_objects, label
+
+    if not 0 <= share < 1:
+        raise ValueError(f"the share under the cone must be in [0, 1), got {share}")
+    out = np.array(height_mm, np.float64)
+    labels, count = label(mask, structure=np.ones((3, 3), bool))
+    # Only a figure the cone cuts over more than 1 - share of its pixels has a quantile
+    # below 1: counting the cut pixels first spares the others (a portrait's one figure at
+    # 12 MP) the division and the quantile.
+    standing = mask & (out > 0)
+    pixels = np.bincount(labels[standing], minlength=count + 1)
+    cut = np.bincount(labels[standing & (cone < out)], minlength=count + 1)
+    for index, box in enumerate(find_objects(labels), start=1):
+        if box is None or cut[index] <= (1.0 - share) * pixels[index]:
+            continue
+        inside = (labels[box] == index) & (out[box] > 0)
+        if not inside.any():
+            continue
+        ratio = cone[box][inside] / out[box][inside]
+        factor = float(np.quantile(ratio, 1.0 - share))
+        if factor < 1.0:
+            out[box][labels[box] == index] *= factor
+    return out
 
 
 def _distance_inside(region: np.ndarray) -> np.ndarray:
