@@ -350,31 +350,28 @@ def draft_edges(height_mm: np.ndarray, mask: np.ndarray, *, pixel_mm: float, ang
 
 
 def _lowered_under(height_mm: np.ndarray, mask: np.ndarray, cone: np.ndarray, share: float) -> np.ndarray:
-    """``height_mm`` with each connected figure of ``mask`` (8-connected) scaled by
-    ``min(1, q)``, ``q`` the ``1 - share`` quantile of ``cone / height`` over its pixels:
-    afterwards ``share`` of them stand below the cone. ``(H, W)`` float64, a copy."""
-    from scipy.ndimage import find_objects, label
+    """``height_mm`` with each connected figure of ``mask`` (8-connected, where the height
+    is above 0) scaled by ``min(1, q)``, ``q`` the ``1 - share`` quantile of
+    ``cone / height`` over its pixels: afterwards ``share`` of them stand below the cone.
+    ``(H, W)`` float64, a copy."""
+    import cv2
 
     if not 0 <= share < 1:
         raise ValueError(f"the share under the cone must be in [0, 1), got {share}")
     out = np.array(height_mm, np.float64)
-    labels, count = label(mask, structure=np.ones((3, 3), bool))
+    standing = np.asarray(mask, bool) & (out > 0)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(standing.astype(np.uint8), connectivity=8)
     # Only a figure the cone cuts over more than 1 - share of its pixels has a quantile
-    # below 1: counting the cut pixels first spares the others (a portrait's one figure at
-    # 12 MP) the division and the quantile.
-    standing = mask & (out > 0)
-    pixels = np.bincount(labels[standing], minlength=count + 1)
-    cut = np.bincount(labels[standing & (cone < out)], minlength=count + 1)
-    for index, box in enumerate(find_objects(labels), start=1):
-        if box is None or cut[index] <= (1.0 - share) * pixels[index]:
-            continue
-        inside = (labels[box] == index) & (out[box] > 0)
-        if not inside.any():
-            continue
-        ratio = cone[box][inside] / out[box][inside]
-        factor = float(np.quantile(ratio, 1.0 - share))
+    # below 1: counting the cut pixels (a rim on a portrait) spares the others the division
+    # and the quantile (OpenCV's labelling and this count: 0.06 s at 12 MP).
+    cut = np.bincount(labels[standing & (cone < out)], minlength=count)
+    for index in np.flatnonzero(cut[1:] > (1.0 - share) * stats[1:, cv2.CC_STAT_AREA]) + 1:
+        x, y, w, h = stats[index, :4]
+        box = np.s_[y:y + h, x:x + w]
+        inside = labels[box] == index
+        factor = float(np.quantile(cone[box][inside] / out[box][inside], 1.0 - share))
         if factor < 1.0:
-            out[box][labels[box] == index] *= factor
+            out[box][inside] *= factor
     return out
 
 
