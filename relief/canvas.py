@@ -206,8 +206,12 @@ BODY_CAPSULES = (
 TORSO_RADIUS_M = 0.13  # the chest and belly: a capsule from the shoulders' to the hips' middle
 HEAD_RADIUS_M = 0.105
 NECK_RADIUS_M = 0.055
-# A person's pose is looked for in its box grown by this share on each side.
-BODY_MARGIN = 0.15
+# A person's pose is looked for in its box grown by the first of these shares on each side,
+# then by the next where the pose model finds no body: its detector fails now and then on
+# one framing and not on the next (a man from behind in OpenCV's basketball1, a pedestrian
+# in a video frame: 31 of 33 persons of the real photos found at 0.15 alone, 33 with the
+# retries; each costs one pose call, only where the first found none).
+BODY_MARGINS = (0.15, 0.3, 0.05)
 POSE_SIDE = 256
 
 
@@ -251,17 +255,28 @@ class BodyPoser:
         """The pose of the person in the bool mask ``person``: ``(33, 2)`` columns and rows in
         photo pixels and ``(33, 3)`` world landmarks in metres (x right, y down, z away from
         the camera, from the hips' middle), or None where the pose model finds none. The
-        photo outside the person is greyed, so that the model looks at this person only."""
+        photo outside the person is greyed, so that the model looks at this person only; the
+        crop is framed by each of :data:`BODY_MARGINS` in turn until a body is found."""
         rows_idx, cols_idx = np.nonzero(person)
         if len(rows_idx) < 50:
             return None
-        y0, y1, x0, x1 = rows_idx.min(), rows_idx.max() + 1, cols_idx.min(), cols_idx.max() + 1
+        image = rgb if rgb.dtype == np.uint8 else np.rint(np.clip(rgb, 0, 1) * 255).astype(np.uint8)
+        for margin in BODY_MARGINS:
+            found = self._skeleton_in(image, person, (rows_idx.min(), rows_idx.max() + 1,
+                                                      cols_idx.min(), cols_idx.max() + 1), margin)
+            if found is not None:
+                return found
+        return None
+
+    def _skeleton_in(self, image: np.ndarray, person: np.ndarray, box, margin: float
+                     ) -> tuple[np.ndarray, np.ndarray] | None:
+        """:meth:`skeleton` on the square around ``box`` (rows, then columns, ends
+        exclusive) grown by ``margin`` of its side on each side, ``image`` 8-bit."""
+        y0, y1, x0, x1 = box
         side = max(y1 - y0, x1 - x0)
-        grow = int(BODY_MARGIN * side)
-        half = side / 2 + grow
+        half = side / 2 + int(margin * side)
         cy, cx = (y0 + y1) / 2, (x0 + x1) / 2
         top, left, size = int(round(cy - half)), int(round(cx - half)), int(round(2 * half))
-        image = rgb if rgb.dtype == np.uint8 else np.rint(np.clip(rgb, 0, 1) * 255).astype(np.uint8)
         crop = _crop(image, left, top, size)
         keep = _crop(person.astype(np.uint8)[..., None], left, top, size)[..., 0] > 0
         crop = np.where(keep[..., None], crop, 127).astype(np.uint8)

@@ -29,7 +29,8 @@ from relief.shards import index_path_for
 CANVAS_FORMAT = "photo2relief-canvas"
 # 1: the face canvas (relief.canvas, face mesh relative to its outline).
 # 2: and the body canvas (capsules along the pose model's bones, persons ordered by their feet).
-CANVAS_VERSION = 2
+# 3: the body's pose looked for again in two other framings where the first finds none.
+CANVAS_VERSION = 3
 
 
 class CanvasError(ValueError):
