@@ -24,6 +24,12 @@ Measured in ``benchmarks/masks.py`` against the first method (now
 pose model (``benchmarks/several_poses.py``: it found no more persons) and a person network
 of our own that lost to the detectors (docs/benchmarks.md, docs/training.md).
 
+A photo longer than ``MAX_ASPECT`` times its short side (a panorama of a group, a tall
+strip) is searched in overlapping windows ``WINDOW_ASPECT`` short sides long
+(:func:`windows`), each as a photo of its own, and their persons joined
+(:func:`join_windows`): searched whole, a 6:1 panorama's persons were a sixth of the working
+copy tall and none was found.
+
 It returns an ``(H, W)`` uint8 instance mask: 0 background, k for person k, numbered left
 to right (:func:`relief.labels.renumber`).
 """
@@ -62,6 +68,9 @@ EXPLAINING_BOX_IOU = 0.3  # a body detector's box overlapping an outline's box t
 SAME_BODY_BONES = 0.05  # two poses this near each other's bones, on each other's outlines, are one body
 ACROSS_SHARE = 0.25  # a pose with this share of its landmarks on each of two others' outlines ...
 ACROSS_TOGETHER = 0.75  # ... and this much on the two, its outline as much theirs, is fitted across them
+MAX_ASPECT = 2.0  # a photo longer than this many short sides is searched in windows
+WINDOW_ASPECT = 2.0  # each window's long side, in the photo's short sides
+WINDOW_STEP = 0.5  # windows start at most this share of a window's long side apart
 
 
 @dataclass
@@ -114,13 +123,28 @@ class PersonSegmenter:
         """``(H, W, 3)`` float RGB in [0, 1] -> ``(H, W)`` uint8 instance mask."""
         labels, probability = self.detect(rgb)
         numbered = renumber(labels, min_share=MIN_PERSON_SHARE)
-        # Outlines on the photo's edges at full size, not the detectors' upsampled staircase.
-        return renumber(refine_instances(rgb, numbered, probability), min_share=MIN_PERSON_SHARE)
+        # Outlines on the photo's edges at full size, not the detectors' upsampled staircase;
+        # a photo searched in windows refined as finely as one window would be.
+        rows, cols = rgb.shape[:2]
+        windows_long = max(1.0, max(rows, cols) / (WINDOW_ASPECT * min(rows, cols))) if len(windows((rows, cols))) > 1 \
+            else 1.0
+        refined = refine_instances(rgb, numbered, probability, side=round(1024 * windows_long),
+                                   radius_share=0.008 / windows_long)
+        return renumber(refined, min_share=MIN_PERSON_SHARE)
 
     def detect(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The detectors' persons on the working copy (long side ``DETECTION_SIDE``): instance
-        ids ``(h, w)`` uint8 (not yet numbered or cleaned of fragments) and the person
+        """The detectors' persons on the working copy (long side ``DETECTION_SIDE``; a long
+        photo's, searched in :func:`windows`, as large as each window's): instance ids
+        ``(h, w)`` uint8 (not yet numbered or cleaned of fragments) and the person
         probability ``(h, w)`` float32 in [0, 1] they rest on."""
+        boxes = windows(rgb.shape[:2])
+        if len(boxes) == 1:
+            return self._detect_in(rgb)
+        return join_windows([self._detect_in(rgb[y0:y1, x0:x1]) for x0, y0, x1, y1 in boxes], boxes,
+                            rgb.shape[:2])
+
+    def _detect_in(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`detect` on one photo or window, searched whole."""
         work, _ = detector_copy(rgb, DETECTION_SIDE)
         persons: list[Person] = []
         bodies = self._detectors.body_boxes(work)
@@ -189,9 +213,16 @@ class PersonSegmenter:
 
     def faces(self, rgb: np.ndarray) -> list[tuple[float, float, float, float]]:
         """The face detector's boxes ``(x0, y0, x1, y1)`` in the photo's pixels
-        (``(H, W, 3)`` float RGB in [0, 1])."""
-        work, factor = detector_copy(rgb, DETECTION_SIDE)
-        return [tuple(v / factor for v in box) for box in self._detectors.faces(work)]
+        (``(H, W, 3)`` float RGB in [0, 1]); a long photo's searched in :func:`windows`, a
+        face found in two of them kept once."""
+        found: list[tuple[float, float, float, float]] = []
+        for x0, y0, x1, y1 in windows(rgb.shape[:2]):
+            work, factor = detector_copy(rgb[y0:y1, x0:x1], DETECTION_SIDE)
+            for box in self._detectors.faces(work):
+                box = (box[0] / factor + x0, box[1] / factor + y0, box[2] / factor + x0, box[3] / factor + y0)
+                if not any(box_iou(box, known) >= 0.5 for known in found):
+                    found.append(box)
+        return found
 
     def segment(self, rgb: np.ndarray) -> tuple[np.ndarray, int]:
         """The binary mask of all persons and their count (for callers that want no ids)."""
@@ -283,6 +314,72 @@ class PersonSegmenter:
                 return
         if len(persons) < MAX_PERSONS:
             persons.append(person)
+
+
+def windows(shape: tuple[int, int]) -> list[tuple[int, int, int, int]]:
+    """Where a photo of ``shape`` (rows, columns) is searched, boxes ``(x0, y0, x1, y1)``:
+    the whole photo, or where its long side is over ``MAX_ASPECT`` short sides, windows
+    ``WINDOW_ASPECT`` short sides long along it, evenly spaced from one end to the other and
+    at most ``WINDOW_STEP`` of a window apart (so a person up to half a window wide is whole
+    in one of them). A window is as long as the longest photo searched whole: a 4:1
+    panorama of four persons searched whole gave two of them, one in 2:1 windows all four
+    (``benchmarks/wide_photos.py``).
+
+    >>> windows((100, 150))
+    [(0, 0, 150, 100)]
+    >>> windows((100, 450))
+    [(0, 0, 200, 100), (83, 0, 283, 100), (167, 0, 367, 100), (250, 0, 450, 100)]
+    """
+    rows, cols = shape
+    short, long = min(rows, cols), max(rows, cols)
+    if long <= MAX_ASPECT * short:
+        return [(0, 0, cols, rows)]
+    length = round(WINDOW_ASPECT * short)
+    count = int(np.ceil((long - length) / (WINDOW_STEP * length))) + 1
+    starts = np.rint(np.linspace(0, long - length, count)).astype(int)
+    if cols >= rows:
+        return [(int(start), 0, int(start) + length, rows) for start in starts]
+    return [(0, int(start), cols, int(start) + length) for start in starts]
+
+
+def join_windows(found: list[tuple[np.ndarray, np.ndarray]], boxes: list[tuple[int, int, int, int]],
+                 shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """The persons of overlapping windows as one photo's: ``found`` holds each window's
+    ids and probability (:meth:`PersonSegmenter.detect` on it, at its working size, the
+    same for every window), ``boxes`` the windows in the photo's pixels, ``shape`` the
+    photo's (rows, columns).
+
+    Each person goes in once: those whole in their window (off its edges inside the photo)
+    first, largest first, then those the window cut; one whose pixels lie mostly (half) on a
+    person already in is that person seen again, and is left out. Returns ids ``(h, w)``
+    uint8 and the probability (the windows' maximum) at the windows' working scale.
+    """
+    rows, cols = shape
+    x0, y0, x1, y1 = boxes[0]
+    factor = found[0][0].shape[1] / (x1 - x0)
+    size = (max(1, round(rows * factor)), max(1, round(cols * factor)))
+    labels = np.zeros(size, np.uint8)
+    probability = np.zeros(size, np.float32)
+    pieces = []
+    for (ids, prob), (x0, y0, x1, y1) in zip(found, boxes):
+        top, left = round(y0 * factor), round(x0 * factor)
+        h, w = min(ids.shape[0], size[0] - top), min(ids.shape[1], size[1] - left)
+        place = np.s_[top:top + h, left:left + w]
+        np.maximum(probability[place], prob[:h, :w], out=probability[place])
+        box = (left, top, left + w, top + h)
+        for k in np.unique(ids[:h, :w])[1:]:
+            piece = ids[:h, :w] == k
+            cut = _reaches_inner_edge(piece, box, size)
+            pieces.append((cut, -int(piece.sum()), place, piece))
+    pieces.sort(key=lambda item: item[:2])
+    next_id = 1
+    for _, _, place, piece in pieces:
+        region = labels[place]
+        if (region[piece] > 0).mean() >= 0.5 or next_id > 255:
+            continue
+        region[piece & (region == 0)] = next_id
+        next_id += 1
+    return labels, probability
 
 
 def _person(pose, probability: np.ndarray, box, shape: tuple[int, int], scaled: tuple[int, int]) -> Person | None:
