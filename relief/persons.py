@@ -71,6 +71,7 @@ ACROSS_TOGETHER = 0.75  # ... and this much on the two, its outline as much thei
 MAX_ASPECT = 2.0  # a photo longer than this many short sides is searched in windows
 WINDOW_ASPECT = 2.0  # each window's long side, in the photo's short sides
 WINDOW_STEP = 0.5  # windows start at most this share of a window's long side apart
+MAX_WINDOWS = 8  # at most this many (longer windows past an 8:1 photo: a 1:1000 strip is not searched 1000 times)
 
 
 @dataclass
@@ -319,8 +320,9 @@ class PersonSegmenter:
 def windows(shape: tuple[int, int]) -> list[tuple[int, int, int, int]]:
     """Where a photo of ``shape`` (rows, columns) is searched, boxes ``(x0, y0, x1, y1)``:
     the whole photo, or where its long side is over ``MAX_ASPECT`` short sides, windows
-    ``WINDOW_ASPECT`` short sides long along it, evenly spaced from one end to the other and
-    at most ``WINDOW_STEP`` of a window apart (so a person up to half a window wide is whole
+    ``WINDOW_ASPECT`` short sides long along it (longer where more than ``MAX_WINDOWS``
+    would be needed), evenly spaced from one end to the other and at most ``WINDOW_STEP``
+    of a window apart (so a person up to half a window wide is whole
     in one of them). A window is as long as the longest photo searched whole: a 4:1
     panorama of four persons searched whole gave two of them, one in 2:1 windows all four
     (``benchmarks/wide_photos.py``).
@@ -334,7 +336,7 @@ def windows(shape: tuple[int, int]) -> list[tuple[int, int, int, int]]:
     short, long = min(rows, cols), max(rows, cols)
     if long <= MAX_ASPECT * short:
         return [(0, 0, cols, rows)]
-    length = round(WINDOW_ASPECT * short)
+    length = max(round(WINDOW_ASPECT * short), int(np.ceil(long / (1 + (MAX_WINDOWS - 1) * WINDOW_STEP))))
     count = int(np.ceil((long - length) / (WINDOW_STEP * length))) + 1
     starts = np.rint(np.linspace(0, long - length, count)).astype(int)
     if cols >= rows:

@@ -1,4 +1,4 @@
-"""Reading photographs: JPEG, PNG, TIFF, WebP; 8/16 bit; grey, RGB, RGBA, CMYK; EXIF orientation.
+"""Reading photographs: JPEG, PNG, TIFF, WebP, BMP; 8/16 bit; grey, RGB, RGBA, CMYK; EXIF orientation.
 
 Every failure is an :class:`relief.io.InputError` with one line naming the file and the fix.
 """
@@ -14,7 +14,15 @@ from PIL import Image, ImageOps
 
 from relief.io import InputError
 
-PHOTO_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".webp")
+PHOTO_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".webp", ".bmp")
+# Image files a user may have beside their photos that are not read, and what to do instead:
+# named in one line each rather than passed over in silence (an iPhone's photos are HEIC).
+NOT_READ = {
+    **dict.fromkeys((".heic", ".heif", ".avif"), "save it as JPEG (most photo apps export it) and run again"),
+    ".gif": "save it as PNG and run again (a GIF holds 256 colours, too few for a relief)",
+    **dict.fromkeys((".dng", ".cr2", ".cr3", ".nef", ".arw", ".raf", ".orf", ".rw2"),
+                    "develop the camera raw file to JPEG or TIFF and run again"),
+}
 MIN_SIDE = 32
 # Decompression-bomb guard: larger photos are refused before they are decoded.
 MAX_PIXELS = 80_000_000
@@ -33,11 +41,19 @@ class Photo:
     alpha: np.ndarray | None
 
 
+def not_read_message(path: Path) -> str:
+    """The one line for an image file of a type in :data:`NOT_READ`."""
+    kind = path.suffix.lower().lstrip(".").upper()
+    return f"{path}: {kind} files are not read; {NOT_READ[path.suffix.lower()]}"
+
+
 def read_photo(path: str | Path) -> Photo:
     """Decode a photograph; :class:`InputError` for anything that is not a usable photo."""
     path = Path(path)
+    if path.suffix.lower() in NOT_READ:
+        raise InputError(not_read_message(path))
     if path.suffix.lower() not in PHOTO_SUFFIXES:
-        raise InputError(f"{path}: not a photo type ({path.suffix or 'no suffix'}); use JPEG, PNG, TIFF or WebP")
+        raise InputError(f"{path}: not a photo type ({path.suffix or 'no suffix'}); use JPEG, PNG, TIFF, WebP or BMP")
     # A pipe or a device named like a photo would block the read forever.
     if path.exists() and not path.is_file() and not path.is_dir():
         raise InputError(f"{path}: is not a regular file (a pipe, socket or device); give a photo file")

@@ -37,7 +37,7 @@ from relief.masks import (
 from relief.networks import needs_canvas
 from relief.outputs import OUTPUT_ENDINGS, SHEET_NAME, export_files  # noqa: F401 - the faces' names for them
 from relief.persons import PersonSegmenter
-from relief.photos import PHOTO_SUFFIXES, read_photo
+from relief.photos import NOT_READ, PHOTO_SUFFIXES, not_read_message, read_photo
 from relief.predict import MAX_STRUCTURE_SIDE, PredictConfig, load_networks, predict_relief
 
 
@@ -52,6 +52,10 @@ def collect_photos(inputs: list[Path]) -> tuple[list[Path], list[str]]:
         if item.is_dir():
             found = sorted(p for p in item.iterdir() if p.suffix.lower() in PHOTO_SUFFIXES and p.is_file()
                            and not p.name.endswith(OUTPUT_ENDINGS) and not p.name.startswith("."))
+            unread = sorted(p for p in item.iterdir() if p.suffix.lower() in NOT_READ and not p.name.startswith("."))
+            problems += [not_read_message(p) for p in unread]
+            if not found and unread:
+                continue
             if not found:
                 problems.append(f"{item}: is a folder without photos ({', '.join(PHOTO_SUFFIXES)}); check the path")
                 continue

@@ -103,6 +103,30 @@ def test_same_stems_missing_paths_and_good_photos_in_one_batch(tmp_path):
     assert '"failed"' in report and '"done"' in report
 
 
+def test_image_files_that_are_not_read_are_named_not_passed_over(tmp_path):
+    """An iPhone's HEIC, a GIF and a camera raw file beside the photos each get one line with
+    the fix; a BMP is read like the others."""
+    photos = tmp_path / "photos"
+    _photo(photos, "good.jpg")
+    _photo(photos, "scan.bmp")
+    (photos / "IMG_0042.HEIC").write_bytes(b"\x00\x00\x00\x18ftypheic")
+    Image.new("RGB", (64, 64)).save(photos / "wave.gif")
+    (photos / "DSC_0001.NEF").write_bytes(b"II*\x00")
+    out = tmp_path / "out"
+    result = _run("relief-predict", photos, "--out", out, "--formats", "exr")
+    _no_traceback(result)
+    assert result.returncode == 1
+    errors = [line for line in result.stderr.splitlines() if line.startswith("error:")]
+    assert any("IMG_0042.HEIC: HEIC files are not read; save it as JPEG" in e for e in errors), errors
+    assert any("wave.gif: GIF files are not read; save it as PNG" in e for e in errors), errors
+    assert any("DSC_0001.NEF: NEF files are not read; develop the camera raw file" in e for e in errors), errors
+    assert "2 of 5 photo(s) done, 3 failed" in result.stderr
+    assert (out / "good.relief.exr").exists() and (out / "scan.relief.exr").exists()
+    # Named on its own, a HEIC gets the same line.
+    alone = _run("relief-predict", photos / "IMG_0042.HEIC", "--out", tmp_path / "out2")
+    assert alone.returncode == 1 and "HEIC files are not read" in alone.stderr
+
+
 def test_output_folder_inside_the_input_is_not_read_back(tmp_path):
     photos = tmp_path / "photos"
     _photo(photos, "a.png")

@@ -164,7 +164,8 @@ def test_uploads_are_checked_before_they_are_kept(server):
                                      headers={"Content-Type": f"multipart/form-data; boundary={boundary}"})
     with pytest.raises(urllib.error.HTTPError) as refused:
         urllib.request.urlopen(request)
-    assert refused.value.code == 400 and "not a photo type" in json.loads(refused.value.read())["error"]
+    error = json.loads(refused.value.read())["error"]
+    assert refused.value.code == 400 and error.startswith("x.gif: GIF files are not read"), error
     # A mask that is not a PNG is refused before the photo is kept.
     folders = list(Path(tempfile.gettempdir()).glob(f"relief-serve-{process.pid}-*"))
     before = set(folders[0].iterdir())

@@ -4,23 +4,25 @@ windows, the joining of their persons, and a real six-person panorama found whol
 import numpy as np
 import pytest
 
-from relief.persons import MAX_ASPECT, WINDOW_ASPECT, WINDOW_STEP, join_windows, windows
+from relief.persons import MAX_ASPECT, MAX_WINDOWS, WINDOW_ASPECT, WINDOW_STEP, join_windows, windows
 
 
-@pytest.mark.parametrize("shape", [(100, 201), (100, 450), (512, 4096), (3000, 700), (37, 1000)])
+@pytest.mark.parametrize("shape", [(100, 201), (100, 450), (512, 4096), (3000, 700), (37, 1000), (40000, 32)])
 def test_windows_cover_a_long_photo_in_overlapping_steps(shape):
     rows, cols = shape
     boxes = windows(shape)
     along = 0 if cols >= rows else 1  # x or y of the boxes
     short, long = min(shape), max(shape)
-    assert len(boxes) >= 2
+    assert 2 <= len(boxes) <= MAX_WINDOWS
     starts = [box[along] for box in boxes]
     ends = [box[along + 2] for box in boxes]
     assert starts[0] == 0 and ends[-1] == long
+    # Two short sides long, or longer where that many windows would be too many (a strip).
+    length = boxes[0][along + 2] - boxes[0][along]
+    assert length == round(WINDOW_ASPECT * short) or (length > WINDOW_ASPECT * short and len(boxes) == MAX_WINDOWS)
     for x0, y0, x1, y1 in boxes:
-        assert (x1 - x0, y1 - y0)[along] == round(WINDOW_ASPECT * short)
-        assert (x1 - x0, y1 - y0)[1 - along] == short
-    assert max(np.diff(starts)) <= WINDOW_STEP * round(WINDOW_ASPECT * short)
+        assert (x1 - x0, y1 - y0) == ((length, short) if along == 0 else (short, length))
+    assert max(np.diff(starts)) <= WINDOW_STEP * length + 1  # starts rounded to whole pixels
 
 
 def test_a_photo_no_longer_than_two_short_sides_is_one_window():

@@ -36,7 +36,7 @@ import click
 from relief.export import ExportOptions
 from relief.logs import quiet_process
 from relief.masks import MASK_SUFFIX
-from relief.photos import PHOTO_SUFFIXES
+from relief.photos import NOT_READ, PHOTO_SUFFIXES, not_read_message
 from relief.predict import COMPOSITION_SETTINGS, PredictConfig
 from relief.serve.guard import Guard
 from relief.serve.worker import SERVED_FORMATS, Job, Worker
@@ -74,6 +74,8 @@ def safe_name(filename: str) -> str:
     """An upload's file name reduced to ``[A-Za-z0-9_-]`` and a photo suffix (no paths)."""
     name = Path(filename or "photo").name
     suffix = Path(name).suffix.lower()
+    if suffix in NOT_READ:
+        raise ValueError(not_read_message(Path(name)))
     if suffix not in PHOTO_SUFFIXES:
         raise ValueError(f"{name}: not a photo type ({suffix or 'no suffix'}); use one of {', '.join(PHOTO_SUFFIXES)}")
     stem = re.sub(r"[^A-Za-z0-9_-]", "_", Path(name).stem)[:60] or "photo"
