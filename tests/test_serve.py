@@ -402,3 +402,13 @@ def test_the_composition_settings_reach_the_relief_and_a_change_predicts_again(s
     with pytest.raises(urllib.error.HTTPError) as refused:
         urllib.request.urlopen(bad)
     assert refused.value.code == 400
+
+
+def test_the_file_chooser_offers_the_photo_types_the_reader_reads():
+    import re
+
+    from relief.photos import PHOTO_SUFFIXES
+
+    page = (ROOT / "relief" / "serve" / "static" / "index.html").read_text()
+    offered = re.search(r'id="file" type="file" accept="([^"]+)"', page).group(1).split(",")
+    assert sorted(offered) == sorted(PHOTO_SUFFIXES)
