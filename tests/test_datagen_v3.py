@@ -289,7 +289,8 @@ def test_hair_depth_is_one_region_without_steps(bodies, lights, tmp_path):
         # Pairs of 4-neighbours on the hair: no step (a card's edge over what is behind it).
         for a, b in ((np.s_[:-1], np.s_[1:]), (np.s_[:, :-1], np.s_[:, 1:])):
             both = on_hair[a] & on_hair[b]
-            jumps.append(np.abs(depth["hair"][a] - depth["hair"][b])[both])
+            # (Taken on the hair before subtracting: the background's depth is infinite.)
+            jumps.append(np.abs(depth["hair"][a][both] - depth["hair"][b][both]))
     jumps = np.concatenate(jumps)
     assert len(jumps) > 300
     # At 128 px a pixel spans about 6 mm, so a slope across the head's side steps a centimetre or two.
