@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from relief.core.outline import refine_instances
+from relief.core.outline import REFINE_RADIUS_SHARE, REFINE_SIDE, refine_instances
 from relief.core.resample import detector_copy, detector_map
 from relief.detectors import Detectors, body_box, clip_box
 from relief.labels import renumber
@@ -126,11 +126,10 @@ class PersonSegmenter:
         numbered = renumber(labels, min_share=MIN_PERSON_SHARE)
         # Outlines on the photo's edges at full size, not the detectors' upsampled staircase;
         # a photo searched in windows refined as finely as one window would be.
-        rows, cols = rgb.shape[:2]
-        windows_long = max(1.0, max(rows, cols) / (WINDOW_ASPECT * min(rows, cols))) if len(windows((rows, cols))) > 1 \
-            else 1.0
-        refined = refine_instances(rgb, numbered, probability, side=round(1024 * windows_long),
-                                   radius_share=0.008 / windows_long)
+        x0, y0, x1, y1 = windows(rgb.shape[:2])[0]
+        per_window = max(rgb.shape[:2]) / max(x1 - x0, y1 - y0)  # 1 for a photo searched whole
+        refined = refine_instances(rgb, numbered, probability, side=round(REFINE_SIDE * per_window),
+                                   radius_share=REFINE_RADIUS_SHARE / per_window)
         return renumber(refined, min_share=MIN_PERSON_SHARE)
 
     def detect(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -322,10 +321,9 @@ def windows(shape: tuple[int, int]) -> list[tuple[int, int, int, int]]:
     the whole photo, or where its long side is over ``MAX_ASPECT`` short sides, windows
     ``WINDOW_ASPECT`` short sides long along it (longer where more than ``MAX_WINDOWS``
     would be needed), evenly spaced from one end to the other and at most ``WINDOW_STEP``
-    of a window apart (so a person up to half a window wide is whole
-    in one of them). A window is as long as the longest photo searched whole: a 4:1
-    panorama of four persons searched whole gave two of them, one in 2:1 windows all four
-    (``benchmarks/wide_photos.py``).
+    of a window apart (so a person up to half a window wide is whole in one of them). A
+    window is as long as the longest photo searched whole: a 4:1 panorama of four persons
+    searched whole gave two of them, in 2:1 windows all four (``benchmarks/wide_photos.py``).
 
     >>> windows((100, 150))
     [(0, 0, 150, 100)]

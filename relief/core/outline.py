@@ -110,8 +110,13 @@ def snap_mask(guide: np.ndarray, soft: np.ndarray, radius: int, eps: float = 1e-
     return np.clip(guided_filter(guide, soft, radius, eps, subsample=subsample), 0.0, 1.0)
 
 
-def refine_instances(photo: np.ndarray, labels: np.ndarray, probability: np.ndarray, *, side: int = 1024,
-                     radius_share: float = 0.008, eps: float = 1e-3) -> np.ndarray:
+# The outline refinement's working long side (pixels) and window (a share of that side).
+REFINE_SIDE = 1024
+REFINE_RADIUS_SHARE = 0.008
+
+
+def refine_instances(photo: np.ndarray, labels: np.ndarray, probability: np.ndarray, *, side: int = REFINE_SIDE,
+                     radius_share: float = REFINE_RADIUS_SHARE, eps: float = 1e-3) -> np.ndarray:
     """Instance ids whose outlines follow the photo's edges, at the photo's full size.
 
     The persons' soft mask is refined by :func:`snap_mask` at ``side`` pixels on the long
