@@ -54,10 +54,9 @@ def collect_photos(inputs: list[Path]) -> tuple[list[Path], list[str]]:
                            and not p.name.endswith(OUTPUT_ENDINGS) and not p.name.startswith("."))
             unread = sorted(p for p in item.iterdir() if p.suffix.lower() in NOT_READ and not p.name.startswith("."))
             problems += [not_read_message(p) for p in unread]
-            if not found and unread:
-                continue
             if not found:
-                problems.append(f"{item}: is a folder without photos ({', '.join(PHOTO_SUFFIXES)}); check the path")
+                if not unread:
+                    problems.append(f"{item}: is a folder without photos ({', '.join(PHOTO_SUFFIXES)}); check the path")
                 continue
         elif item.is_symlink() and not item.exists():
             problems.append(f"{item}: is a broken link (its target is missing); fix or remove the link")
