@@ -173,3 +173,33 @@ def test_a_real_bust_cut_by_the_frame_sinks_into_the_base(tmp_path):
         report = json.loads((out / "grace_hopper.json").read_text())
         assert report["composition"]["frame_edges"] == mode and report["composition"]["cut_by_frame"]
     assert shares["keep"] > 0.1 and shares["sink"] < 0.05, shares
+
+
+def test_a_narrow_high_head_on_a_wide_body_lowers_the_figure_not_cuts_the_face(monkeypatch):
+    import relief.core.compose as compose
+
+    # 0.25 mm a pixel: a body 30 x 22 mm rising to 2 mm, a head 10 mm across on its top edge
+    # rising to 5 mm, the relief's highest tenth on it.
+    y, x = np.mgrid[:200, :200].astype(float)
+    body = np.clip(1 - ((x - 100) / 60) ** 2 - ((y - 120) / 45) ** 2, 0, None)
+    head = np.clip(1 - ((x - 100) / 20) ** 2 - ((y - 75) / 20) ** 2, 0, None)
+    height = np.maximum(2.0 * np.sqrt(body), 5.0 * np.sqrt(head))
+    mask = height > 0
+    top = height >= np.percentile(height[mask], 90)
+    assert (top & (head > 0)).sum() == top.sum()
+
+    def face_kept(edged):
+        ratio = edged[top] / height[top]
+        return np.mean(np.abs(ratio - ratio.max()) < 1e-3)
+
+    edged = draft_edges(height, mask, pixel_mm=0.25, angle_deg=60.0, round_mm=0.01)
+    monkeypatch.setattr(compose, "DRAFT_TOP_UNDER_CONE", 0.0)  # the face rule off
+    cut = draft_edges(height, mask, pixel_mm=0.25, angle_deg=60.0, round_mm=0.01)
+    # Cut alone, almost half of the face is the cone's planes (the body below it untouched:
+    # the figure is not lowered); lowered first, nearly all of the face keeps its shape.
+    assert face_kept(cut) < 0.7 and cut.max() > 4.9
+    assert face_kept(edged) >= 0.93 and edged.max() < 0.9 * height.max()
+    # The body goes down with it, by the same factor.
+    inner = (body > 0.6) & (y > 120)
+    ratio = edged[inner] / height[inner]
+    assert np.ptp(ratio) < 1e-6 and ratio[0] < 0.9

@@ -29,6 +29,10 @@ from relief.core.gradients import sigmoid_variant
 # the figure: with the rest cut, a rim of about a quarter of a small figure's width, its top
 # keeps the network's shape (looked at on OpenCV's pedestrian video, 6-12 mm figures).
 DRAFT_UNDER_CONE = 0.75
+# ... and of its part of the relief's highest tenth (its face) when the cone cuts that part
+# more than the figure: a head a few millimetres wide on a wide body (the astronaut on a
+# 37.5 mm plaque: 14% of the top cut against 2% of the figure) had its face cut to planes.
+DRAFT_TOP_UNDER_CONE = 0.95
 
 
 def frame_cut(mask: np.ndarray, inside: np.ndarray | None = None) -> np.ndarray:
@@ -353,23 +357,38 @@ def _lowered_under(height_mm: np.ndarray, mask: np.ndarray, cone: np.ndarray, sh
     """``height_mm`` with each connected figure of ``mask`` (8-connected, where the height
     is above 0) scaled by ``min(1, q)``, ``q`` the ``1 - share`` quantile of
     ``cone / height`` over its pixels: afterwards ``share`` of them stand below the cone.
-    ``(H, W)`` float64, a copy."""
+    Where the cone would cut the figure's part of the relief's highest tenth (its face, the
+    top of a head) more than ``1 - DRAFT_TOP_UNDER_CONE`` of it and twice as much as the
+    figure as a whole, ``q`` is also at most the quantile that leaves that share of it
+    below. ``(H, W)`` float64, a copy."""
     import cv2
 
     if not 0 <= share < 1:
         raise ValueError(f"the share under the cone must be in [0, 1), got {share}")
     out = np.array(height_mm, np.float64)
     standing = np.asarray(mask, bool) & (out > 0)
+    if not standing.any():
+        return out
     count, labels, stats, _ = cv2.connectedComponentsWithStats(standing.astype(np.uint8), connectivity=8)
-    # Only a figure the cone cuts over more than 1 - share of its pixels has a quantile
-    # below 1: counting the cut pixels (a rim on a portrait) spares the others the division
-    # and the quantile (OpenCV's labelling and this count: 0.06 s at 12 MP).
-    cut = np.bincount(labels[standing & (cone < out)], minlength=count)
-    for index in np.flatnonzero(cut[1:] > (1.0 - share) * stats[1:, cv2.CC_STAT_AREA]) + 1:
+    # Only a figure the cone cuts over more than 1 - share of its pixels, or its top more
+    # than the rest, has a quantile below 1: counting the cut pixels (a rim on a portrait)
+    # spares the others the division and the quantiles (OpenCV's labelling and these
+    # counts: under 0.1 s at 12 MP).
+    under = cone < out
+    top = standing & (out >= np.percentile(out[standing], 90))
+    area = np.maximum(stats[:, cv2.CC_STAT_AREA], 1)
+    cut = np.bincount(labels[standing & under], minlength=count) / area
+    tops = np.bincount(labels[top], minlength=count)
+    top_cut = np.bincount(labels[top & under], minlength=count) / np.maximum(tops, 1)
+    head_cut = (top_cut > 1.0 - DRAFT_TOP_UNDER_CONE) & (top_cut > 2.0 * cut)
+    for index in np.flatnonzero((cut[1:] > 1.0 - share) | head_cut[1:]) + 1:
         x, y, w, h = stats[index, :4]
         box = np.s_[y:y + h, x:x + w]
         inside = labels[box] == index
-        factor = float(np.quantile(cone[box][inside] / out[box][inside], 1.0 - share))
+        ratio = cone[box][inside] / out[box][inside]
+        factor = float(np.quantile(ratio, 1.0 - share))
+        if head_cut[index]:
+            factor = min(factor, float(np.quantile(ratio[top[box][inside]], 1.0 - DRAFT_TOP_UNDER_CONE)))
         if factor < 1.0:
             out[box][inside] *= factor
     return out
