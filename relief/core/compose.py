@@ -372,8 +372,8 @@ def _lowered_under(height_mm: np.ndarray, mask: np.ndarray, cone: np.ndarray, sh
     count, labels, stats, _ = cv2.connectedComponentsWithStats(standing.astype(np.uint8), connectivity=8)
     # Only a figure the cone cuts over more than 1 - share of its pixels, or its top more
     # than the rest, has a quantile below 1: counting the cut pixels (a rim on a portrait)
-    # spares the others the division and the quantiles (OpenCV's labelling and these
-    # counts: under 0.1 s at 12 MP).
+    # spares the others the division and the quantiles (the labelling, the top's percentile
+    # and these counts: 0.3-0.7 s on a 12 MP portrait, beside a build and a training).
     under = cone < out
     top = standing & (out >= np.percentile(out[standing], 90))
     area = np.maximum(stats[:, cv2.CC_STAT_AREA], 1)
