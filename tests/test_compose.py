@@ -129,6 +129,28 @@ def test_a_figure_too_narrow_for_its_height_is_lowered_not_cut_to_a_tent():
             assert np.mean(ratio > 1 - 1e-6) < 0.15
 
 
+def test_a_picture_the_draft_lowered_is_reported_with_the_fix(tmp_path):
+    from relief.export import ExportOptions, export_relief
+    from relief.pipeline import draft_warnings
+
+    rows, cols = 300, 400
+    y, x = np.mgrid[:rows, :cols].astype(float)
+    # Three pedestrians 6 x 22 mm on a 150 mm plaque (0.375 mm a pixel), 5 mm asked.
+    small = np.zeros((rows, cols))
+    for centre in (100, 200, 300):
+        small = np.maximum(small, 1 - ((x - centre) / 8) ** 2 - ((y - 150) / 30) ** 2)
+    options = ExportOptions(formats=("exr",))
+    report = export_relief(np.clip(small, 0, None), tmp_path, "small", options)
+    (warning,) = draft_warnings(report, options)
+    assert report.relief_top_mm < 0.9 * report.relief_depth_mm
+    assert f"{report.relief_top_mm:.2f} mm" in warning and "--size-mm" in warning and "--edge-angle" in warning
+    # Upright edges keep the depth asked; so does a figure large for its height.
+    upright = ExportOptions(formats=("exr",), edge_angle_deg=0.0)
+    assert draft_warnings(export_relief(np.clip(small, 0, None), tmp_path, "upright", upright), upright) == []
+    large = np.clip(1 - ((x - 200) / 150) ** 2 - ((y - 150) / 120) ** 2, 0, None)
+    assert draft_warnings(export_relief(large, tmp_path, "large", options), options) == []
+
+
 def test_faces_get_a_larger_share_of_the_depth():
     height, mask = _bust()
     face = (38.0, 20.0, 62.0, 50.0)  # the head's face box

@@ -138,6 +138,30 @@ def test_style_and_settings_change_on_the_shown_photo_without_a_new_upload(serve
             PHOTO.name} <= names
 
 
+def test_a_relief_lower_than_asked_is_said_on_the_page(server, browser):
+    from selenium.webdriver.common.by import By
+
+    from browser import open_page, upload_and_wait
+
+    url, _ = server
+    open_page(browser, url)
+    assert upload_and_wait(browser, PHOTO) == "done"
+    assert browser.execute_script("return document.getElementById('message').textContent") == ""
+    job_id = browser.execute_script("return document.body.dataset.shown")
+    # A 20 mm plaque 5 mm deep: the figure is too narrow for that depth at the edge angle.
+    browser.execute_script("""
+        const control = document.getElementById("long_side_mm");
+        control.value = "20";
+        control.dispatchEvent(new Event("change", {bubbles: true}));
+        delete document.body.dataset.shown;""")
+    browser.find_element(By.ID, "reexport").click()
+    _wait(browser, lambda d: d.execute_script("return document.body.dataset.shown") == job_id)
+    report = json.loads(urllib.request.urlopen(f"{url}/api/jobs/{job_id}").read())["report"]
+    message = browser.execute_script("return document.getElementById('message').textContent")
+    assert report["export"]["relief_top_mm"] < 4.5
+    assert message.startswith("warning: the relief stands") and "--size-mm" in message, message
+
+
 def test_a_corrupt_upload_shows_its_message_and_the_server_goes_on(server, browser, tmp_path):
     url, process = server
     broken = tmp_path / "broken.jpg"

@@ -204,6 +204,8 @@ async function poll(id) {
   $("message").textContent = job.status === "failed" ? job.message : "";
   if (job.status === "queued" || job.status === "running") { setTimeout(() => poll(id), 50); return; }
   if (job.status !== "done") return;
+  // What the photo job warned of (a mask that looks inverted, a relief lower than asked).
+  $("message").textContent = (job.report.warnings ?? []).map((w) => `warning: ${w}`).join("\n");
   const version = JSON.stringify(job.report.export);
   if (version === shownVersion) return;
   shownVersion = version;
