@@ -333,6 +333,14 @@ class TwoBodyPoseSegmenter(PersonSegmenter):
             persons._across_two, persons._same_body_twice = rules
 
 
+class BoxOnlyPoseSegmenter(PersonSegmenter):
+    """The detection-first persons before a sure body box the pose model cannot explain was
+    segmented on its own (``PersonSegmenter._segmented_bodies``, 2026-12-21)."""
+
+    def _segmented_bodies(self, work, bodies, labels):
+        return np.zeros(labels.shape, np.float32)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=ROOT / "data" / "v3-256")
@@ -385,6 +393,7 @@ def main() -> None:
              "no-grid": ("new without the window and tile candidates",
                          lambda: PersonSegmenter(detectors=GridlessDetectors())),
              "two-body": ("new before the across-two and same-body-twice rules", TwoBodyPoseSegmenter),
+             "no-segmented-bodies": ("new before sure bodies were segmented on their own", BoxOnlyPoseSegmenter),
              "old": ("first (iterative pose)", IterativePoseSegmenter)}
     methods = [known[key] for key in args.methods.split(",")]
     for name, make in methods:

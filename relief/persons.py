@@ -17,7 +17,9 @@ chance: regions of mediapipe's selfie segmentation that no found person covers a
 searched again by the pose model with the found persons painted out (a smaller pose found
 there within a found person's reach is that person's missed part), and what it still
 cannot place, if large and sure (a close-up seen from the side or the back, a body cut by
-the frame), becomes a person of its own.
+the frame), becomes a person of its own. So does a body NanoDet is sure of that no pose
+explains (a person behind a railing, whom the pose model fits as a small whole body to the
+part above it), segmented by the selfie segmentation on its own crop.
 
 Measured in ``benchmarks/masks.py`` against the first method (now
 ``benchmarks/old_masks.py``), mediapipe's multi-person pose landmarker in place of the
@@ -57,6 +59,9 @@ CLOSE_UP_CONFIDENCE = 0.8
 SEARCH_REGIONS = 4  # unexplained segmentation regions searched again, largest first
 SEARCH_BODIES = 6  # NanoDet boxes no found person fills, searched again, surest first
 SEARCH_MIN_SHARE = 0.002
+SEGMENTED_BODY_SCORE = 0.4  # a NanoDet person this sure that no pose explains is segmented on its own
+SEGMENTED_BODY_IOU = 0.4  # ... and kept if its segmentation's box matches the detector's this much
+SEGMENTED_BODY_HEIGHT = 0.1  # ... and is this share of the photo's long side tall (a sign on a post is not)
 NEAR_SHARE = 0.02  # a region this share of the photo's long side from a found person is beside them
 PART_SCALE = 3.0  # a person this many times smaller than one whose outline holds its landmarks is a part of it
 PART_REACH_SCALE = 1.5  # a searched pose this much smaller than a found person, within its reach, is a part of it
@@ -178,10 +183,56 @@ class PersonSegmenter:
                 labels = self._search(work, box, persons, labels, bones)
         probability = np.max([person.probability for person in persons], axis=0) if persons \
             else np.zeros((rows, cols), np.float32)
+        segmented = self._segmented_bodies(work, bodies.get("nanodet", []), labels)
+        probability = np.where(segmented > 0, segmented, probability)
         if selfie is not None:
             close_up = self._add_close_ups(selfie, labels, faces)
             probability = np.where(close_up, selfie, probability)
         return labels, probability.astype(np.float32)
+
+    def _segmented_bodies(self, work: np.ndarray, bodies: list, labels: np.ndarray) -> np.ndarray:
+        """Persons the pose model cannot place though a body detector is sure of them (a
+        person behind a railing or a table, whose occluder leads the pose model to fit a
+        small whole body to the part above it, or nothing): each NanoDet box over
+        ``SEGMENTED_BODY_SCORE`` that no found person's outline matches (IoU
+        ``EXPLAINING_BOX_IOU``) is segmented by the selfie segmentation on its crop (which
+        follows a body through an occluder where the pose model gives up), and its largest
+        sure region that no found person holds becomes a person of its own, in ``labels``,
+        if it fills the box (its own box matches it by ``SEGMENTED_BODY_IOU``) and is not
+        small (``SEGMENTED_BODY_HEIGHT``: the selfie segmentation, made for close-ups, takes a
+        road sign on its post for a head on a body where NanoDet does). Returns the
+        selfie probability ``(h, w)`` float32 where persons were added, 0 elsewhere."""
+        import cv2
+        from scipy.ndimage import find_objects
+
+        rows, cols = labels.shape
+        added = np.zeros(labels.shape, np.float32)
+        for box, score in bodies:
+            if score < SEGMENTED_BODY_SCORE or labels.max() >= 255:
+                continue
+            outlines = [(x.start, y.start, x.stop, y.stop) for y, x in filter(None, find_objects(labels))]
+            if any(box_iou(box, outline) >= EXPLAINING_BOX_IOU for outline in outlines):
+                continue
+            x0, y0, x1, y1 = body_box(box, cols, rows)
+            if min(x1 - x0, y1 - y0) < 16:
+                continue
+            probability = self._detectors.selfie(np.ascontiguousarray(work[y0:y1, x0:x1]))
+            if probability is None:
+                continue
+            sure = ((probability > 0.5) & (labels[y0:y1, x0:x1] == 0)).astype(np.uint8)
+            count, regions, stats, _ = cv2.connectedComponentsWithStats(sure, connectivity=8)
+            if count < 2:
+                continue
+            largest = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+            left, top, width, height = stats[largest, :4]
+            own = (x0 + left, y0 + top, x0 + left + width, y0 + top + height)
+            region = regions == largest
+            if box_iou(box, own) < SEGMENTED_BODY_IOU or height < SEGMENTED_BODY_HEIGHT * max(rows, cols) \
+                    or probability[region].mean() < CLOSE_UP_CONFIDENCE:
+                continue
+            labels[y0:y1, x0:x1][region] = labels.max() + 1
+            added[y0:y1, x0:x1][region] = probability[region]
+        return added
 
     @staticmethod
     def _add_close_ups(probability: np.ndarray, labels: np.ndarray, faces: list) -> np.ndarray:

@@ -105,6 +105,34 @@ def test_a_table_in_front_of_a_pasted_person_is_kept_out(segmenter):
     assert (found & above).sum() / (found | above).sum() > 0.8
 
 
+def test_a_sure_body_the_pose_model_cannot_place_is_segmented_on_its_own(segmenter):
+    from relief.core.resample import detector_copy, detector_map
+    from relief.persons import DETECTION_SIDE
+
+    # The example portrait as the pose model sees it behind a railing: it places nobody.
+    rgb = _photo("grace_hopper.jpg")
+    work, _ = detector_copy(rgb, DETECTION_SIDE)
+    truth = detector_map((segmenter.instances(rgb) > 0).astype(np.float32), work.shape[1::-1]) > 0.5
+    bodies = segmenter._detectors.body_boxes(work)["nanodet"]
+    nobody = np.zeros(work.shape[:2], np.uint8)
+    labels = nobody.copy()
+    probability = segmenter._segmented_bodies(work, bodies, labels)
+    # NanoDet's sure box is segmented on its crop: she is a person, on her own outline.
+    assert labels.max() == 1 and (probability[labels == 1] > 0.5).all() and not probability[labels == 0].any()
+    found = labels == 1
+    assert (found & truth).sum() / (found | truth).sum() > 0.8
+    # A box a found person already fills is not segmented again.
+    taken = truth.astype(np.uint8)
+    assert not segmenter._segmented_bodies(work, bodies, taken).any() and taken.max() == 1
+    # The same body a twentieth of the photo tall (a sign on a post, to the selfie model) is not a person.
+    small = np.zeros_like(work)
+    h, w = work.shape[0] // 20, work.shape[1] // 20
+    small[:h, :w] = np.asarray(Image.fromarray(work).resize((w, h)))
+    labels = nobody.copy()
+    tiny = [((x0 / 20, y0 / 20, x1 / 20, y1 / 20), score) for (x0, y0, x1, y1), score in bodies]
+    assert not segmenter._segmented_bodies(small, tiny, labels).any() and labels.max() == 0
+
+
 def test_pose_calls_on_threads_give_the_masks_of_one_thread(monkeypatch):
     import relief.detectors
     from relief.persons import PersonSegmenter
