@@ -272,3 +272,21 @@ def _micron(value: float) -> float:
 def _put(path: Path, writer) -> str:
     writer(path)
     return str(path)
+
+
+# The drafted edges may lower a picture of small figures (relief_top_mm); past this share of
+# the depth asked, the photo's report and the command line say so.
+DRAFT_WARNING_SHARE = 0.9
+
+
+def draft_warnings(report: ExportReport, options: ExportOptions) -> list[str]:
+    """A warning when the drafted edges lowered the whole picture (every figure too narrow
+    for the depth asked at the edge angle, :func:`relief.core.compose.draft_edges`): the
+    user asked for ``--depth-mm`` and the file stands lower, which they should hear of
+    before they print it rather than after."""
+    asked, top = report.relief_depth_mm, report.relief_top_mm
+    if options.edge_angle_deg <= 0 or asked <= 0 or top >= DRAFT_WARNING_SHARE * asked:
+        return []
+    return [f"the relief stands {top:.2f} mm high, not the {asked:g} mm asked: its figures are too narrow for "
+            f"that depth with edges drafted at {options.edge_angle_deg:g} degrees; make the plaque larger "
+            f"(--size-mm) or the edges steeper (--edge-angle)"]

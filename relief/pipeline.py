@@ -23,7 +23,7 @@ from relief import __version__
 from relief.atomic import sha256_of, write_bytes_atomic
 from relief.core import shrink_area
 from relief.core.compose import add_face_depth, emphasise_faces, frame_cut, robust_level, sink_frame_edges
-from relief.export import ExportOptions, ExportReport, export_relief
+from relief.export import ExportOptions, ExportReport, draft_warnings, export_relief
 from relief.io import InputError, write_grey_png
 from relief.logs import third_party_quiet
 from relief.masks import (
@@ -39,10 +39,6 @@ from relief.outputs import OUTPUT_ENDINGS, SHEET_NAME, export_files  # noqa: F40
 from relief.persons import PersonSegmenter
 from relief.photos import NOT_READ, PHOTO_SUFFIXES, not_read_message, read_photo
 from relief.predict import MAX_STRUCTURE_SIDE, PredictConfig, load_networks, predict_relief
-
-# The drafted edges may lower a picture of small figures (relief_top_mm); past this share of
-# the depth asked the photo's report and the command line say so.
-DRAFT_WARNING_SHARE = 0.9
 
 
 def collect_photos(inputs: list[Path]) -> tuple[list[Path], list[str]]:
@@ -369,17 +365,4 @@ class PhotoRunner:
         path = out_dir / f"{Path(result.photo).stem}.json"
         write_bytes_atomic(path, json.dumps(self.report(result), indent=2, default=str).encode())
         return path
-
-
-def draft_warnings(report: ExportReport, options: ExportOptions) -> list[str]:
-    """A warning when the drafted edges lowered the whole picture (every figure too narrow
-    for the depth asked at the edge angle, :func:`relief.core.compose.draft_edges`): the
-    user asked for ``--depth-mm`` and the file stands lower, which they should hear of
-    before they print it rather than after."""
-    asked, top = report.relief_depth_mm, report.relief_top_mm
-    if options.edge_angle_deg <= 0 or asked <= 0 or top >= DRAFT_WARNING_SHARE * asked:
-        return []
-    return [f"the relief stands {top:.2f} mm high, not the {asked:g} mm asked: its figures are too narrow for "
-            f"that depth with edges drafted at {options.edge_angle_deg:g} degrees; make the plaque larger "
-            f"(--size-mm) or the edges steeper (--edge-angle)"]
 

@@ -130,8 +130,7 @@ def test_a_figure_too_narrow_for_its_height_is_lowered_not_cut_to_a_tent():
 
 
 def test_a_picture_the_draft_lowered_is_reported_with_the_fix(tmp_path):
-    from relief.export import ExportOptions, export_relief
-    from relief.pipeline import draft_warnings
+    from relief.export import ExportOptions, draft_warnings, export_relief
 
     rows, cols = 300, 400
     y, x = np.mgrid[:rows, :cols].astype(float)

@@ -114,6 +114,20 @@ def test_pixel_size_is_estimated_with_a_warning(tmp_path):
     assert np.unravel_index(np.argmax(relief), relief.shape) == pytest.approx((20, 25), abs=1)
 
 
+def test_a_map_the_drafted_edges_lower_is_reported_with_the_fix(tmp_path):
+    depth = np.full((96, 240), 2.0, np.float32)  # a wall 2 m away
+    for left in (40, 110, 180):
+        depth[20:80, left:left + 8] = 1.4  # posts 5 mm wide on the 150 mm plaque, 0.6 m in front of it
+    write_exr(tmp_path / "posts.exr", {"Z": depth}, attributes={"pixel_size": 0.005})
+    Image.fromarray(((depth < 2.0) * 255).astype(np.uint8)).save(tmp_path / "posts.mask.png")
+    result = _run(tmp_path / "posts.exr", "--mask", tmp_path / "posts.mask.png", "--out", tmp_path / "out",
+                  "--formats", "exr")
+    assert result.exit_code == 0, result.output
+    assert "warning: " in result.output and "not the 5 mm asked" in result.output and "--size-mm" in result.output
+    report = json.loads((tmp_path / "out" / "posts.json").read_text())
+    assert report["relief_top_mm"] < 4.5 and "not the 5 mm asked" in report["warning"]
+
+
 def test_usage_errors(tmp_path):
     path, _ = _box_on_plane(tmp_path)
     result = CliRunner().invoke(main, [str(path), "--out", str(tmp_path / "o"), "--formats", "stl,gif"])

@@ -36,7 +36,7 @@ from relief.cli.common import (
     write_report,
 )
 from relief.core import depth_to_height, relief_from_height
-from relief.export import ExportOptions, export_relief
+from relief.export import ExportOptions, draft_warnings, export_relief
 from relief.io import InputError, read_height_map, read_mask
 from relief.masks import MASK_SUFFIX, sidecar_mask_path
 from relief.outputs import export_files
@@ -143,6 +143,10 @@ def run(inputs: list[Path], out_dir: Path, config: FromDepthConfig, *, mask_path
             relief, notes = relief_for_file(path, config, mask_path=mask_path)
             solve_seconds = time.perf_counter() - started
             report = export_relief(relief, out_dir, path.stem, config.export)
+            warnings = [notes["warning"]] if "warning" in notes else []
+            warnings += draft_warnings(report, config.export)
+            if warnings:
+                notes["warning"] = "; ".join(warnings)
             summary = {**notes, **report.as_dict(), "version": __version__}
             summary["seconds"] = {"relief": solve_seconds, **report.seconds}
             write_bytes_atomic(out_dir / f"{path.stem}.json", json.dumps(summary, indent=2).encode())
