@@ -341,6 +341,14 @@ class BoxOnlyPoseSegmenter(PersonSegmenter):
         return np.zeros(labels.shape, np.float32)
 
 
+class UnvouchedSearchSegmenter(PersonSegmenter):
+    """The detection-first persons before the searches' finds had to be vouched for too
+    (``relief.persons.explained``, 2026-12-21)."""
+
+    def _search(self, work, box, persons, labels, bones, vouched=None):
+        return super()._search(work, box, persons, labels, bones)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=ROOT / "data" / "v3-256")
@@ -394,6 +402,7 @@ def main() -> None:
                          lambda: PersonSegmenter(detectors=GridlessDetectors())),
              "two-body": ("new before the across-two and same-body-twice rules", TwoBodyPoseSegmenter),
              "no-segmented-bodies": ("new before sure bodies were segmented on their own", BoxOnlyPoseSegmenter),
+             "unvouched-search": ("new before the searches' finds were vouched for", UnvouchedSearchSegmenter),
              "old": ("first (iterative pose)", IterativePoseSegmenter)}
     methods = [known[key] for key in args.methods.split(",")]
     for name, make in methods:

@@ -164,10 +164,13 @@ class PersonSegmenter:
 
         sure = [box for box, score in bodies.get("nanodet", []) if score >= PERSON_SCORE]
         persons = _without_parts(persons, self._detectors.bones, sure)
-        if "nanodet" in self._detectors.bodies:
+        boxes = [box for found in bodies.values() for box, _ in found]
+
+        def vouched(person: Person) -> bool:
             # Only a body a detector trained on real photos sees, or a face on it, is a person.
-            boxes = [box for found in bodies.values() for box, _ in found]
-            persons = [person for person in persons if explained(person, faces, boxes)]
+            return "nanodet" not in self._detectors.bodies or explained(person, faces, boxes)
+
+        persons = [person for person in persons if vouched(person)]
         selfie = self._detectors.selfie(work)
         rows, cols = work.shape[:2]
         bones = self._detectors.bones
@@ -177,10 +180,10 @@ class PersonSegmenter:
         # model, with the found persons painted out (someone behind or beside a found person,
         # whom the pose model's own detector passes over for the more prominent one).
         for box in self._unfilled_bodies(bodies.get("nanodet", []), persons, (rows, cols))[:SEARCH_BODIES]:
-            labels = self._search(work, box, persons, labels, bones)
+            labels = self._search(work, box, persons, labels, bones, vouched)
         if selfie is not None:
             for box in _unexplained_boxes(selfie, labels)[:SEARCH_REGIONS]:
-                labels = self._search(work, box, persons, labels, bones)
+                labels = self._search(work, box, persons, labels, bones, vouched)
         probability = np.max([person.probability for person in persons], axis=0) if persons \
             else np.zeros((rows, cols), np.float32)
         segmented = self._segmented_bodies(work, bodies.get("nanodet", []), labels)
@@ -320,9 +323,12 @@ class PersonSegmenter:
                 persons.append(person)
         return persons, cut
 
-    def _search(self, work: np.ndarray, box, persons: list[Person], labels: np.ndarray, bones) -> np.ndarray:
+    def _search(self, work: np.ndarray, box, persons: list[Person], labels: np.ndarray, bones,
+                vouched=lambda person: True) -> np.ndarray:
         """Persons the pose model finds in ``box`` with the found ones (``labels``) painted
-        out, added to ``persons``; the labels partitioned again if any was."""
+        out, added to ``persons`` if ``vouched`` for (a pose the painted photo leads the
+        model to fit to a blurred wall beside a found person is not); the labels partitioned
+        again if any was."""
         found = labels > 0
         before = len(persons)
         with self._detectors.quiet():
@@ -331,8 +337,8 @@ class PersonSegmenter:
             # A smaller pose whose landmarks lie within a found person's reach is that
             # person's missed part (a patterned shirt its segmentation left out); one as
             # large is someone beside or behind them.
-            if not any(_spread(known) >= PART_REACH_SCALE * _spread(person) and
-                       _within_reach(person, known, bones) for known in persons):
+            if vouched(person) and not any(_spread(known) >= PART_REACH_SCALE * _spread(person) and
+                                           _within_reach(person, known, bones) for known in persons):
                 self._add(persons, person)
         return _partition(persons, bones, labels.shape) if len(persons) > before else labels
 

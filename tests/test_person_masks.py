@@ -133,6 +133,34 @@ def test_a_sure_body_the_pose_model_cannot_place_is_segmented_on_its_own(segment
     assert not segmenter._segmented_bodies(small, tiny, labels).any() and labels.max() == 0
 
 
+def test_a_search_keeps_only_the_persons_a_face_or_a_body_box_vouches_for(segmenter):
+    from relief.core.resample import detector_copy
+    from relief.persons import DETECTION_SIDE, _partition, explained
+
+    # Two persons side by side: the whole photo's pose call finds the more prominent one.
+    work, _ = detector_copy(_photo("synthetic-seed117.png"), DETECTION_SIDE)
+    rows, cols = work.shape[:2]
+    bones = segmenter._detectors.bones
+    with segmenter._detectors.quiet():
+        found = segmenter._whole_persons_in(work, (0, 0, cols, rows))
+    assert len(found) == 1
+    labels = _partition(found, bones, (rows, cols))
+    bodies = [box for box, _ in segmenter._detectors.body_boxes(work)["nanodet"]]
+
+    def search(vouchers):
+        persons = list(found)
+        after = segmenter._search(work, (0, 0, cols, rows), persons, labels.copy(), bones,
+                                  lambda person: explained(person, faces=[], bodies=vouchers))
+        return persons, after
+
+    # Searched again with her painted out, the other person is found: NanoDet boxes them.
+    persons, after = search(bodies)
+    assert len(persons) == 2 and after.max() == 2
+    # Nothing vouching for the find, nothing is added.
+    persons, after = search([])
+    assert persons == found and np.array_equal(after, labels)
+
+
 def test_pose_calls_on_threads_give_the_masks_of_one_thread(monkeypatch):
     import relief.detectors
     from relief.persons import PersonSegmenter
