@@ -326,9 +326,9 @@ class PersonSegmenter:
     def _search(self, work: np.ndarray, box, persons: list[Person], labels: np.ndarray, bones,
                 vouched=lambda person: True) -> np.ndarray:
         """Persons the pose model finds in ``box`` with the found ones (``labels``) painted
-        out, added to ``persons`` if ``vouched`` for (a pose the painted photo leads the
-        model to fit to a blurred wall beside a found person is not); the labels partitioned
-        again if any was."""
+        out, added to ``persons`` if ``vouched`` for, as every other find is (a pose fitted
+        to a table top or a wall beside the painted-out persons has no face or body box on
+        it); the labels partitioned again if any was."""
         found = labels > 0
         before = len(persons)
         with self._detectors.quiet():
