@@ -62,6 +62,7 @@ SEARCH_MIN_SHARE = 0.002
 SEGMENTED_BODY_SCORE = 0.4  # a NanoDet person this sure that no pose explains is segmented on its own
 SEGMENTED_BODY_IOU = 0.4  # ... and kept if its segmentation's box matches the detector's this much
 SEGMENTED_BODY_HEIGHT = 0.1  # ... and is this share of the photo's long side tall (a sign on a post is not)
+SEGMENTED_BODY_MARGIN = 0.1  # ... and holds only what lies within this share of the box's size around it
 NEAR_SHARE = 0.02  # a region this share of the photo's long side from a found person is beside them
 PART_SCALE = 3.0  # a person this many times smaller than one whose outline holds its landmarks is a part of it
 PART_REACH_SCALE = 1.5  # a searched pose this much smaller than a found person, within its reach, is a part of it
@@ -222,7 +223,15 @@ class PersonSegmenter:
             probability = self._detectors.selfie(np.ascontiguousarray(work[y0:y1, x0:x1]))
             if probability is None:
                 continue
-            sure = ((probability > 0.5) & (labels[y0:y1, x0:x1] == 0)).astype(np.uint8)
+            # Only near NanoDet's box: the crop's segmentation also takes in a second person
+            # overlapping the first, whose own box NanoDet gives apart.
+            bx0, by0, bx1, by1 = box
+            margin = SEGMENTED_BODY_MARGIN * max(bx1 - bx0, by1 - by0)
+            near = np.zeros(probability.shape, bool)
+            nx0, ny0, nx1, ny1 = clip_box((bx0 - margin - x0, by0 - margin - y0, bx1 + margin - x0,
+                                           by1 + margin - y0), x1 - x0, y1 - y0)
+            near[ny0:ny1, nx0:nx1] = True
+            sure = ((probability > 0.5) & near & (labels[y0:y1, x0:x1] == 0)).astype(np.uint8)
             count, regions, stats, _ = cv2.connectedComponentsWithStats(sure, connectivity=8)
             if count < 2:
                 continue
