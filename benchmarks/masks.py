@@ -26,7 +26,11 @@ without the outline refinement and the previous iterative pose method (``--metho
    photos where Debian's opencv-doc is installed, scikit-image's, and perspective views of
    the light cache's panoramas), half of them with a table top or a railing cut out of
    another real photo in front, which the true ids exclude.
-4. Held-out lights (``--heldout``, default data/v2-heldout): every view of other scenes
+4. People-free photos: real photographs without a person (OpenCV's samples where Debian's
+   opencv-doc is installed: a facade, fruit, a baboon, a puppy, a circuit board...;
+   scikit-image's coffee, rocket and cat), whole, at their own size: every id is a false
+   person.
+5. Held-out lights (``--heldout``, default data/v2-heldout): every view of other scenes
    rendered under the validation lights only, whose backgrounds (HDRIs) sets 1 and 2 do
    not show.
 
@@ -89,6 +93,24 @@ OPENCV_PHOTOS = Path("/usr/share/doc/opencv-doc/examples/data")
 # scikit-image's (in its wheel).
 BACKGROUND_PHOTOS = ("building.jpg", "home.jpg", "leuvenA.jpg", "leuvenB.jpg", "aero1.jpg", "aero3.jpg", "stuff.jpg",
                      "graf1.png")
+
+
+# More photos without people, for the people-free set (the backgrounds' too).
+PEOPLE_FREE_PHOTOS = BACKGROUND_PHOTOS + ("aloeL.jpg", "apple.jpg", "baboon.jpg", "board.jpg", "box_in_scene.png",
+                                          "butterfly.jpg", "chicky_512.png", "ela_original.jpg", "fruits.jpg",
+                                          "graf3.png", "licenseplate_motion.jpg", "orange.jpg", "rubberwhale1.png",
+                                          "smarties.png", "squirrel_cls.jpg")
+
+
+def people_free_set() -> list[tuple[np.ndarray, np.ndarray, str]]:
+    """Real photographs without a person, whole, at their own size, ``(H, W, 3)`` float32
+    with all-zero true ids: OpenCV's (where installed) and scikit-image's."""
+    import skimage.data
+
+    photos = [skimage.data.coffee(), skimage.data.rocket(), skimage.data.chelsea()]
+    photos += [np.array(Image.open(OPENCV_PHOTOS / name).convert("RGB")) for name in PEOPLE_FREE_PHOTOS
+               if (OPENCV_PHOTOS / name).exists()]
+    return [(photo.astype(np.float32) / 255, np.zeros(photo.shape[:2], np.uint8), "people-free") for photo in photos]
 
 
 def real_backgrounds(side: int, rng: np.random.Generator) -> list[np.ndarray]:
@@ -349,6 +371,25 @@ class UnvouchedSearchSegmenter(PersonSegmenter):
         return super()._search(work, box, persons, labels, bones)
 
 
+class UnvouchedCloseUpsSegmenter(PersonSegmenter):
+    """The detection-first persons before a close-up without a face needed NanoDet to be
+    sure of a person on it (``relief.persons.CLOSE_UP_SCORE``, 2026-12-22)."""
+
+    @staticmethod
+    def _add_close_ups(probability, labels, faces, bodies):
+        anywhere = ((0.0, 0.0, 1.0, 1.0), 1.0)  # a sure box that vouches at IoU 0: as no box was asked for
+        return PersonSegmenter._add_close_ups(probability, labels, faces, [anywhere], box_iou_at_least=0.0)
+
+
+class LyingAsUprightSegmenter(PersonSegmenter):
+    """The detection-first persons before a pose lying flat needed a face or a sure box
+    (``relief.persons.LYING_SCORE``, 2026-12-22)."""
+
+    @staticmethod
+    def _lying(person) -> bool:
+        return False
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=ROOT / "data" / "v3-256")
@@ -357,7 +398,8 @@ def main() -> None:
     parser.add_argument("--real", type=int, default=120, help="photos of rendered persons on real backgrounds")
     parser.add_argument("--methods", default="new,several,unrefined,old",
                         help="which of new, several (benchmarks/several_poses.py), unrefined, hog-only, "
-                             "nanodet-only, no-grid, two-body, old to run")
+                             "nanodet-only, no-grid, two-body, no-segmented-bodies, unvouched-search, "
+                             "lying-as-upright, unvouched-close-ups, old to run")
     parser.add_argument("--pose-complexity", type=int, choices=(1, 2), default=1,
                         help="the pose model of the new method: 1 (full, in mediapipe's wheel) or 2 (heavy: copy "
                              "pose_landmark_heavy.tflite from the npm package @mediapipe/pose into mediapipe's "
@@ -374,7 +416,7 @@ def main() -> None:
     rendered = rendered_set(shards, args.photos)
     crowded = crowded_set(shards, args.crowded, args.seed)
     real = real_background_set(shards, args.real, args.seed)
-    sets = [("rendered", rendered), ("crowded", crowded), ("real background", real)]
+    sets = [("rendered", rendered), ("crowded", crowded), ("real background", real), ("people-free", people_free_set())]
     if args.heldout is not None and list_shards(args.heldout):
         heldout = rendered_set(list_shards(args.heldout), 1000, every=1)
         sets.append(("held-out lights", heldout))
@@ -389,7 +431,7 @@ def main() -> None:
     )
     goals = {"rendered": "goal: found >= 95%, IoU >= 0.90", "crowded": "goal: found >= 85%",
              "real background": "goal: found >= 95%, IoU >= 0.90",
-             "held-out lights": "no goal: backgrounds sets 1 and 2 never show"}
+             "held-out lights": "no goal: backgrounds sets 1 and 2 never show", "people-free": ""}
     known = {"new": ("new (detection first, refined outlines)", PersonSegmenter),
              "several": ("several persons per pose call",
                          lambda: PersonSegmenter(detectors=SeveralPosesDetectors())),
@@ -403,12 +445,19 @@ def main() -> None:
              "two-body": ("new before the across-two and same-body-twice rules", TwoBodyPoseSegmenter),
              "no-segmented-bodies": ("new before sure bodies were segmented on their own", BoxOnlyPoseSegmenter),
              "unvouched-search": ("new before the searches' finds were vouched for", UnvouchedSearchSegmenter),
+             "lying-as-upright": ("new before lying poses needed a face or a sure box", LyingAsUprightSegmenter),
+             "unvouched-close-ups": ("new before close-ups without a face needed a sure box",
+                                     UnvouchedCloseUpsSegmenter),
              "old": ("first (iterative pose)", IterativePoseSegmenter)}
     methods = [known[key] for key in args.methods.split(",")]
     for name, make in methods:
         method = make()
         for label, photos in sets:
             r = run(method, photos)
+            if label == "people-free":
+                print(f"{name}, {label}: {r['photos']} photos: false persons {r['false']:.3f} per photo "
+                      f"(goal <= 0.05), {r['seconds']:.2f} s per photo")
+                continue
             print(f"{name}, {label}: {r['photos']} photos, {r['persons']} persons: found {100 * r['found']:.1f}%, "
                   f"mean instance IoU {r['iou']:.3f}, merged {r['merged']}, split {r['split']}, "
                   f"false persons {r['false']:.3f} per photo (goal <= 0.05), boundary F at 2 px {r['boundary']:.3f} "

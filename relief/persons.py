@@ -56,6 +56,7 @@ MIN_CONFIDENCE = 0.7  # mean segmentation probability over a person's outline
 SAME_PERSON_IOU = 0.5  # two landmark boxes overlapping this much are one person found twice
 CLOSE_UP_SHARE = 0.03  # a selfie-segmentation region this large and this sure is a person
 CLOSE_UP_CONFIDENCE = 0.8
+CLOSE_UP_SCORE = 0.4  # ... and, without a face on it, a NanoDet person this sure on its box (a facade is not)
 SEARCH_REGIONS = 4  # unexplained segmentation regions searched again, largest first
 SEARCH_BODIES = 6  # NanoDet boxes no found person fills, searched again, surest first
 SEARCH_MIN_SHARE = 0.002
@@ -71,6 +72,9 @@ SAME_OUTLINE_IOU = 0.7  # two finds on this much the same outline, one's landmar
 REACH = 0.35  # a person's pixels lie within this share of its skeleton's spread from its bones
 EXPLAINING_FACE_SHARE = 0.1  # a face this share of an outline's width, on it, vouches for it
 EXPLAINING_BOX_IOU = 0.3  # a body detector's box overlapping an outline's box this much vouches for it
+LYING_SHARE = 0.25  # a pose whose visible landmarks lie in a strip this share as tall as it is wide lies flat ...
+LYING_SCORE = 0.4  # ... and is vouched for only by a face or a NanoDet box this sure (a table top's edge lies flat too)
+LYING_BOX_IOU = 0.5  # ... on its outline's box this much
 SAME_BODY_BONES = 0.05  # two poses this near each other's bones, on each other's outlines, are one body
 ACROSS_SHARE = 0.25  # a pose with this share of its landmarks on each of two others' outlines ...
 ACROSS_TOGETHER = 0.75  # ... and this much on the two, its outline as much theirs, is fitted across them
@@ -165,11 +169,9 @@ class PersonSegmenter:
 
         sure = [box for box, score in bodies.get("nanodet", []) if score >= PERSON_SCORE]
         persons = _without_parts(persons, self._detectors.bones, sure)
-        boxes = [box for found in bodies.values() for box, _ in found]
 
         def vouched(person: Person) -> bool:
-            # Only a body a detector trained on real photos sees, or a face on it, is a person.
-            return "nanodet" not in self._detectors.bodies or explained(person, faces, boxes)
+            return self._vouched(person, faces, bodies)
 
         persons = [person for person in persons if vouched(person)]
         selfie = self._detectors.selfie(work)
@@ -190,9 +192,32 @@ class PersonSegmenter:
         segmented = self._segmented_bodies(work, bodies.get("nanodet", []), labels)
         probability = np.where(segmented > 0, segmented, probability)
         if selfie is not None:
-            close_up = self._add_close_ups(selfie, labels, faces)
+            close_up = self._add_close_ups(selfie, labels, faces, bodies.get("nanodet", []))
             probability = np.where(close_up, selfie, probability)
         return labels, probability.astype(np.float32)
+
+    def _vouched(self, person: Person, faces: list, bodies: dict) -> bool:
+        """Whether a found person is a body a detector trained on real photos sees, or has a
+        face on it (:func:`explained`; ``bodies``: :meth:`relief.detectors.Detectors.body_boxes`).
+        A pose lying flat needs a face or a NanoDet box over ``LYING_SCORE`` closely on it
+        (IoU ``LYING_BOX_IOU``): the pose model lays a body along a table top's long edge, or
+        through a person standing behind the table, and NanoDet half-sees a person in the
+        table and what lies on it. Without NanoDet nothing is checked (the first HOG-only
+        method)."""
+        if "nanodet" not in self._detectors.bodies:
+            return True
+        if self._lying(person):
+            sure = [box for box, score in bodies.get("nanodet", []) if score >= LYING_SCORE]
+            return explained(person, faces, sure, box_iou_at_least=LYING_BOX_IOU)
+        return explained(person, faces, [box for found in bodies.values() for box, _ in found])
+
+    @staticmethod
+    def _lying(person: Person) -> bool:
+        """Whether a pose lies flat: its visible landmarks within a strip less than
+        ``LYING_SHARE`` as tall as it is wide (persons standing, sitting, bending or cut by
+        the frame to the head and shoulders span about half as much height as width or more:
+        0.47 at least, on the benchmarks' rendered and real-background sets)."""
+        return bool(np.ptp(person.points[:, 1]) < LYING_SHARE * np.ptp(person.points[:, 0]))
 
     def _segmented_bodies(self, work: np.ndarray, bodies: list, labels: np.ndarray) -> np.ndarray:
         """Persons the pose model cannot place though a body detector is sure of them (a
@@ -247,26 +272,33 @@ class PersonSegmenter:
         return added
 
     @staticmethod
-    def _add_close_ups(probability: np.ndarray, labels: np.ndarray, faces: list) -> np.ndarray:
+    def _add_close_ups(probability: np.ndarray, labels: np.ndarray, faces: list, bodies: list,
+                       box_iou_at_least: float = EXPLAINING_BOX_IOU) -> np.ndarray:
         """Persons the pose model cannot place (close-ups seen from the side or the back,
         bodies cut by the frame): large, sure regions of the selfie segmentation that no
         found person covers become persons of their own, in place, if the face detector
-        found a face in them or they stand apart from every found person (a region touching
-        one without a face is a helmet, a bag or a chair beside them). Returns where they
-        were added."""
-        from scipy.ndimage import label
+        found a face in them, or if they stand apart from every found person (a region
+        touching one without a face is a helmet, a bag or a chair beside them) and NanoDet
+        is sure of a person on them (``bodies``: its ``(box, score)`` pairs; its box over
+        ``CLOSE_UP_SCORE`` on the region's box, IoU ``box_iou_at_least``): the selfie
+        segmentation alone marks a sunlit facade, a grapefruit or a baboon's face as sure as
+        a person. Returns where they were added."""
+        from scipy.ndimage import find_objects, label
 
-        regions, count = label((probability > 0.5) & (labels == 0))
+        regions, _ = label((probability > 0.5) & (labels == 0))
         added = np.zeros(labels.shape, bool)
         next_id = int(labels.max()) + 1
         rows, cols = labels.shape
         centres = [(min(rows - 1, int((y0 + y1) / 2)), min(cols - 1, int((x0 + x1) / 2))) for x0, y0, x1, y1 in faces]
         # Near a found person, a region without a face is something of theirs or beside them.
         near_found = grown(labels > 0, max(2, round(NEAR_SHARE * max(rows, cols))))
-        for index in range(1, count + 1):
+        sure = [box for box, score in bodies if score >= CLOSE_UP_SCORE]
+        for index, (rows_slice, cols_slice) in enumerate(find_objects(regions), start=1):
             region = regions == index
             has_face = any(region[max(0, r), max(0, c)] for r, c in centres)
-            explained = has_face or not (region & near_found).any()
+            box = (cols_slice.start, rows_slice.start, cols_slice.stop, rows_slice.stop)
+            explained = has_face or (not (region & near_found).any()
+                                     and any(box_iou(box, body) >= box_iou_at_least for body in sure))
             if explained and region.mean() >= CLOSE_UP_SHARE and probability[region].mean() >= CLOSE_UP_CONFIDENCE \
                     and next_id < 255:
                 labels[region] = next_id
@@ -550,11 +582,11 @@ def _unexplained_boxes(probability: np.ndarray, labels: np.ndarray) -> list[tupl
     return [box for _, box in sorted(boxes, reverse=True)]
 
 
-def explained(person: Person, faces: list, bodies: list) -> bool:
+def explained(person: Person, faces: list, bodies: list, box_iou_at_least: float = EXPLAINING_BOX_IOU) -> bool:
     """Whether a found person is vouched for: a face box's centre on its outline, the face at
     least ``EXPLAINING_FACE_SHARE`` of the outline's width, or a body detector's box
     (``bodies``: NanoDet's persons, HOG's windows; pixel boxes ``(x0, y0, x1, y1)`` of the
-    working copy) on its outline's box (IoU ``EXPLAINING_BOX_IOU``). A pose fitted to a
+    working copy) on its outline's box (IoU ``box_iou_at_least``). A pose fitted to a
     table top, a row of lights or a wall has neither."""
     outline = person.outline_box()
     if outline is None:
@@ -564,7 +596,7 @@ def explained(person: Person, faces: list, bodies: list) -> bool:
         if outline[0] <= cx < outline[2] and outline[1] <= cy < outline[3] and person.probability[cy, cx] > 0.5 \
                 and x1 - x0 >= EXPLAINING_FACE_SHARE * (outline[2] - outline[0]):
             return True
-    return any(box_iou(outline, box) >= EXPLAINING_BOX_IOU for box in bodies)
+    return any(box_iou(outline, box) >= box_iou_at_least for box in bodies)
 
 
 def box_iou(a, b) -> float:

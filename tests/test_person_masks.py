@@ -161,6 +161,46 @@ def test_a_search_keeps_only_the_persons_a_face_or_a_body_box_vouches_for(segmen
     assert persons == found and np.array_equal(after, labels)
 
 
+@pytest.mark.parametrize("name", ["coffee", "logo"])
+def test_a_photo_without_people_has_no_person(segmenter, name):
+    import skimage.data
+
+    # A cup of coffee and a logo, which the selfie segmentation marks as sure as a close-up of
+    # a person, with no face and no sure body box on them.
+    image = getattr(skimage.data, name)()[..., :3]
+    assert segmenter.instances(image.astype(np.float32) / 255).max() == 0
+
+
+def test_a_pose_lying_flat_needs_a_face_or_a_sure_body_box(segmenter):
+    from relief.persons import LYING_SCORE, Person
+
+    # A pose laid along a table top's edge (as the pose model fits one to a band of table
+    # across a photo): its landmarks in a strip 30 px tall and 400 px wide, its outline the
+    # band; and the same pose stood upright (the band transposed).
+    rng = np.random.default_rng(0)
+    points = np.stack([rng.uniform(100, 500, 17), rng.uniform(300, 330, 17)], axis=1)
+    band = np.zeros((600, 600), np.float32)
+    band[280:350, 80:520] = 1.0
+    flat = Person(points, np.arange(17), band, confidence=0.9)
+    upright = Person(points[:, ::-1].copy(), np.arange(17), band.T.copy(), confidence=0.9)
+    assert segmenter._lying(flat) and not segmenter._lying(upright)
+
+    def box(person):
+        return tuple(float(v) for v in person.outline_box())
+
+    unsure = LYING_SCORE - 0.07  # NanoDet's 0.33 on the benchmark's table band
+    assert segmenter._vouched(upright, [], {"nanodet": [(box(upright), unsure)]})
+    assert not segmenter._vouched(flat, [], {"nanodet": [(box(flat), unsure)], "hog": [(box(flat), 1.2)]})
+    assert segmenter._vouched(flat, [], {"nanodet": [(box(flat), LYING_SCORE + 0.05)]})
+    # A sure box of someone standing behind the table, reaching into the band (IoU 0.4 with
+    # its box), does not; the same overlap vouches for a person upright, even unsure.
+    behind = (80.0, 200.0, 400.0, 350.0)
+    assert not segmenter._vouched(flat, [], {"nanodet": [(behind, LYING_SCORE + 0.05)]})
+    assert segmenter._vouched(upright, [], {"nanodet": [((200.0, 80.0, 350.0, 400.0), unsure)]})
+    # A face on it vouches for a lying person (someone lying on a beach, face to the camera).
+    assert segmenter._vouched(flat, [(280.0, 285.0, 340.0, 345.0)], {"nanodet": []})
+
+
 def test_pose_calls_on_threads_give_the_masks_of_one_thread(monkeypatch):
     import relief.detectors
     from relief.persons import PersonSegmenter
