@@ -372,13 +372,22 @@ class UnvouchedSearchSegmenter(PersonSegmenter):
 
 
 class UnvouchedCloseUpsSegmenter(PersonSegmenter):
-    """The detection-first persons before a close-up without a face needed NanoDet to be
-    sure of a person on it (``relief.persons.CLOSE_UP_SCORE``, 2026-12-22)."""
+    """The detection-first persons before a close-up needed NanoDet to be sure of a person on
+    it or a face the face mesh places (``relief.persons.CLOSE_UP_SCORE``, 2026-12-22)."""
 
     @staticmethod
-    def _add_close_ups(probability, labels, faces, bodies):
+    def _add_close_ups(probability, labels, faces, bodies, face_ok=None):
         anywhere = ((0.0, 0.0, 1.0, 1.0), 1.0)  # a sure box that vouches at IoU 0: as no box was asked for
         return PersonSegmenter._add_close_ups(probability, labels, faces, [anywhere], box_iou_at_least=0.0)
+
+
+class UnmeshedCloseUpFacesSegmenter(PersonSegmenter):
+    """The detection-first persons before a close-up's face had to be placed by the face mesh
+    (2026-12-22)."""
+
+    @staticmethod
+    def _add_close_ups(probability, labels, faces, bodies, face_ok=None):
+        return PersonSegmenter._add_close_ups(probability, labels, faces, bodies)
 
 
 class LyingAsUprightSegmenter(PersonSegmenter):
@@ -399,7 +408,7 @@ def main() -> None:
     parser.add_argument("--methods", default="new,several,unrefined,old",
                         help="which of new, several (benchmarks/several_poses.py), unrefined, hog-only, "
                              "nanodet-only, no-grid, two-body, no-segmented-bodies, unvouched-search, "
-                             "lying-as-upright, unvouched-close-ups, old to run")
+                             "lying-as-upright, unvouched-close-ups, unmeshed-close-up-faces, old to run")
     parser.add_argument("--pose-complexity", type=int, choices=(1, 2), default=1,
                         help="the pose model of the new method: 1 (full, in mediapipe's wheel) or 2 (heavy: copy "
                              "pose_landmark_heavy.tflite from the npm package @mediapipe/pose into mediapipe's "
@@ -446,8 +455,10 @@ def main() -> None:
              "no-segmented-bodies": ("new before sure bodies were segmented on their own", BoxOnlyPoseSegmenter),
              "unvouched-search": ("new before the searches' finds were vouched for", UnvouchedSearchSegmenter),
              "lying-as-upright": ("new before lying poses needed a face or a sure box", LyingAsUprightSegmenter),
-             "unvouched-close-ups": ("new before close-ups without a face needed a sure box",
+             "unvouched-close-ups": ("new before close-ups needed a sure box or a meshed face",
                                      UnvouchedCloseUpsSegmenter),
+             "unmeshed-close-up-faces": ("new before a close-up's face had to be meshed",
+                                         UnmeshedCloseUpFacesSegmenter),
              "old": ("first (iterative pose)", IterativePoseSegmenter)}
     methods = [known[key] for key in args.methods.split(",")]
     for name, make in methods:

@@ -157,6 +157,7 @@ class Detectors:
                                                                     min_detection_confidence=FACE_CONFIDENCE)
             self._selfie = mp.solutions.selfie_segmentation.SelfieSegmentation(model_selection=0)
         close_with(self, graphs + [self._faces, self._selfie], self._threads)
+        self._mesher = None  # relief.canvas.FaceMesher, loaded on first need
         self._hog = cv2.HOGDescriptor()
         self._hog.setSVMDetector(cv2.HOGDescriptor_getDefaultPeopleDetector())
         if "nanodet" in self.bodies:
@@ -210,6 +211,18 @@ class Detectors:
             x, y = box.xmin * cols, box.ymin * rows
             boxes.append((x, y, x + box.width * cols, y + box.height * rows))
         return boxes
+
+    def face_meshed(self, work: np.ndarray, box) -> bool:
+        """Whether the face mesh places a face in the face detector's ``box`` of the 8-bit
+        ``(h, w, 3)`` copy (:meth:`relief.canvas.FaceMesher.landmarks`; the mesh loads on
+        first use)."""
+        if self._mesher is None:
+            from relief.canvas import FaceMesher
+
+            with third_party_quiet(self.verbose):
+                self._mesher = FaceMesher()
+        with third_party_quiet(self.verbose):
+            return self._mesher.landmarks(work, box) is not None
 
     def body_boxes(self, work: np.ndarray) -> dict[str, list[tuple[tuple[float, float, float, float], float]]]:
         """The body detectors' boxes on the 8-bit ``(h, w, 3)`` working copy, by detector:

@@ -192,7 +192,8 @@ class PersonSegmenter:
         segmented = self._segmented_bodies(work, bodies.get("nanodet", []), labels)
         probability = np.where(segmented > 0, segmented, probability)
         if selfie is not None:
-            close_up = self._add_close_ups(selfie, labels, faces, bodies.get("nanodet", []))
+            close_up = self._add_close_ups(selfie, labels, faces, bodies.get("nanodet", []),
+                                           face_ok=lambda face: self._detectors.face_meshed(work, face))
             probability = np.where(close_up, selfie, probability)
         return labels, probability.astype(np.float32)
 
@@ -273,16 +274,18 @@ class PersonSegmenter:
 
     @staticmethod
     def _add_close_ups(probability: np.ndarray, labels: np.ndarray, faces: list, bodies: list,
-                       box_iou_at_least: float = EXPLAINING_BOX_IOU) -> np.ndarray:
+                       box_iou_at_least: float = EXPLAINING_BOX_IOU, face_ok=lambda face: True) -> np.ndarray:
         """Persons the pose model cannot place (close-ups seen from the side or the back,
         bodies cut by the frame): large, sure regions of the selfie segmentation that no
         found person covers become persons of their own, in place, if the face detector
-        found a face in them, or if they stand apart from every found person (a region
-        touching one without a face is a helmet, a bag or a chair beside them) and NanoDet
-        is sure of a person on them (``bodies``: its ``(box, score)`` pairs; its box over
-        ``CLOSE_UP_SCORE`` on the region's box, IoU ``box_iou_at_least``): the selfie
-        segmentation alone marks a sunlit facade, a grapefruit or a baboon's face as sure as
-        a person. Returns where they were added."""
+        found a face in them that ``face_ok`` confirms (the face mesh places it: the face
+        detector finds faces in an apple and in a logo, which the mesh does not), or if they
+        stand apart from every found person (a region touching one without a face is a
+        helmet, a bag or a chair beside them) and NanoDet is sure of a person on them
+        (``bodies``: its ``(box, score)`` pairs; its box over ``CLOSE_UP_SCORE`` on the
+        region's box, IoU ``box_iou_at_least``): the selfie segmentation alone marks a sunlit
+        facade, a grapefruit or a baboon's face as sure as a person. Returns where they were
+        added."""
         from scipy.ndimage import find_objects, label
 
         regions, _ = label((probability > 0.5) & (labels == 0))
@@ -295,12 +298,12 @@ class PersonSegmenter:
         sure = [box for box, score in bodies if score >= CLOSE_UP_SCORE]
         for index, (rows_slice, cols_slice) in enumerate(find_objects(regions), start=1):
             region = regions == index
-            has_face = any(region[max(0, r), max(0, c)] for r, c in centres)
+            if region.mean() < CLOSE_UP_SHARE or probability[region].mean() < CLOSE_UP_CONFIDENCE or next_id >= 255:
+                continue
             box = (cols_slice.start, rows_slice.start, cols_slice.stop, rows_slice.stop)
-            explained = has_face or (not (region & near_found).any()
-                                     and any(box_iou(box, body) >= box_iou_at_least for body in sure))
-            if explained and region.mean() >= CLOSE_UP_SHARE and probability[region].mean() >= CLOSE_UP_CONFIDENCE \
-                    and next_id < 255:
+            has_face = any(region[max(0, r), max(0, c)] and face_ok(face) for (r, c), face in zip(centres, faces))
+            if has_face or (not (region & near_found).any()
+                            and any(box_iou(box, body) >= box_iou_at_least for body in sure)):
                 labels[region] = next_id
                 added |= region
                 next_id += 1

@@ -171,6 +171,37 @@ def test_a_photo_without_people_has_no_person(segmenter, name):
     assert segmenter.instances(image.astype(np.float32) / 255).max() == 0
 
 
+def test_a_close_up_needs_a_face_the_face_mesh_places_or_a_sure_body_box(segmenter):
+    import skimage.data
+
+    from relief.core.resample import detector_copy
+    from relief.persons import CLOSE_UP_SCORE, DETECTION_SIDE, PersonSegmenter
+
+    detectors = segmenter._detectors
+    portrait, _ = detector_copy(_photo("grace_hopper.jpg"), DETECTION_SIDE)
+    with detectors.quiet():
+        (face,) = detectors.faces(portrait)
+    assert detectors.face_meshed(portrait, face)
+    cup, _ = detector_copy(skimage.data.coffee().astype(np.float32) / 255, DETECTION_SIDE)
+    rows, cols = cup.shape[:2]
+    assert not detectors.face_meshed(cup, (cols * 0.3, rows * 0.2, cols * 0.7, rows * 0.8))
+
+    # A sure selfie region apart from everyone, with a face box on it.
+    probability = np.zeros((200, 200), np.float32)
+    probability[40:180, 50:150] = 0.95
+    region_face = (80.0, 50.0, 120.0, 90.0)
+
+    def added(faces, bodies, face_ok):
+        labels = np.zeros((200, 200), np.uint8)
+        return int(PersonSegmenter._add_close_ups(probability, labels, faces, bodies, face_ok=face_ok).sum())
+
+    assert added([region_face], [], face_ok=lambda f: True) > 0
+    assert added([region_face], [], face_ok=lambda f: False) == 0
+    assert added([], [], face_ok=lambda f: True) == 0
+    assert added([], [((50.0, 40.0, 150.0, 180.0), CLOSE_UP_SCORE + 0.1)], face_ok=lambda f: False) > 0
+    assert added([], [((50.0, 40.0, 150.0, 180.0), CLOSE_UP_SCORE - 0.1)], face_ok=lambda f: False) == 0
+
+
 def test_a_pose_lying_flat_needs_a_face_or_a_sure_body_box(segmenter):
     from relief.persons import LYING_SCORE, Person
 
