@@ -372,8 +372,8 @@ class UnvouchedSearchSegmenter(PersonSegmenter):
 
 
 class UnvouchedCloseUpsSegmenter(PersonSegmenter):
-    """The detection-first persons before a close-up needed NanoDet to be sure of a person on
-    it or a face the face mesh places (``relief.persons.CLOSE_UP_SCORE``, 2026-12-22)."""
+    """The detection-first persons before a close-up needed NanoDet to find a person on it or
+    a face the face mesh places (``relief.persons.CLOSE_UP_SCORE``, 2026-12-22)."""
 
     @staticmethod
     def _add_close_ups(probability, labels, faces, bodies, face_ok=None):
@@ -455,7 +455,7 @@ def main() -> None:
              "no-segmented-bodies": ("new before sure bodies were segmented on their own", BoxOnlyPoseSegmenter),
              "unvouched-search": ("new before the searches' finds were vouched for", UnvouchedSearchSegmenter),
              "lying-as-upright": ("new before lying poses needed a face or a sure box", LyingAsUprightSegmenter),
-             "unvouched-close-ups": ("new before close-ups needed a sure box or a meshed face",
+             "unvouched-close-ups": ("new before close-ups needed a NanoDet box or a meshed face",
                                      UnvouchedCloseUpsSegmenter),
              "unmeshed-close-up-faces": ("new before a close-up's face had to be meshed",
                                          UnmeshedCloseUpFacesSegmenter),

@@ -2,7 +2,7 @@
 composition (issue 24), as a sheet and as figures.
 
 Photos: the example portrait (examples/photos/grace_hopper.jpg), scikit-image's astronaut
-and, where Debian's opencv-doc is installed, OpenCV's sample photos of people and frames of
+and cameraman and, where Debian's opencv-doc is installed, OpenCV's sample photos of people and frames of
 its pedestrian video (research-only terms: looked at here, never shipped), plus any paths
 given. "Before" is relief-predict with the composition off (``--frame-edges keep --face-emphasis 0
 --scale-percentile 0 --edge-angle 0``, the behaviour before issue 24); "after" its defaults.
@@ -52,7 +52,9 @@ from relief.sheets import contact_sheet
 
 ROOT = Path(__file__).resolve().parents[1]
 OPENCV = Path("/usr/share/doc/opencv-doc/examples/data")
-OPENCV_PHOTOS = ("basketball1.png", "basketball2.png", "messi5.jpg")
+# left01 and left06: a man at his desk holding a calibration board, in front of his face and
+# beside it (the camera-calibration samples).
+OPENCV_PHOTOS = ("basketball1.png", "basketball2.png", "messi5.jpg", "left01.jpg", "left06.jpg")
 VIDEO_FRAMES = (100, 400, 700)
 VIEW_SIDE = 360
 SHIPPED_DNET = ROOT / "relief" / "models" / "default" / "dnet.safetensors"
@@ -67,6 +69,9 @@ def real_photos(folder: Path, extra: list[str], *, opencv: bool = True) -> list[
     astronaut = folder / "astronaut.png"
     Image.fromarray(skimage.data.astronaut()).save(astronaut)
     photos.append(astronaut)
+    cameraman = folder / "cameraman.png"  # scikit-image's other photo of a person
+    Image.fromarray(skimage.data.camera()).convert("RGB").save(cameraman)
+    photos.append(cameraman)
     photos += [OPENCV / name for name in OPENCV_PHOTOS if opencv and (OPENCV / name).exists()]
     if opencv and (OPENCV / "vtest.avi").exists():
         import cv2

@@ -56,7 +56,7 @@ MIN_CONFIDENCE = 0.7  # mean segmentation probability over a person's outline
 SAME_PERSON_IOU = 0.5  # two landmark boxes overlapping this much are one person found twice
 CLOSE_UP_SHARE = 0.03  # a selfie-segmentation region this large and this sure is a person
 CLOSE_UP_CONFIDENCE = 0.8
-CLOSE_UP_SCORE = 0.4  # ... and, without a face on it, a NanoDet person this sure on its box (a facade is not)
+CLOSE_UP_SCORE = 0.3  # ... and, without a face on it, a NanoDet person (a candidate) on its box (a facade is not)
 SEARCH_REGIONS = 4  # unexplained segmentation regions searched again, largest first
 SEARCH_BODIES = 6  # NanoDet boxes no found person fills, searched again, surest first
 SEARCH_MIN_SHARE = 0.002
@@ -281,7 +281,7 @@ class PersonSegmenter:
         found a face in them that ``face_ok`` confirms (the face mesh places it: the face
         detector finds faces in an apple and in a logo, which the mesh does not), or if they
         stand apart from every found person (a region touching one without a face is a
-        helmet, a bag or a chair beside them) and NanoDet is sure of a person on them
+        helmet, a bag or a chair beside them) and NanoDet finds a person on them
         (``bodies``: its ``(box, score)`` pairs; its box over ``CLOSE_UP_SCORE`` on the
         region's box, IoU ``box_iou_at_least``): the selfie segmentation alone marks a sunlit
         facade, a grapefruit or a baboon's face as sure as a person. Returns where they were

@@ -171,7 +171,7 @@ def test_a_photo_without_people_has_no_person(segmenter, name):
     assert segmenter.instances(image.astype(np.float32) / 255).max() == 0
 
 
-def test_a_close_up_needs_a_face_the_face_mesh_places_or_a_sure_body_box(segmenter):
+def test_a_close_up_needs_a_face_the_face_mesh_places_or_a_body_box(segmenter):
     import skimage.data
 
     from relief.core.resample import detector_copy
