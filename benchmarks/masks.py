@@ -390,6 +390,12 @@ class UnmeshedCloseUpFacesSegmenter(PersonSegmenter):
         return PersonSegmenter._add_close_ups(probability, labels, faces, bodies)
 
 
+class FineHogDetectors(Detectors):
+    """The detectors before HOG's pyramid step went from 1.05 to 1.1 (2026-12-22)."""
+
+    hog_scale = 1.05
+
+
 class LyingAsUprightSegmenter(PersonSegmenter):
     """The detection-first persons before a pose lying flat needed a face or a sure box
     (``relief.persons.LYING_SCORE``, 2026-12-22)."""
@@ -408,7 +414,8 @@ def main() -> None:
     parser.add_argument("--methods", default="new,several,unrefined,old",
                         help="which of new, several (benchmarks/several_poses.py), unrefined, hog-only, "
                              "nanodet-only, no-grid, two-body, no-segmented-bodies, unvouched-search, "
-                             "lying-as-upright, unvouched-close-ups, unmeshed-close-up-faces, old to run")
+                             "lying-as-upright, unvouched-close-ups, unmeshed-close-up-faces, "
+                             "hog-1.05, old to run")
     parser.add_argument("--pose-complexity", type=int, choices=(1, 2), default=1,
                         help="the pose model of the new method: 1 (full, in mediapipe's wheel) or 2 (heavy: copy "
                              "pose_landmark_heavy.tflite from the npm package @mediapipe/pose into mediapipe's "
@@ -459,6 +466,8 @@ def main() -> None:
                                      UnvouchedCloseUpsSegmenter),
              "unmeshed-close-up-faces": ("new before a close-up's face had to be meshed",
                                          UnmeshedCloseUpFacesSegmenter),
+             "hog-1.05": ("new before HOG's pyramid step went to 1.1",
+                          lambda: PersonSegmenter(detectors=FineHogDetectors())),
              "old": ("first (iterative pose)", IterativePoseSegmenter)}
     methods = [known[key] for key in args.methods.split(",")]
     for name, make in methods:

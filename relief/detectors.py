@@ -30,10 +30,10 @@ from relief.logs import third_party_quiet
 # persons from about an eighth of the photo's height up (at 480, a quarter; measured on
 # OpenCV's pedestrian video: 5 of 8 pedestrians against none, 0.15 s against 0.06 s).
 HOG_SIDE = 960
-# The step between HOG's pyramid levels. 1.1 takes 55% of the time of 1.05 (0.10 against
-# 0.18 s on the video's frames) and finds the same persons on the masks benchmark's sets,
-# but misses a pedestrian in the video's frame 700.
-HOG_SCALE = 1.05
+# The step between HOG's pyramid levels. 1.1 takes about half the time of 1.05 (0.10
+# against 0.18 s on the video's frames). Alone it missed a pedestrian in the video's frame
+# 700; beside NanoDet's boxes it finds every person 1.05 finds (docs/benchmarks.md).
+HOG_SCALE = 1.1
 TILES = (3, 2)  # columns, rows of overlapping tiles, each searched for its most prominent person
 TILE_OVERLAP = 0.25  # each tile reaches this share of a tile into its neighbours
 # mediapipe's pose graph runs on one core: the candidates' pose calls run on this many
@@ -134,6 +134,8 @@ def pad_to(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
 
 class Detectors:
     """The loaded detectors (see the module doc); every call takes an 8-bit ``(h, w, 3)`` copy."""
+
+    hog_scale = HOG_SCALE
 
     def __init__(self, *, verbose: bool = False, bodies: tuple[str, ...] = BODY_DETECTORS):
         import cv2
@@ -269,7 +271,7 @@ class Detectors:
     def _hog_windows(self, work: np.ndarray) -> list[tuple[tuple[float, float, float, float], float]]:
         small, factor = detector_copy(work.astype(np.float32) / 255.0, HOG_SIDE)
         small = pad_to(small, HOG_MIN_SIZE)
-        boxes, weights = self._hog.detectMultiScale(small, winStride=(8, 8), padding=(8, 8), scale=HOG_SCALE)
+        boxes, weights = self._hog.detectMultiScale(small, winStride=(8, 8), padding=(8, 8), scale=self.hog_scale)
         return [(tuple(float(v) / factor for v in (x, y, x + w, y + h)), float(weight))
                 for (x, y, w, h), weight in zip(boxes, np.ravel(weights)) if weight >= HOG_MIN_WEIGHT]
 
