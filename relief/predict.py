@@ -84,7 +84,7 @@ class PredictConfig:
     face_emphasis: float = setting(0.3, kind="float", low=0, high=3, label="Face emphasis",
                                    help="Heads get this much more of the depth around each face the face detector "
                                         "finds (0.3: 30% more at the face's centre); 0: none.")
-    face_depth: float = setting(0.6, kind="float", low=0, high=3, label="Face depth",
+    face_depth: float = setting(0.3, kind="float", low=0, high=3, label="Face depth",
                                 help="Each face's own depth (nose, eye sockets, lips, chin), from a face mesh fitted "
                                      "to the photo, added to the relief: its highest point this share of the "
                                      "relief's depth; 0: none.")

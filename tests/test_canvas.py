@@ -119,20 +119,52 @@ def test_face_depth_raises_the_face_relief_and_zero_changes_nothing(mesher, port
     assert np.ptp(ratio) < 0.05 * ratio.mean()
 
 
+def _face(tilt: float = 0.0, size: int = 50) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """A face-like canvas on a disc of radius 15 at (25, 25): a dome with walls at its edge
+    (a hemisphere's), a nose bump at (25, 25) and an eye socket at (18, 19), tilted by
+    ``tilt`` pixels of height per pixel; its depth, coverage and the grid."""
+    yy, xx = np.mgrid[:size, :size].astype(float)
+    r2 = (yy - 25) ** 2 + (xx - 25) ** 2
+    covered = r2 < 15 ** 2
+    dome = np.sqrt(np.clip(15 ** 2 - r2, 0, None))
+    nose = 4 * np.exp(-r2 / 8)
+    socket = -2 * np.exp(-((yy - 18) ** 2 + (xx - 19) ** 2) / 6)
+    depth = np.where(covered, dome + nose + socket + tilt * (xx - 10), 0.0)
+    return depth, covered, (yy, xx)
+
+
 def test_add_face_depth_is_zero_outside_the_mask_and_never_below_the_base():
     height = np.zeros((50, 50))
     mask = np.zeros((50, 50), bool)
     mask[5:45, 5:45] = True
     height[mask] = 1.0
-    yy, xx = np.mgrid[:50, :50]
-    covered = (yy - 25) ** 2 + (xx - 25) ** 2 < 15 ** 2
-    depth = np.where(covered, -5.0 + 0.4 * xx, 0.0)  # a deep socket on one side
+    depth, covered, _ = _face()
     out = add_face_depth(height, mask, depth, covered, amount=2.0, face_px=30)
     assert (out[~mask] == 0).all() and (out >= 0).all()
-    assert out[25, 38] > 1.0 and not np.array_equal(out, height)
+    assert out[25, 25] > 1.0 and not np.array_equal(out, height)
     assert np.array_equal(add_face_depth(height, mask, depth, covered, amount=0.0, face_px=30), height)
     empty = FaceCanvas(np.zeros((50, 50), np.float32), np.zeros((50, 50), bool), [False])
     assert np.array_equal(add_face_depth(height, mask, empty.depth, empty.covered, amount=1.0, face_px=30), height)
+
+
+def test_the_face_depth_adds_its_features_not_its_dome_or_tilt():
+    """The canvas's nose and eye socket are added, not its dome (the head has one): the nose
+    is the highest point and the socket sinks (the dome raised it before); nothing of a face
+    turned from the camera, whose canvas is a wedge (it stood on scikit-image's cameraman's
+    head as a disc), half of one half turned, and nothing of a featureless bowl."""
+    height = np.ones((50, 50))
+    mask = height > 0
+    depth, covered, (yy, xx) = _face()
+    added = add_face_depth(height, mask, depth, covered, amount=1.0, face_px=30) - height
+    assert np.unravel_index(np.argmax(added), added.shape) in {(25, 25), (24, 25), (25, 24), (26, 25), (25, 26)}
+    assert added[18, 19] < -0.1  # the socket sinks
+    turned, covered, _ = _face(tilt=0.8)
+    assert np.array_equal(add_face_depth(height, mask, turned, covered, amount=1.0, face_px=30), height)
+    half_turned, covered, _ = _face(tilt=0.45)
+    half = add_face_depth(height, mask, half_turned, covered, amount=1.0, face_px=30) - height
+    assert 0.3 * added.max() < half.max() < 0.7 * added.max()
+    bowl = np.where(covered, 0.02 * ((yy - 25) ** 2 + (xx - 25) ** 2), 0.0)
+    assert np.array_equal(add_face_depth(height, mask, bowl, covered, amount=1.0, face_px=30), height)
 
 
 def test_an_untrained_conditioned_snet_gives_the_dome_fallback_on_a_real_photo(tmp_path):

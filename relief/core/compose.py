@@ -186,21 +186,36 @@ def emphasise_faces(height: np.ndarray, mask: np.ndarray, faces, *, emphasis: fl
 
 # add_face_depth works on the faces at most this many pixels across.
 FACE_WORK_SIDE = 256
+# The face canvas's slopes are compressed to about this (height per pixel): a face's sides,
+# seen nearly edge-on, rise as walls in the canvas and were added as a rim around the face.
+FACE_SLOPE_CAP = 0.3
+# A face whose canvas tilts by more than the first slope (its best plane's, height per
+# pixel) is turned from the camera, and its depth fades out until the second: in a three-
+# quarter view the canvas is a wedge rising to the nose on the face's edge, which stuck on
+# the head as a disc (scikit-image's cameraman: 0.72; frontal faces 0.1-0.3).
+FACE_TURNED_SLOPES = (0.3, 0.6)
+FACE_MIN_FEATURE = 0.005  # features lower than this share of a face side are none
 
 
 def add_face_depth(height: np.ndarray, mask: np.ndarray, face_depth: np.ndarray, covered: np.ndarray, *,
                    amount: float, face_px: float) -> np.ndarray:
-    """The face canvas's depth added to the relief where it covers a person: its nose, eye
-    sockets, lips and chin on the head the network made.
+    """The face canvas's features added to the relief where it covers a person: its nose, eye
+    sockets, lips and chin on the head the network made, not the face's own dome or tilt
+    (the head has those already).
 
-    The canvas (0 at each face's outline) is smoothed over 2% of a face side (its facets)
-    and faded in over 15% of a face side from the outline, then scaled so that its highest
-    point adds ``amount`` times the persons' 99th-percentile height.
+    Per face (a connected part of ``covered``), in the gradient domain as the relief itself:
+    the canvas smoothed over 2% of a face side (its facets), less its best quadratic (the
+    face's dome and tilt), its slopes compressed to about ``FACE_SLOPE_CAP``
+    (:func:`relief.core.gradients.sigmoid_variant`'s shape), integrated back with 0 outside
+    the face (:func:`relief.core.poisson.integrate_poisson_masked`), faded in over 15% of a
+    face side from its edge, and weighted down for a face turned from the camera
+    (``FACE_TURNED_SLOPES``). Scaled so that the highest point of the faces, unweighted,
+    adds ``amount`` times the persons' 99th-percentile height.
 
     Args:
         height: ``(H, W)`` relief >= 0, 0 outside the mask.
         mask: ``(H, W)`` bool.
-        face_depth: ``(H, W)`` the canvas's nearness (any unit, 0 outside ``covered``).
+        face_depth: ``(H, W)`` the canvas's nearness in pixels (0 outside ``covered``).
         covered: ``(H, W)`` bool, where the canvas has a face.
         amount: 0 = none.
         face_px: a typical face side, pixels (the face boxes' median).
@@ -216,6 +231,8 @@ def add_face_depth(height: np.ndarray, mask: np.ndarray, face_depth: np.ndarray,
     """
     import cv2
     from scipy import ndimage
+
+    from relief.core.poisson import integrate_poisson_masked
 
     height = np.asarray(height, np.float64)
     inside = covered & mask
@@ -241,9 +258,31 @@ def add_face_depth(height: np.ndarray, mask: np.ndarray, face_depth: np.ndarray,
     # A normalised blur: the smoothing inside the face is not pulled down by the zeros outside.
     weight = ndimage.gaussian_filter(inside_small.astype(np.float64), sigma)
     smooth = ndimage.gaussian_filter(np.where(inside_small, depth_small, 0.0), sigma) / np.maximum(weight, 1e-6)
+    faces, count = ndimage.label(inside_small)
+    features = np.zeros_like(smooth)
+    turned = np.ones(count + 1)
+    for k in range(1, count + 1):
+        features_k, slope = _less_quadratic(smooth, faces == k)
+        features += features_k
+        # The canvas is in photo pixels, the work grid 1 / factor of them apart.
+        low, high = FACE_TURNED_SLOPES
+        turned[k] = float(np.clip((high - slope * factor) / (high - low), 0.0, 1.0))
+    gx, gy = np.zeros_like(features), np.zeros_like(features)
+    gx[:, :-1] = np.where(inside_small[:, :-1] & inside_small[:, 1:], np.diff(features, axis=1), 0.0)
+    gy[:-1] = np.where(inside_small[:-1] & inside_small[1:], np.diff(features, axis=0), 0.0)
+    cap = FACE_SLOPE_CAP / factor
+    magnitude = np.hypot(gx, gy)
+    gain = np.where(magnitude > 1e-12, cap * sigmoid_variant(magnitude / cap, 2.0) / np.maximum(magnitude, 1e-12), 1.0)
+    integrated = integrate_poisson_masked(gx * gain, gy * gain, inside_small)
     fade = np.clip(ndimage.distance_transform_edt(inside_small) / max(0.15 * face_small, 1.0), 0.0, 1.0)
     fade = fade * fade * (3 - 2 * fade)
-    added_small = np.where(inside_small, smooth * fade, 0.0)
+    added_small = np.where(inside_small, integrated * fade, 0.0)
+    top = float(added_small.max())
+    # A canvas that is all dome and tilt (a plane, a bowl) has no features to add: its
+    # rounding noise is not scaled up to the relief's depth.
+    if top <= FACE_MIN_FEATURE * face_px or not turned[1:].any():
+        return height
+    added_small = added_small * turned[faces]
     if factor < 1.0:
         added_box = cv2.resize(added_small.astype(np.float32), (box_inside.shape[1], box_inside.shape[0]),
                                interpolation=cv2.INTER_LINEAR).astype(np.float64)
@@ -251,12 +290,30 @@ def add_face_depth(height: np.ndarray, mask: np.ndarray, face_depth: np.ndarray,
         added_box = added_small
     added = np.zeros(height.shape)
     added[y0:y1, x0:x1] = np.where(box_inside, added_box, 0.0)
-    top = float(added.max())
-    if top <= 0:
-        return height
     scale = amount * float(np.percentile(height[mask], 99)) / top
     # Below the outline's surface (eye sockets can be) the relief may sink, never below the base.
     return np.where(mask, np.maximum(height + scale * added, 0.0), 0.0)
+
+
+def _less_quadratic(values: np.ndarray, region: np.ndarray) -> tuple[np.ndarray, float]:
+    """``values`` less their least-squares quadratic over ``region`` (``(H, W)`` bool), 0
+    outside it, and the slope of their best plane there (height per pixel).
+
+    >>> yy, xx = np.mgrid[:8, :8].astype(float)
+    >>> rest, slope = _less_quadratic(2 + 0.3 * xx + 0.4 * yy + 0.1 * (yy - 3.5) ** 2, np.ones((8, 8), bool))
+    >>> float(np.abs(rest).max()) < 1e-9, round(slope, 2)
+    (True, 0.5)
+    """
+    rows, cols = np.nonzero(region)
+    side = float(max(np.ptp(rows), np.ptp(cols), 1))
+    x, y = (cols - cols.mean()) / side, (rows - rows.mean()) / side
+    basis = np.column_stack([np.ones_like(x), x, y, x * x, x * y, y * y])
+    target = values[rows, cols]
+    coefficients, *_ = np.linalg.lstsq(basis, target, rcond=None)
+    plane, *_ = np.linalg.lstsq(basis[:, :3], target, rcond=None)
+    rest = np.zeros(values.shape)
+    rest[rows, cols] = target - basis @ coefficients
+    return rest, float(np.hypot(plane[1], plane[2]) / side)
 
 
 def robust_level(height: np.ndarray, mask: np.ndarray, *, percentile: float = 99.0, knee: float = 0.8) -> np.ndarray:
