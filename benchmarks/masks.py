@@ -396,6 +396,15 @@ class FineHogDetectors(Detectors):
     hog_scale = 1.05
 
 
+class AllTilesSegmenter(PersonSegmenter):
+    """The detection-first persons before windows and tiles needed a hint of a person to be
+    searched (``PersonSegmenter._worth_searching``, 2026-12-22)."""
+
+    @staticmethod
+    def _worth_searching(candidate, bodies, faces, selfie) -> bool:
+        return True
+
+
 class LyingAsUprightSegmenter(PersonSegmenter):
     """The detection-first persons before a pose lying flat needed a face or a sure box
     (``relief.persons.LYING_SCORE``, 2026-12-22)."""
@@ -415,7 +424,7 @@ def main() -> None:
                         help="which of new, several (benchmarks/several_poses.py), unrefined, hog-only, "
                              "nanodet-only, no-grid, two-body, no-segmented-bodies, unvouched-search, "
                              "lying-as-upright, unvouched-close-ups, unmeshed-close-up-faces, "
-                             "hog-1.05, old to run")
+                             "hog-1.05, all-tiles, old to run")
     parser.add_argument("--pose-complexity", type=int, choices=(1, 2), default=1,
                         help="the pose model of the new method: 1 (full, in mediapipe's wheel) or 2 (heavy: copy "
                              "pose_landmark_heavy.tflite from the npm package @mediapipe/pose into mediapipe's "
@@ -468,6 +477,7 @@ def main() -> None:
                                          UnmeshedCloseUpFacesSegmenter),
              "hog-1.05": ("new before HOG's pyramid step went to 1.1",
                           lambda: PersonSegmenter(detectors=FineHogDetectors())),
+             "all-tiles": ("new before windows and tiles needed a hint of a person", AllTilesSegmenter),
              "old": ("first (iterative pose)", IterativePoseSegmenter)}
     methods = [known[key] for key in args.methods.split(",")]
     for name, make in methods:

@@ -1,7 +1,8 @@
 """Automatic person instance masks: every person in a photo, each with its own id.
 
 :class:`PersonSegmenter` finds person candidates first (:mod:`relief.detectors`: faces,
-windows, tiles, HOG bodies) and gives each candidate's crop to the pose model with
+windows, tiles, NanoDet's and HOG's bodies; a window or tile only where something hints at
+a person) and gives each candidate's crop to the pose model with
 segmentation; a candidate counts when at least two of its head and torso landmarks (nose,
 shoulders, hips) fall on its segmentation, and a tile's candidate only when its outline
 stays off the tile's inner edges (else it is part of someone larger). The same person
@@ -78,6 +79,7 @@ LYING_BOX_IOU = 0.5  # ... on its outline's box this much
 SAME_BODY_BONES = 0.05  # two poses this near each other's bones, on each other's outlines, are one body
 ACROSS_SHARE = 0.25  # a pose with this share of its landmarks on each of two others' outlines ...
 ACROSS_TOGETHER = 0.75  # ... and this much on the two, its outline as much theirs, is fitted across them
+WORTH_SELFIE_SHARE = 0.005  # a window or tile this much sure in the selfie segmentation is searched
 MAX_ASPECT = 2.0  # a photo longer than this many short sides is searched in windows
 WINDOW_ASPECT = 2.0  # each window's long side, in the photo's short sides
 WINDOW_STEP = 0.5  # windows start at most this share of a window's long side apart
@@ -160,6 +162,8 @@ class PersonSegmenter:
         bodies = self._detectors.body_boxes(work)
         candidates = self._detectors.candidates(work, bodies)
         faces = [candidate.face for candidate in candidates if candidate.face is not None]
+        selfie = self._detectors.selfie(work)
+        candidates = [candidate for candidate in candidates if self._worth_searching(candidate, bodies, faces, selfie)]
         # The candidates are searched in parallel and their finds added in order, as one
         # after the other would.
         for found in self._detectors.map(lambda candidate: self._whole_persons_in(work, candidate.box), candidates):
@@ -174,7 +178,6 @@ class PersonSegmenter:
             return self._vouched(person, faces, bodies)
 
         persons = [person for person in persons if vouched(person)]
-        selfie = self._detectors.selfie(work)
         rows, cols = work.shape[:2]
         bones = self._detectors.bones
         labels = _partition(persons, bones, (rows, cols))
@@ -196,6 +199,25 @@ class PersonSegmenter:
                                            face_ok=lambda face: self._detectors.face_meshed(work, face))
             probability = np.where(close_up, selfie, probability)
         return labels, probability.astype(np.float32)
+
+    @staticmethod
+    def _worth_searching(candidate, bodies: dict, faces: list, selfie: np.ndarray | None) -> bool:
+        """Whether a candidate is worth a pose call: a window or a tile only where something
+        hints at a person, a sure NanoDet person's (``PERSON_SCORE``), a HOG window's or a
+        face's centre in it, or ``WORTH_SELFIE_SHARE`` of it sure in the selfie segmentation
+        (``(h, w)`` probability); every other candidate always. A fifth of the window and tile
+        calls went to sky, walls and floor, and on photos without people they found poses in
+        lights and chimneys (``benchmarks/masks.py``, method ``all-tiles``)."""
+        if candidate.source not in ("window", "tile"):
+            return True
+        from relief.person_detector import PERSON_SCORE
+
+        x0, y0, x1, y1 = candidate.box
+        hints = [box for name, found in bodies.items() for box, score in found if name != "nanodet" or
+                 score >= PERSON_SCORE] + list(faces)
+        if any(x0 <= (bx0 + bx1) / 2 < x1 and y0 <= (by0 + by1) / 2 < y1 for bx0, by0, bx1, by1 in hints):
+            return True
+        return selfie is not None and bool((selfie[y0:y1, x0:x1] > 0.5).mean() >= WORTH_SELFIE_SHARE)
 
     def _vouched(self, person: Person, faces: list, bodies: dict) -> bool:
         """Whether a found person is a body a detector trained on real photos sees, or has a

@@ -161,6 +161,27 @@ def test_a_search_keeps_only_the_persons_a_face_or_a_body_box_vouches_for(segmen
     assert persons == found and np.array_equal(after, labels)
 
 
+def test_a_window_or_tile_is_searched_only_where_something_hints_at_a_person():
+    from relief.detectors import Candidate
+    from relief.persons import PersonSegmenter
+
+    tile = Candidate((0, 0, 100, 100), "tile")
+    worth = PersonSegmenter._worth_searching
+    empty = np.zeros((200, 200), np.float32)
+    assert not worth(tile, {"nanodet": [], "hog": []}, [], empty)
+    assert not worth(tile, {"nanodet": [((20, 20, 40, 80), 0.2)]}, [], empty)  # NanoDet unsure
+    assert not worth(tile, {"nanodet": [((90, 20, 150, 80), 0.9)]}, [], empty)  # its centre elsewhere
+    assert worth(tile, {"nanodet": [((20, 20, 40, 80), 0.5)]}, [], empty)
+    assert worth(tile, {"hog": [((20, 20, 40, 80), 0.6)]}, [], empty)
+    assert worth(tile, {}, [(40, 40, 50, 50)], empty)  # a face
+    sure = empty.copy()
+    sure[10:20, 10:20] = 0.9  # 1% of the tile
+    assert worth(tile, {}, [], sure) and not worth(tile, {}, [], sure[::-1, ::-1])
+    # Every other candidate is searched.
+    assert worth(Candidate((0, 0, 100, 100), "body"), {}, [], empty)
+    assert worth(Candidate((0, 0, 100, 100), "whole photo"), {}, [], None)
+
+
 @pytest.mark.parametrize("name", ["coffee", "logo"])
 def test_a_photo_without_people_has_no_person(segmenter, name):
     import skimage.data
