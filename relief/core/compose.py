@@ -13,6 +13,8 @@ to the relief's depth; and the silhouette is a vertical wall no tool or print ma
   longer decided by one point.
 - :func:`emphasise_faces`: heads given a larger share of the depth, around the face
   detector's boxes.
+- :func:`add_face_depth`: the face mesh's nose, eye sockets and mouth on the heads, without
+  the face's own dome, walls and tilt (the head has those).
 - :func:`draft_edges`: the silhouette's wall replaced by a rounded edge that never rises
   steeper than a draft angle from the outline; a figure too narrow for its height under
   that draft is lowered as a whole first, so that it keeps its shape instead of becoming a
@@ -261,11 +263,11 @@ def add_face_depth(height: np.ndarray, mask: np.ndarray, face_depth: np.ndarray,
     # A normalised blur: the smoothing inside the face is not pulled down by the zeros outside.
     weight = ndimage.gaussian_filter(inside_small.astype(np.float64), sigma)
     smooth = ndimage.gaussian_filter(np.where(inside_small, depth_small, 0.0), sigma) / np.maximum(weight, 1e-6)
-    faces, count = ndimage.label(inside_small)
+    face_ids, count = ndimage.label(inside_small)
     features = np.zeros_like(smooth)
-    turned = np.ones(count + 1)
+    turned = np.ones(count + 1)  # each face's weight, by its id
     for k in range(1, count + 1):
-        features_k, slope = _less_quadratic(smooth, faces == k)
+        features_k, slope = _less_quadratic(smooth, face_ids == k)
         features += features_k
         # The canvas is in photo pixels, the work grid 1 / factor of them apart.
         low, high = FACE_TURNED_SLOPES
@@ -285,7 +287,7 @@ def add_face_depth(height: np.ndarray, mask: np.ndarray, face_depth: np.ndarray,
     # rounding noise is not scaled up to the relief's depth.
     if top <= FACE_MIN_FEATURE * face_px or not turned[1:].any():
         return height
-    added_small = added_small * turned[faces]
+    added_small = added_small * turned[face_ids]
     if factor < 1.0:
         added_box = cv2.resize(added_small.astype(np.float32), (box_inside.shape[1], box_inside.shape[0]),
                                interpolation=cv2.INTER_LINEAR).astype(np.float64)
