@@ -405,6 +405,15 @@ class AllTilesSegmenter(PersonSegmenter):
         return True
 
 
+class WeakSearchVouchersSegmenter(PersonSegmenter):
+    """The detection-first persons before a search's find needed a surer NanoDet box than
+    the candidates' finds (``relief.persons.SEARCH_VOUCHER_SCORE``, 2026-12-22)."""
+
+    @staticmethod
+    def _search_vouchers(bodies):
+        return bodies
+
+
 class LyingAsUprightSegmenter(PersonSegmenter):
     """The detection-first persons before a pose lying flat needed a face or a sure box
     (``relief.persons.LYING_SCORE``, 2026-12-22)."""
@@ -424,7 +433,7 @@ def main() -> None:
                         help="which of new, several (benchmarks/several_poses.py), unrefined, hog-only, "
                              "nanodet-only, no-grid, two-body, no-segmented-bodies, unvouched-search, "
                              "lying-as-upright, unvouched-close-ups, unmeshed-close-up-faces, "
-                             "hog-1.05, all-tiles, old to run")
+                             "hog-1.05, all-tiles, weak-search-vouchers, old to run")
     parser.add_argument("--pose-complexity", type=int, choices=(1, 2), default=1,
                         help="the pose model of the new method: 1 (full, in mediapipe's wheel) or 2 (heavy: copy "
                              "pose_landmark_heavy.tflite from the npm package @mediapipe/pose into mediapipe's "
@@ -478,6 +487,7 @@ def main() -> None:
              "hog-1.05": ("new before HOG's pyramid step went to 1.1",
                           lambda: PersonSegmenter(detectors=FineHogDetectors())),
              "all-tiles": ("new before windows and tiles needed a hint of a person", AllTilesSegmenter),
+             "weak-search-vouchers": ("new before a search's find needed a surer box", WeakSearchVouchersSegmenter),
              "old": ("first (iterative pose)", IterativePoseSegmenter)}
     methods = [known[key] for key in args.methods.split(",")]
     for name, make in methods:

@@ -79,6 +79,7 @@ LYING_BOX_IOU = 0.5  # ... on its outline's box this much
 SAME_BODY_BONES = 0.05  # two poses this near each other's bones, on each other's outlines, are one body
 ACROSS_SHARE = 0.25  # a pose with this share of its landmarks on each of two others' outlines ...
 ACROSS_TOGETHER = 0.75  # ... and this much on the two, its outline as much theirs, is fitted across them
+SEARCH_VOUCHER_SCORE = 0.2  # a search's find needs a NanoDet box this sure on it (or a face, a HOG window)
 WORTH_SELFIE_SHARE = 0.005  # a window or tile this much sure in the selfie segmentation is searched
 MAX_ASPECT = 2.0  # a photo longer than this many short sides is searched in windows
 WINDOW_ASPECT = 2.0  # each window's long side, in the photo's short sides
@@ -184,12 +185,19 @@ class PersonSegmenter:
         # Boxes of NanoDet's persons that no found person fills, then regions the selfie
         # segmentation marks that no found person covers: each searched again by the pose
         # model, with the found persons painted out (someone behind or beside a found person,
-        # whom the pose model's own detector passes over for the more prominent one).
+        # whom the pose model's own detector passes over for the more prominent one). What a
+        # search finds needs a surer voucher: in a photo with the persons painted out the pose
+        # model fits bodies to what is left, a facade behind a group, which NanoDet half-sees.
+        searched_bodies = self._search_vouchers(bodies)
+
+        def search_vouched(person: Person) -> bool:
+            return self._vouched(person, faces, searched_bodies)
+
         for box in self._unfilled_bodies(bodies.get("nanodet", []), persons, (rows, cols))[:SEARCH_BODIES]:
-            labels = self._search(work, box, persons, labels, bones, vouched)
+            labels = self._search(work, box, persons, labels, bones, search_vouched)
         if selfie is not None:
             for box in _unexplained_boxes(selfie, labels)[:SEARCH_REGIONS]:
-                labels = self._search(work, box, persons, labels, bones, vouched)
+                labels = self._search(work, box, persons, labels, bones, search_vouched)
         probability = np.max([person.probability for person in persons], axis=0) if persons \
             else np.zeros((rows, cols), np.float32)
         segmented = self._segmented_bodies(work, bodies.get("nanodet", []), labels)
@@ -199,6 +207,13 @@ class PersonSegmenter:
                                            face_ok=lambda face: self._detectors.face_meshed(work, face))
             probability = np.where(close_up, selfie, probability)
         return labels, probability.astype(np.float32)
+
+    @staticmethod
+    def _search_vouchers(bodies: dict) -> dict:
+        """The body boxes that may vouch for a search's find (:meth:`_search`): NanoDet's over
+        ``SEARCH_VOUCHER_SCORE``, HOG's all."""
+        return {name: [(box, score) for box, score in found if name != "nanodet" or score >= SEARCH_VOUCHER_SCORE]
+                for name, found in bodies.items()}
 
     @staticmethod
     def _worth_searching(candidate, bodies: dict, faces: list, selfie: np.ndarray | None) -> bool:

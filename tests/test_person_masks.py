@@ -159,6 +159,14 @@ def test_a_search_keeps_only_the_persons_a_face_or_a_body_box_vouches_for(segmen
     # Nothing vouching for the find, nothing is added.
     persons, after = search([])
     assert persons == found and np.array_equal(after, labels)
+    # A search's find needs a surer NanoDet box than a candidate's (the pose model fits bodies
+    # to a facade left when the persons are painted out, which NanoDet half-sees at 0.11):
+    # the other person's box still vouches, a weak one is dropped, HOG's windows stay.
+    sure = segmenter._search_vouchers(segmenter._detectors.body_boxes(work))
+    persons, after = search([box for boxes in sure.values() for box, _ in boxes])
+    assert len(persons) == 2 and after.max() == 2
+    weak, window = ((0, 0, 50, 90), 0.15), ((0, 0, 50, 90), 0.6)
+    assert segmenter._search_vouchers({"nanodet": [weak], "hog": [window]}) == {"nanodet": [], "hog": [window]}
 
 
 def test_a_window_or_tile_is_searched_only_where_something_hints_at_a_person():
