@@ -16,7 +16,8 @@ mediapipe's bones), which separates touching persons whose segmentations run int
 another. Persons no detector found get one more
 chance: regions of mediapipe's selfie segmentation that no found person covers are
 searched again by the pose model with the found persons painted out (a smaller pose found
-there within a found person's reach is that person's missed part), and what it still
+there within a found person's reach is that person's missed part; a find needs a surer
+NanoDet box than a candidate's, as the pose model fits bodies to what is left), and what it still
 cannot place, if large and sure (a close-up seen from the side or the back, a body cut by
 the frame), becomes a person of its own. So does a body NanoDet is sure of that no pose
 explains (a person behind a railing, whom the pose model fits as a small whole body to the
