@@ -187,9 +187,9 @@ def emphasise_faces(height: np.ndarray, mask: np.ndarray, faces, *, emphasis: fl
 
 
 # add_face_depth works on the faces at most this many pixels across: its features (eye
-# sockets, the nose) are a fifth of a face, and its integration at 256 took 1.2 s on the
-# example portrait's face against 0.05 s at 128 (the relief differing by 0.6% of the
-# features' height, rms).
+# sockets, the nose) are a fifth of a face, and at 256 it took 0.31 s on the example
+# portrait's face against 0.05 s at 128, the relief differing by 0.6% of the features'
+# height, rms (benchmarks/face_depth.py).
 FACE_WORK_SIDE = 128
 # The face canvas's slopes are compressed to about this (height per pixel): a face's sides,
 # seen nearly edge-on, rise as walls in the canvas and were added as a rim around the face.
