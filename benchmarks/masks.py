@@ -414,6 +414,23 @@ class WeakSearchVouchersSegmenter(PersonSegmenter):
         return bodies
 
 
+class AnyOutlineFillsSegmenter(PersonSegmenter):
+    """The detection-first persons before a found person's outline filled one NanoDet box at
+    most (``PersonSegmenter._filled`` and ``_explained_bodies``, 2026-12-22): any outline
+    overlapping a box by ``EXPLAINING_BOX_IOU`` filled it."""
+
+    @staticmethod
+    def _filled(boxes, outlines):
+        from relief.persons import EXPLAINING_BOX_IOU, box_iou
+
+        return {index for index, box in enumerate(boxes)
+                if any(box_iou(box, outline) >= EXPLAINING_BOX_IOU for outline in outlines)}
+
+    @classmethod
+    def _explained_bodies(cls, boxes, outlines):
+        return cls._filled(boxes, outlines)
+
+
 class LyingAsUprightSegmenter(PersonSegmenter):
     """The detection-first persons before a pose lying flat needed a face or a sure box
     (``relief.persons.LYING_SCORE``, 2026-12-22)."""
@@ -488,6 +505,7 @@ def main() -> None:
                           lambda: PersonSegmenter(detectors=FineHogDetectors())),
              "all-tiles": ("new before windows and tiles needed a hint of a person", AllTilesSegmenter),
              "weak-search-vouchers": ("new before a search's find needed a surer box", WeakSearchVouchersSegmenter),
+             "any-outline-fills": ("new before an outline filled one body box at most", AnyOutlineFillsSegmenter),
              "old": ("first (iterative pose)", IterativePoseSegmenter)}
     methods = [known[key] for key in args.methods.split(",")]
     for name, make in methods:

@@ -66,6 +66,8 @@ SEGMENTED_BODY_SCORE = 0.4  # a NanoDet person this sure that no pose explains i
 SEGMENTED_BODY_IOU = 0.4  # ... and kept if its segmentation's box matches the detector's this much
 SEGMENTED_BODY_HEIGHT = 0.1  # ... and is this share of the photo's long side tall (a sign on a post is not)
 SEGMENTED_BODY_MARGIN = 0.1  # ... and holds only what lies within this share of the box's size around it
+NESTED_SHARE = 0.9  # a body box this much inside another, ...
+NESTED_WIDTH_IOU = 0.7  # ... their horizontal extents overlapping this much, boxes the same person
 NEAR_SHARE = 0.02  # a region this share of the photo's long side from a found person is beside them
 PART_SCALE = 3.0  # a person this many times smaller than one whose outline holds its landmarks is a part of it
 PART_REACH_SCALE = 1.5  # a searched pose this much smaller than a found person, within its reach, is a part of it
@@ -262,8 +264,8 @@ class PersonSegmenter:
         """Persons the pose model cannot place though a body detector is sure of them (a
         person behind a railing or a table, whose occluder leads the pose model to fit a
         small whole body to the part above it, or nothing): each NanoDet box over
-        ``SEGMENTED_BODY_SCORE`` that no found person's outline matches (IoU
-        ``EXPLAINING_BOX_IOU``) is segmented by the selfie segmentation on its crop (which
+        ``SEGMENTED_BODY_SCORE`` that no found person's outline explains
+        (:meth:`_explained_bodies`) is segmented by the selfie segmentation on its crop (which
         follows a body through an occluder where the pose model gives up), and its largest
         sure region that no found person holds becomes a person of its own, in ``labels``,
         if it fills the box (its own box matches it by ``SEGMENTED_BODY_IOU``) and is not
@@ -275,11 +277,12 @@ class PersonSegmenter:
 
         rows, cols = labels.shape
         added = np.zeros(labels.shape, np.float32)
-        for box, score in bodies:
-            if score < SEGMENTED_BODY_SCORE or labels.max() >= 255:
-                continue
+        boxes = [box for box, score in bodies if score >= SEGMENTED_BODY_SCORE]
+        for index, box in enumerate(boxes):
+            if labels.max() >= 255:
+                break
             outlines = [(x.start, y.start, x.stop, y.stop) for y, x in filter(None, find_objects(labels))]
-            if any(box_iou(box, outline) >= EXPLAINING_BOX_IOU for outline in outlines):
+            if index in self._explained_bodies(boxes, outlines):
                 continue
             x0, y0, x1, y1 = body_box(box, cols, rows)
             if min(x1 - x0, y1 - y0) < 16:
@@ -424,18 +427,36 @@ class PersonSegmenter:
                 self._add(persons, person)
         return _partition(persons, bones, labels.shape) if len(persons) > before else labels
 
-    @staticmethod
-    def _unfilled_bodies(bodies: list, persons: list[Person], shape: tuple[int, int]) -> list[tuple]:
+    @classmethod
+    def _unfilled_bodies(cls, bodies: list, persons: list[Person], shape: tuple[int, int]) -> list[tuple]:
         """NanoDet's candidate boxes (over ``PERSON_SCORE``) that no found person's outline
-        box matches (IoU ``EXPLAINING_BOX_IOU``), grown as candidates are, surest first."""
+        box fills, grown as candidates are, surest first. Each outline fills one box at most,
+        the one it matches best (:meth:`_filled`): in a crowd the outline of a woman sitting
+        beside someone standing overlapped his box by 0.31 as well as her own, and he was
+        never searched."""
         from relief.person_detector import PERSON_SCORE
 
         outlines = [box for box in (person.outline_box() for person in persons) if box is not None]
-        unfilled = []
-        for box, score in bodies:
-            if score > PERSON_SCORE and not any(box_iou(box, outline) >= EXPLAINING_BOX_IOU for outline in outlines):
-                unfilled.append(body_box(box, shape[1], shape[0]))
-        return unfilled
+        sure = [box for box, score in bodies if score > PERSON_SCORE]
+        filled = cls._filled(sure, outlines)
+        return [body_box(box, shape[1], shape[0]) for index, box in enumerate(sure) if index not in filled]
+
+    @staticmethod
+    def _filled(boxes: list, outlines: list) -> set[int]:
+        """The indices of the body ``boxes`` that found persons' ``outlines`` fill, one box
+        per outline at most (:func:`match_boxes`, IoU ``EXPLAINING_BOX_IOU``)."""
+        return match_boxes(boxes, outlines, EXPLAINING_BOX_IOU)
+
+    @classmethod
+    def _explained_bodies(cls, boxes: list, outlines: list) -> set[int]:
+        """The indices of the body ``boxes`` that found persons' ``outlines`` explain: those
+        they fill (:meth:`_filled`, one box per outline), and a box of the same body as a
+        filled one (:func:`_one_body_boxed_twice`): NanoDet boxes one person twice, whole
+        and above a table in front, and the second box, segmented on its own, made the table
+        a person."""
+        filled = cls._filled(boxes, outlines)
+        return filled | {index for index, box in enumerate(boxes)
+                         if any(_one_body_boxed_twice(box, boxes[other]) for other in filled)}
 
     @staticmethod
     def _add(persons: list[Person], person: Person | None) -> None:
@@ -646,6 +667,41 @@ def box_iou(a, b) -> float:
     h = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
     union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - w * h
     return float(w * h / union) if union > 0 else 0.0
+
+
+def _one_body_boxed_twice(a, b) -> bool:
+    """Whether two ``(x0, y0, x1, y1)`` body boxes are one person's, whole and cut short: the
+    smaller lies ``NESTED_SHARE`` inside the other and their columns match (IoU of their
+    horizontal extents ``NESTED_WIDTH_IOU``). Someone behind a person, whose box lies in
+    theirs too, stands to one side of them or is narrower.
+
+    >>> _one_body_boxed_twice((0, 0, 10, 20), (0, 0, 10, 9)), _one_body_boxed_twice((0, 0, 10, 20), (5, 2, 9, 10))
+    (True, False)
+    """
+    w = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
+    h = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+    smaller = min((a[2] - a[0]) * (a[3] - a[1]), (b[2] - b[0]) * (b[3] - b[1]))
+    columns = max(a[2], b[2]) - min(a[0], b[0])
+    return bool(smaller > 0 and w * h >= NESTED_SHARE * smaller and w >= NESTED_WIDTH_IOU * columns)
+
+
+def match_boxes(boxes: list, others: list, iou_at_least: float) -> set[int]:
+    """The indices of ``boxes`` matched one to one to ``others`` (both ``(x0, y0, x1, y1)``),
+    greedily by IoU, best pairs first, each pair overlapping by ``iou_at_least``.
+
+    >>> sorted(match_boxes([(0, 0, 10, 10), (6, 0, 16, 10)], [(1, 0, 11, 10)], 0.3))
+    [0]
+    """
+    pairs = sorted(((box_iou(box, other), i, j) for i, box in enumerate(boxes) for j, other in enumerate(others)),
+                   reverse=True)
+    matched, taken = set(), set()
+    for iou, i, j in pairs:
+        if iou < iou_at_least:
+            break
+        if i not in matched and j not in taken:
+            matched.add(i)
+            taken.add(j)
+    return matched
 
 
 def _without_parts(persons: list[Person], bones=(), boxes=()) -> list[Person]:

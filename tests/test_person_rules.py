@@ -119,6 +119,30 @@ def test_nanodet_boxes_no_found_person_fills_are_searched_again_grown():
     assert unfilled == [(280, 80, 400, 320)]  # grown by a quarter of its width, a tenth of its height
 
 
+def test_a_found_person_fills_one_body_box_the_one_it_matches_best():
+    from relief.persons import EXPLAINING_BOX_IOU, PersonSegmenter, box_iou
+
+    person = _person(_standing(200, 20, 360), (130, 20, 270, 380))
+    own, beside = (140, 30, 260, 370), (200, 40, 320, 380)  # hers, and his behind her shoulder
+    assert box_iou(beside, person.outline_box()) >= EXPLAINING_BOX_IOU  # her outline overlaps his box too
+    unfilled = PersonSegmenter._unfilled_bodies([(own, 0.9), (beside, 0.8)], [person], SHAPE)
+    assert unfilled == [(170, 6, 350, 400)]  # his, grown: nobody found fills it
+    assert PersonSegmenter._unfilled_bodies([(beside, 0.8)], [person], SHAPE) == []  # alone, hers fills it
+
+
+def test_a_sure_body_box_is_segmented_unless_a_found_outline_explains_it_or_its_twin():
+    from relief.persons import PersonSegmenter
+
+    # A woman above a table: NanoDet boxes her twice, above the table and whole (her legs
+    # show below it); her outline fills the first, and the second is the same body.
+    outline = (150, 470, 285, 610)
+    upper, whole = (162, 488, 282, 604), (151, 473, 282, 758)
+    assert PersonSegmenter._explained_bodies([upper, whole], [outline]) == {0, 1}
+    # A man behind a woman: his box lies inside hers, but narrower; her outline fills hers.
+    hers, his = (110, 60, 370, 400), (120, 80, 220, 300)
+    assert PersonSegmenter._explained_bodies([hers, his], [(100, 50, 380, 400)]) == {0}
+
+
 def test_a_pose_fitted_across_two_persons_side_by_side_is_not_a_third():
     left = _person(_standing(120, 40, 320), (70, 40, 170, 360))
     right = _person(_standing(230, 40, 320), (180, 40, 280, 360))
