@@ -193,7 +193,7 @@ SHIPPED = Path(__file__).resolve().parent / "data" / "shipped-model"
 
 
 def test_the_shipped_models_relief_is_unchanged(tmp_path):
-    # The stored EXR was written by relief-predict with the v3 default model (2026-12-17):
+    # The stored EXR was written by relief-predict with the v3.1 default model (2026-12-22):
     # the body canvases of both persons (the pose model's; no face is meshed at this size),
     # SNet at 384x288 (1.5x the training size), standing on the background, DNet at
     # 400x300, fused. Any change to reading, resizing, the networks, the fusion or the
