@@ -31,7 +31,7 @@ With ``--model PATH``, "before" is the shipped model and "after" that SNet (v2 b
 candidate), both with every default.
 
     python benchmarks/real_photos.py [MORE PHOTOS] [--out docs/images/real-photos.png] [--shippable]
-                                     [--faces | --model SNET.safetensors]
+                                     [--faces | --heads | --model SNET.safetensors]
 """
 
 from __future__ import annotations
@@ -156,6 +156,8 @@ def main() -> None:
                         help="only the photos whose licence lets the sheet be published (not OpenCV's)")
     parser.add_argument("--faces", action="store_true",
                         help="before: without the face canvas's depth (--face-depth 0), the rest as after")
+    parser.add_argument("--heads", action="store_true",
+                        help="before: without the heads' floor (--head-share 0), the rest as after")
     parser.add_argument("--model", type=Path,
                         help="before: the shipped model; after: this SNet model file (with the shipped DNet), "
                              "every other setting the defaults in both")
@@ -165,7 +167,8 @@ def main() -> None:
         before = after
         after = replace(after, model=str(args.model), detail_model=str(SHIPPED_DNET))
     else:
-        before = replace(after, face_depth=0.0) if args.faces else replace(
+        before = replace(after, face_depth=0.0) if args.faces else replace(after, head_share=0.0) if args.heads \
+            else replace(
             after, frame_edges="keep", scale_percentile=0.0, face_emphasis=0.0, face_depth=0.0,
             export=replace(after.export, edge_angle_deg=0.0))
     runners = {"before": PhotoRunner(before), "after": PhotoRunner(after)}

@@ -176,22 +176,25 @@ class PhotoResult:
     composition: dict = field(default_factory=dict)
 
 
-def compose(height: np.ndarray, mask: np.ndarray, config: PredictConfig, faces=(), canvas=None
+def compose(height: np.ndarray, mask: np.ndarray, config: PredictConfig, faces=(), canvas=None, persons=None
             ) -> tuple[np.ndarray, dict]:
     """The relief composed as ``config`` says (:mod:`relief.core.compose`): persons cut by the
     frame sunk into the base, the heads around ``faces`` (boxes in pixels) emphasised, the
     face canvas's depth (:class:`relief.canvas.FaceCanvas`, if given) added, then the heights
-    levelled against a high percentile. Returns the relief (any unit, background 0) and what
-    was done, for the report."""
+    levelled against a high percentile. ``persons``: ``(H, W)`` instance ids, for each head's
+    own person (its floor, ``config.head_share``). Returns the relief (any unit, background 0)
+    and what was done, for the report."""
     record = {"frame_edges": config.frame_edges, "frame_fade": config.frame_fade,
-              "face_emphasis": config.face_emphasis, "face_depth": config.face_depth, "faces": len(faces),
+              "face_emphasis": config.face_emphasis, "head_share": config.head_share, "face_depth": config.face_depth,
+              "faces": len(faces),
               "faces_meshed": 0 if canvas is None else int(sum(canvas.found)),
               "face_depth_added": False, "scale_percentile": config.scale_percentile,
               "cut_by_frame": bool(frame_cut(mask).any())}
     if config.frame_edges == "sink" and record["cut_by_frame"]:
         height = sink_frame_edges(height, mask, fade_px=config.frame_fade * max(mask.shape))
     if config.face_emphasis > 0 and len(faces):
-        height = emphasise_faces(height, mask, faces, emphasis=config.face_emphasis)
+        height = emphasise_faces(height, mask, faces, emphasis=config.face_emphasis, head_share=config.head_share,
+                                 persons=persons)
     if config.face_depth > 0 and canvas is not None and record["faces_meshed"]:
         side = float(np.median([max(x1 - x0, y1 - y0) for x0, y0, x1, y1 in faces]))
         height = add_face_depth(height, mask, canvas.depth, canvas.covered, amount=config.face_depth, face_px=side)
@@ -339,7 +342,7 @@ class PhotoRunner:
         result.person_crops = prediction.person_crops
         result.seconds.update(prediction.seconds)
         started = time.perf_counter()
-        relief, result.composition = compose(prediction.height, mask, self.config, faces, canvas)
+        relief, result.composition = compose(prediction.height, mask, self.config, faces, canvas, instances)
         if canvas_record is not None:
             result.composition["network_canvases"] = canvas_record
         result.composition["body_volume"] = self.config.body_volume

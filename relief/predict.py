@@ -49,7 +49,8 @@ class PredictConfig:
         mask_dir: a folder of masks kept apart from the photos.
         persons: keep only these person ids of the instance mask (None: everyone).
         mask_only: write the masks and stop (no network runs).
-        frame_edges, frame_fade, face_emphasis, face_depth, scale_percentile: the composition
+        frame_edges, frame_fade, face_emphasis, head_share, face_depth, scale_percentile: the
+            composition
             (:func:`relief.pipeline.compose`).
         body_volume: the body canvas's share of the broad shapes (:func:`predict_relief`).
         one_pass: no persons' own structure passes (:mod:`relief.person_crops`).
@@ -84,6 +85,10 @@ class PredictConfig:
     face_emphasis: float = setting(0.3, kind="float", low=0, high=3, label="Face emphasis",
                                    help="Heads get this much more of the depth around each face the face detector "
                                         "finds (0.3: 30% more at the face's centre); 0: none.")
+    head_share: float = setting(0.6, kind="float", low=0, high=0.95, label="Head height",
+                                help="Each head stands at least this share of its person's height (its face's median "
+                                     "height against the person's 95th percentile), its face emphasis raised as far "
+                                     "as needed; 0: no floor.")
     face_depth: float = setting(0.3, kind="float", low=0, high=3, label="Face depth",
                                 help="Each face's own depth (nose, eye sockets, lips, chin), from a face mesh fitted "
                                      "to the photo, added to the relief: its highest point this share of the "
@@ -108,7 +113,7 @@ class PredictConfig:
 
 # The PredictConfig fields the composition reads (relief.pipeline.compose; the web app
 # passes them to its worker).
-COMPOSITION_SETTINGS = ("frame_edges", "frame_fade", "face_emphasis", "face_depth", "scale_percentile")
+COMPOSITION_SETTINGS = ("frame_edges", "frame_fade", "face_emphasis", "head_share", "face_depth", "scale_percentile")
 
 
 @dataclass

@@ -161,8 +161,30 @@ def test_faces_get_a_larger_share_of_the_depth():
     assert np.array_equal(emphasise_faces(height, mask, [face], emphasis=0.0), height)
 
 
+def test_a_sunk_head_is_lifted_to_its_own_persons_floor():
+    # Two persons side by side: the left one near (10 high, its head 8), the right one
+    # behind (4 high), its head sunk to 1.6 (a face the network read as a hollow).
+    height, persons = np.zeros((120, 200)), np.zeros((120, 200), np.uint8)
+    persons[10:120, 10:90], persons[10:120, 110:190] = 1, 2
+    height[persons == 1], height[persons == 2] = 10.0, 4.0
+    height[15:45, 35:65], height[15:45, 135:165] = 8.0, 1.6
+    mask, faces = persons > 0, [(35.0, 15.0, 65.0, 45.0), (135.0, 15.0, 165.0, 45.0)]
+    plain = emphasise_faces(height, mask, faces, emphasis=0.3)
+    lifted = emphasise_faces(height, mask, faces, emphasis=0.3, head_share=0.6, persons=persons)
+    near, far = np.s_[15:45, 35:65], np.s_[15:45, 135:165]
+    assert np.array_equal(lifted[near], plain[near])  # a head standing out already keeps its emphasis
+    assert np.median(plain[far]) < 0.55 * 4.0
+    assert abs(np.median(lifted[far]) - 0.6 * 4.0) < 0.01  # lifted to 0.6 of its own person ...
+    assert lifted[far].max() < 4.0 * (1 + 1.5)  # ... within the largest emphasis ...
+    assert np.median(lifted[far]) < np.median(plain[near])  # ... and still behind the nearer person
+    # Against the whole mask's height (no ids) the far head is lifted much further.
+    assert np.median(emphasise_faces(height, mask, faces, emphasis=0.3, head_share=0.6)[far]) > 3.0
+    assert np.array_equal(emphasise_faces(height, mask, faces, emphasis=0.3, head_share=0.0, persons=persons), plain)
+
+
 @pytest.mark.parametrize("option, value, words", [
     ("--face-emphasis", "5", "--face-emphasis"),
+    ("--head-share", "1", "--head-share"),
     ("--frame-fade", "0.9", "--frame-fade"),
     ("--frame-edges", "float", "--frame-edges"),
     ("--scale-percentile", "101", "--scale-percentile"),
@@ -184,9 +206,10 @@ def test_a_real_bust_cut_by_the_frame_sinks_into_the_base(tmp_path):
     shares = {}
     for mode in ("keep", "sink"):
         out = tmp_path / mode
-        # The face's own depth off: it would put the highest points on the face either way.
+        # The face's own depth and the heads' floor off: they would put the highest points on
+        # the face either way.
         result = subprocess.run([PREDICT, str(photo), "--out", str(out), "--formats", "exr", "--frame-edges", mode,
-                                 "--face-depth", "0"],
+                                 "--face-depth", "0", "--head-share", "0"],
                                 capture_output=True, text=True)
         assert result.returncode == 0, result.stderr
         relief = read_exr(out / "grace_hopper.relief.exr")[0]["Y"]

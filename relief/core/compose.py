@@ -152,17 +152,34 @@ def _smooth_step_from(cut: np.ndarray, length_px: float) -> np.ndarray:
     return t * t * (3.0 - 2.0 * t)
 
 
-def emphasise_faces(height: np.ndarray, mask: np.ndarray, faces, *, emphasis: float) -> np.ndarray:
+# A head raised to its floor (:func:`emphasise_faces`) gets this emphasis at most at its
+# face's centre: a head far below its body (a face in shadow the network read as a hollow)
+# is lifted, not stretched into a spike.
+MAX_FACE_EMPHASIS = 1.5
+
+
+def emphasise_faces(height: np.ndarray, mask: np.ndarray, faces, *, emphasis: float, head_share: float = 0.0,
+                    persons: np.ndarray | None = None) -> np.ndarray:
     """Heads given a larger share of the depth: the heights multiplied by ``1 + emphasis``
     at each face's centre, falling smoothly (a Gaussian over the head, 1.1 face widths and
     1.3 face heights across its radii) to 1 away from it; the face's own relief (nose, eye
     sockets, mouth) grows with it.
+
+    With ``head_share``, a head that would still stand lower than that share of its own
+    person's height (the median over its face box against the person's 95th percentile) gets
+    the emphasis that lifts it there, up to ``MAX_FACE_EMPHASIS``: a carver's head stands
+    out from the body below it, where the network may have left it below a puffed suit or a
+    raised shoulder. Against the person's own height, not the relief's, so that a person
+    standing behind another stays behind.
 
     Args:
         height: ``(H, W)`` relief >= 0, 0 outside the mask.
         mask: ``(H, W)`` bool.
         faces: boxes ``(x0, y0, x1, y1)`` in pixels (the face detector's).
         emphasis: 0 = none.
+        head_share: the heads' floor, in [0, 1); 0 = none.
+        persons: ``(H, W)`` instance ids (0 = background), for each head's own person; None:
+            the whole mask is one person.
     Returns:
         ``(H, W)`` float64.
 
@@ -170,20 +187,78 @@ def emphasise_faces(height: np.ndarray, mask: np.ndarray, faces, *, emphasis: fl
     >>> out = emphasise_faces(h, m, [(15, 10, 25, 20)], emphasis=0.5)
     >>> round(float(out[15, 20]), 2), round(float(out[39, 0]), 2)
     (1.5, 1.0)
+    >>> sunk = np.where((np.arange(40) >= 10)[:, None] & (np.arange(40) < 20)[:, None], 0.4, 1.0) * h
+    >>> lifted = emphasise_faces(sunk, m, [(15, 10, 25, 20)], emphasis=0.5, head_share=0.8)
+    >>> round(float(np.median(lifted[10:20, 15:25])), 2)   # the head at 0.8 of its body's height
+    0.8
     """
     height = np.asarray(height, np.float64)
     if emphasis <= 0 or not len(faces):
         return height
     rows, cols = height.shape
     y, x = np.arange(rows, dtype=np.float64), np.arange(cols, dtype=np.float64)
+    mask = np.asarray(mask, bool)
+    gains = _head_gains(height, mask, faces, emphasis, head_share, persons, y, x) if head_share > 0 \
+        else [emphasis] * len(faces)
     weight = np.zeros((rows, cols))
-    for x0, y0, x1, y1 in faces:
-        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
-        rx, ry = max(1.1 * (x1 - x0), 1.0), max(1.3 * (y1 - y0), 1.0)
+    for (x0, y0, x1, y1), gain in zip(faces, gains):
         # The Gaussian is separable: the outer product of its two axes (no 2-D exponential).
-        np.maximum(weight, np.outer(np.exp(-2.0 * ((y - cy) / ry) ** 2), np.exp(-2.0 * ((x - cx) / rx) ** 2)),
-                   out=weight)
-    return np.where(mask, height * (1.0 + emphasis * weight), 0.0)
+        gy, gx = _face_gaussian(x0, y0, x1, y1, y, x)
+        np.maximum(weight, gain * np.outer(gy, gx), out=weight)
+    return np.where(mask, height * (1.0 + weight), 0.0)
+
+
+def _face_gaussian(x0, y0, x1, y1, y: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`emphasise_faces`' head weight along the rows ``y`` and the columns ``x``."""
+    cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+    rx, ry = max(1.1 * (x1 - x0), 1.0), max(1.3 * (y1 - y0), 1.0)
+    return np.exp(-2.0 * ((y - cy) / ry) ** 2), np.exp(-2.0 * ((x - cx) / rx) ** 2)
+
+
+def _head_gains(height, mask, faces, emphasis, head_share, persons, y, x) -> list[float]:
+    """Each face's emphasis for :func:`emphasise_faces`: ``emphasis``, or more up to
+    ``MAX_FACE_EMPHASIS`` where its head stays under ``head_share`` of its person's 95th
+    percentile; a face mostly off its person (a hand over it, a face box off the mask) keeps
+    ``emphasis``."""
+    rows, cols = height.shape
+    references: dict[int, float] = {}
+    gains = []
+    for x0, y0, x1, y1 in faces:
+        gains.append(emphasis)
+        r0, r1 = int(np.clip(np.floor(y0), 0, rows)), int(np.clip(np.ceil(y1), 0, rows))
+        c0, c1 = int(np.clip(np.floor(x0), 0, cols)), int(np.clip(np.ceil(x1), 0, cols))
+        if r1 <= r0 or c1 <= c0:
+            continue
+        person = 0
+        if persons is not None:
+            person = int(persons[int(np.clip((y0 + y1) / 2, 0, rows - 1)), int(np.clip((x0 + x1) / 2, 0, cols - 1))])
+        own = mask if persons is None or person == 0 else np.asarray(persons) == person
+        on = own[r0:r1, c0:c1]
+        if on.sum() < 0.3 * on.size:
+            continue
+        if person not in references:
+            values = height[own]
+            # A 12 MP person's percentile from a strided sample of its pixels (the same to a
+            # few thousandths).
+            references[person] = float(np.percentile(values[:: max(1, values.size // 1_000_000)], 95))
+        gy, gx = _face_gaussian(x0, y0, x1, y1, y[r0:r1], x[c0:c1])
+        head, weight = height[r0:r1, c0:c1][on], np.outer(gy, gx)[on]
+        target = head_share * references[person]
+
+        def median_at(gain: float) -> float:
+            return float(np.median(head * (1.0 + gain * weight)))
+
+        if median_at(emphasis) >= target or median_at(MAX_FACE_EMPHASIS) <= 0:
+            continue
+        low, high = emphasis, max(emphasis, MAX_FACE_EMPHASIS)
+        if median_at(high) < target:
+            gains[-1] = high
+            continue
+        for _ in range(30):  # the median grows with the gain: bisection to a thousandth of it
+            middle = (low + high) / 2
+            low, high = (middle, high) if median_at(middle) < target else (low, middle)
+        gains[-1] = high
+    return gains
 
 
 # add_face_depth works on the faces at most this many pixels across: its features (eye
