@@ -48,6 +48,17 @@ def test_non_integrable_field_gives_the_least_squares_solution():
     np.testing.assert_allclose(out, reference, atol=1e-8)
 
 
+def _direct_masked_solve(gx, gy, mask):
+    """Least squares over the edges touching the mask, unknowns inside only (a sparse solve)."""
+    rows, cols = mask.shape
+    ax, ay = _edge_matrices(rows, cols)
+    touch_x = (mask[:, :-1] | mask[:, 1:]).ravel()
+    touch_y = (mask[:-1] | mask[1:]).ravel()
+    a = scipy.sparse.vstack([ax[touch_x], ay[touch_y]]).tocsc()[:, mask.ravel()]
+    b = np.concatenate([gx[:, :-1].ravel()[touch_x], gy[:-1].ravel()[touch_y]])
+    return scipy.sparse.linalg.spsolve((a.T @ a).tocsc(), a.T @ b)
+
+
 def test_masked_integration_matches_a_direct_sparse_solve():
     rows, cols = 24, 30
     yy, xx = np.mgrid[0:rows, 0:cols]
@@ -56,14 +67,25 @@ def test_masked_integration_matches_a_direct_sparse_solve():
     gx, gy = rng.normal(size=(2, rows, cols))
     out = integrate_poisson_masked(gx, gy, mask, rtol=1e-12)
     assert (out[~mask] == 0).all()
-    # Reference: least squares over the edges touching the mask, unknowns inside only.
-    ax, ay = _edge_matrices(rows, cols)
-    touch_x = (mask[:, :-1] | mask[:, 1:]).ravel()
-    touch_y = (mask[:-1] | mask[1:]).ravel()
-    a = scipy.sparse.vstack([ax[touch_x], ay[touch_y]]).tocsc()[:, mask.ravel()]
-    b = np.concatenate([gx[:, :-1].ravel()[touch_x], gy[:-1].ravel()[touch_y]])
-    reference = scipy.sparse.linalg.spsolve((a.T @ a).tocsc(), a.T @ b)
-    np.testing.assert_allclose(out[mask], reference, atol=1e-7)
+    np.testing.assert_allclose(out[mask], _direct_masked_solve(gx, gy, mask), atol=1e-7)
+
+
+def test_a_mask_of_several_parts_is_solved_part_by_part_as_one_solve_would():
+    # Parts solved on their own boxes: one cut by the border, one in the middle on a prime-sized box,
+    # two touching only at a corner (they share no edge), a single pixel.
+    rows, cols = 61, 53
+    mask = np.zeros((rows, cols), bool)
+    mask[0:20, 0:13] = True
+    mask[25:48, 20:43] = True
+    mask[30:35, 28:33] = False  # a hole held at zero
+    mask[50:55, 5:10] = True
+    mask[55:59, 10:14] = True
+    mask[10, 40] = True
+    rng = np.random.default_rng(4)
+    gx, gy = rng.normal(size=(2, rows, cols))
+    out = integrate_poisson_masked(gx, gy, mask, rtol=1e-12)
+    assert (out[~mask] == 0).all()
+    np.testing.assert_allclose(out[mask], _direct_masked_solve(gx, gy, mask), atol=1e-7)
 
 
 def test_relief_of_a_step_is_compressed_and_background_flat():

@@ -7,10 +7,12 @@ the returned height is in those height units (gradient units times pixels).
 
 from __future__ import annotations
 
+import functools
 import warnings
 
 import numpy as np
 import scipy.fft
+import scipy.ndimage
 import scipy.sparse.linalg
 
 from relief.core.gradients import divergence, edge_domain, gradient
@@ -43,6 +45,12 @@ def integrate_poisson(gx: np.ndarray, gy: np.ndarray, *, workers: int | None = N
     return solve_neumann_poisson(f, workers=workers, overwrite=True)
 
 
+# The preconditioner's grid reaches this many pixels, or this share of the part's long side,
+# beyond the part's box on every side (docs/benchmarks.md, the masked Poisson solve).
+PRECONDITIONER_MARGIN = 8
+PRECONDITIONER_MARGIN_SHARE = 0.1
+
+
 def integrate_poisson_masked(
     gx: np.ndarray,
     gy: np.ndarray,
@@ -59,10 +67,14 @@ def integrate_poisson_masked(
     outside are dropped. Solved with conjugate gradients preconditioned by the DCT solve of
     :func:`integrate_poisson`, which converges in a few dozen iterations on person masks.
 
+    The mask's 4-connected parts share no edge (a held pixel lies between them), so each is
+    solved on its own bounding box and a pixel around it: a small person in a large photo, or
+    a street's pedestrians, cost their boxes, not the whole grid each iteration.
+
     Args:
         gx, gy: ``(H, W)`` gradient components, height units per pixel.
         mask: ``(H, W)`` boolean, True where the height is free.
-        rtol: relative residual at which CG stops.
+        rtol: relative residual at which CG stops (for each part).
         max_iter: CG iteration cap; a warning is raised if it is reached.
     Returns:
         ``(H, W)`` float64 height, exactly 0 outside the mask.
@@ -76,7 +88,27 @@ def integrate_poisson_masked(
         # No pixel is held: the pure Neumann problem, whose constant we fix at min = 0.
         h = integrate_poisson(np.asarray(gx, np.float64), np.asarray(gy, np.float64))
         return h - h.min()
+    rows, cols = mask.shape
+    labels, count = scipy.ndimage.label(mask)  # 4-connected: the parts the edges join
+    height = np.zeros(mask.shape)
+    for label, (row_span, col_span) in enumerate(scipy.ndimage.find_objects(labels), start=1):
+        box = (slice(max(row_span.start - 1, 0), min(row_span.stop + 1, rows)),
+               slice(max(col_span.start - 1, 0), min(col_span.stop + 1, cols)))
+        part = labels[box] == label
+        if count == 1 and part.shape == mask.shape:
+            part = mask
+        open_sides = (box[0].start > 0, box[0].stop < rows, box[1].start > 0, box[1].stop < cols)
+        solved = _integrate_part(np.asarray(gx)[box], np.asarray(gy)[box], part, rtol=rtol, max_iter=max_iter,
+                                 open_sides=open_sides)
+        height[box][part] = solved[part]
+    return height
 
+
+def _integrate_part(gx: np.ndarray, gy: np.ndarray, mask: np.ndarray, *, rtol: float, max_iter: int,
+                    open_sides: tuple[bool, bool, bool, bool] = (False,) * 4) -> np.ndarray:
+    """:func:`integrate_poisson_masked` on one grid, by preconditioned CG; ``mask`` holds at
+    least one pixel and frees at least one. ``open_sides``: whether the grid's top, bottom,
+    left and right edges are inside a larger photo (else on its border)."""
     edge_x, edge_y = edge_domain(mask)
     gx = np.where(edge_x, gx, 0.0)
     gy = np.where(edge_y, gy, 0.0)
@@ -91,18 +123,42 @@ def integrate_poisson_masked(
         hx, hy = gradient(embed(values))
         return -divergence(hx * edge_x, hy * edge_y)[mask]
 
+    # The preconditioner's grid: the part's box, widened by a margin on the sides where the
+    # box is inside the photo (the Neumann edge then lies away from the held pixels around
+    # the part: fewer iterations on a small part; on the photo's own border the operator is
+    # Neumann too) to sizes the FFT is fast at (a prime side is several times slower).
+    rows, cols = mask.shape
+    margin = max(PRECONDITIONER_MARGIN, int(PRECONDITIONER_MARGIN_SHARE * max(rows, cols)))
+    (top, rows_wide), (left, cols_wide) = (_widened(rows, margin, *open_sides[:2]),
+                                           _widened(cols, margin, *open_sides[2:]))
+    grid = (rows_wide, cols_wide)
+    window = (slice(top, top + rows), slice(left, left + cols))
+
     def preconditioner(values: np.ndarray) -> np.ndarray:
-        # The pseudo-inverse of the full-grid Neumann Laplacian, restricted to the mask: a
+        # The pseudo-inverse of a larger grid's Neumann Laplacian, restricted to the mask: a
         # symmetric positive definite approximation of the inverse of the masked operator.
-        return -solve_neumann_poisson(embed(values))[mask]
+        wide = np.zeros(grid)
+        wide[window][mask] = values
+        return -solve_neumann_poisson(wide, overwrite=True)[window][mask]
 
     rhs = -divergence(gx, gy)[mask]
     operator = scipy.sparse.linalg.LinearOperator((n, n), matvec=normal_operator, dtype=np.float64)
     precond = scipy.sparse.linalg.LinearOperator((n, n), matvec=preconditioner, dtype=np.float64)
     solution, info = scipy.sparse.linalg.cg(operator, rhs, M=precond, rtol=rtol, maxiter=max_iter)
     if info > 0:
-        warnings.warn(f"masked Poisson solve stopped after {max_iter} iterations before rtol={rtol}", stacklevel=2)
+        warnings.warn(f"masked Poisson solve stopped after {max_iter} iterations before rtol={rtol}", stacklevel=3)
     return embed(solution)
+
+
+def _widened(length: int, margin: int, before: bool, after: bool) -> tuple[int, int]:
+    """Where a side of ``length`` pixels starts in the preconditioner's grid and that grid's
+    length: ``margin`` more on each open end, then the next fast FFT length (the rest on an
+    open end; none if both ends are closed)."""
+    if not (before or after):
+        return 0, length
+    wide = scipy.fft.next_fast_len(length + margin * (before + after), real=True)
+    extra = wide - length
+    return (extra // 2 if before and after else extra if before else 0), wide
 
 
 def solve_neumann_poisson(f: np.ndarray, *, workers: int | None = None, overwrite: bool = False) -> np.ndarray:
@@ -119,10 +175,13 @@ def solve_neumann_poisson(f: np.ndarray, *, workers: int | None = None, overwrit
     return scipy.fft.idctn(spectrum, type=2, norm="ortho", workers=workers, overwrite_x=True)
 
 
+@functools.lru_cache(maxsize=16)
 def _laplacian_eigenvalues(height: int, width: int, dtype) -> np.ndarray:
-    """``(H, W)`` eigenvalues of the Neumann 5-point Laplacian in the DCT-II basis (DC set to 1)."""
+    """``(H, W)`` eigenvalues of the Neumann 5-point Laplacian in the DCT-II basis (DC set to 1),
+    read-only: kept for the next solve of that size (a CG's preconditioner solves dozens)."""
     ky = -4.0 * np.sin(np.pi * np.arange(height) / (2 * height)) ** 2
     kx = -4.0 * np.sin(np.pi * np.arange(width) / (2 * width)) ** 2
     eig = (ky[:, None] + kx[None, :]).astype(dtype)
     eig[0, 0] = 1.0
+    eig.flags.writeable = False
     return eig
