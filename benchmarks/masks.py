@@ -506,6 +506,7 @@ def main() -> None:
              "all-tiles": ("new before windows and tiles needed a hint of a person", AllTilesSegmenter),
              "weak-search-vouchers": ("new before a search's find needed a surer box", WeakSearchVouchersSegmenter),
              "any-outline-fills": ("new before an outline filled one body box at most", AnyOutlineFillsSegmenter),
+             "guide-per-pass": ("new before the refinement kept the guide's statistics", GuidePerPassSegmenter),
              "old": ("first (iterative pose)", IterativePoseSegmenter)}
     methods = [known[key] for key in args.methods.split(",")]
     for name, make in methods:
@@ -525,3 +526,28 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
+
+
+class GuidePerPassSegmenter(PersonSegmenter):
+    """The detection-first persons before the outline refinement kept the photo's window
+    statistics across its passes (``relief.core.outline.GuidedFilter``, 2026-12-22): each
+    of ``snap_mask``'s three passes computed them again."""
+
+    @staticmethod
+    def snap_mask(guide, soft, radius, eps=1e-3, *, passes=3, subsample=1):
+        import relief.core.outline as outline
+
+        soft = np.asarray(soft, np.float32)
+        for _ in range(passes - 1):
+            soft = (outline.GuidedFilter(guide, radius, eps, subsample=subsample)(soft) > 0.5).astype(np.float32)
+        return np.clip(outline.GuidedFilter(guide, radius, eps, subsample=subsample)(soft), 0.0, 1.0)
+
+    def instances(self, rgb: np.ndarray) -> np.ndarray:
+        import relief.core.outline as outline
+
+        original = outline.snap_mask
+        outline.snap_mask = self.snap_mask
+        try:
+            return super().instances(rgb)
+        finally:
+            outline.snap_mask = original

@@ -37,6 +37,8 @@ def guided_filter(guide: np.ndarray, source: np.ndarray, radius: int, eps: float
         radius: the window's half side, pixels (edges the mask should snap to lie within it).
         eps: regularisation, in squared guide units: larger keeps more of the source's
             smoothness, smaller follows weaker photo edges.
+        subsample: He and Sun's fast guided filter: the coefficients computed at this much
+            lower a resolution.
     Returns:
         ``(H, W)`` float32, the refined mask (not clipped; values leave [0, 1] by a little).
 
@@ -49,42 +51,62 @@ def guided_filter(guide: np.ndarray, source: np.ndarray, radius: int, eps: float
     >>> int((refined[20] > 0.5).argmax())
     18
     """
-    import cv2
+    return GuidedFilter(guide, radius, eps, subsample=subsample)(source)
 
-    full = np.asarray(guide, np.float32)
-    source = np.asarray(source, np.float32)
-    rows, cols = source.shape
-    guide = full
-    if subsample > 1:  # He and Sun's fast guided filter: the coefficients at a lower resolution
-        small = (max(1, cols // subsample), max(1, rows // subsample))
-        guide = cv2.resize(full, small, interpolation=cv2.INTER_AREA)
-        source = cv2.resize(source, small, interpolation=cv2.INTER_AREA)
-        radius = max(1, round(radius / subsample))
-    # Every window mean in one box filter: the guide (3), the source (1), their products (3)
-    # and the guide's products (6).
-    pairs = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)]
-    stack = np.concatenate([guide, source[..., None], guide * source[..., None],
-                            np.stack([guide[..., i] * guide[..., j] for i, j in pairs], axis=-1)], axis=-1)
-    means = box_mean(stack, radius)
-    mean_i, mean_p, mean_ip = means[..., 0:3], means[..., 3], means[..., 4:7]
-    cov_ip = mean_ip - mean_i * mean_p[..., None]
-    # The guide's 3x3 covariance in each window, regularised, inverted in closed form.
-    c = {pair: means[..., 7 + n] - mean_i[..., pair[0]] * mean_i[..., pair[1]] for n, pair in enumerate(pairs)}
-    for i in range(3):
-        c[i, i] = c[i, i] + eps
-    adjugate = {(0, 0): c[1, 1] * c[2, 2] - c[1, 2] ** 2, (0, 1): c[0, 2] * c[1, 2] - c[0, 1] * c[2, 2],
-                (0, 2): c[0, 1] * c[1, 2] - c[0, 2] * c[1, 1], (1, 1): c[0, 0] * c[2, 2] - c[0, 2] ** 2,
-                (1, 2): c[0, 1] * c[0, 2] - c[0, 0] * c[1, 2], (2, 2): c[0, 0] * c[1, 1] - c[0, 1] ** 2}
-    determinant = c[0, 0] * adjugate[0, 0] + c[0, 1] * adjugate[0, 1] + c[0, 2] * adjugate[0, 2]
-    a = np.stack([sum(adjugate[min(i, j), max(i, j)] * cov_ip[..., j] for j in range(3)) for i in range(3)],
-                 axis=-1) / determinant[..., None]
-    b = mean_p - np.einsum("hwi,hwi->hw", a, mean_i)
-    coefficients = box_mean(np.concatenate([a, b[..., None]], axis=-1), radius)
-    mean_a, mean_b = coefficients[..., :3], coefficients[..., 3]
-    if subsample > 1:
-        mean_a = cv2.resize(np.ascontiguousarray(mean_a), (cols, rows), interpolation=cv2.INTER_LINEAR)
-        mean_b = cv2.resize(np.ascontiguousarray(mean_b), (cols, rows), interpolation=cv2.INTER_LINEAR)
-    return (np.einsum("hwi,hwi->hw", mean_a, full) + mean_b).astype(np.float32)
+
+class GuidedFilter:
+    """:func:`guided_filter` with one guide for several sources: the guide's window means
+    and its regularised covariances' inverses (nine of the thirteen box-filtered channels,
+    and the 3x3 inversions) are computed once, not at every pass of :func:`snap_mask`."""
+
+    _PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+
+    def __init__(self, guide: np.ndarray, radius: int, eps: float = 1e-3, *, subsample: int = 1):
+        import cv2
+
+        self.full = np.asarray(guide, np.float32)
+        rows, cols = self.full.shape[:2]
+        self.subsample = subsample
+        small = self.full
+        if subsample > 1:
+            self.small_size = (max(1, cols // subsample), max(1, rows // subsample))
+            small = cv2.resize(self.full, self.small_size, interpolation=cv2.INTER_AREA)
+            radius = max(1, round(radius / subsample))
+        self.guide, self.radius = small, radius
+        products = np.stack([small[..., i] * small[..., j] for i, j in self._PAIRS], axis=-1)
+        means = box_mean(np.concatenate([small, products], axis=-1), radius)
+        self.mean_i = means[..., 0:3]
+        c = {pair: means[..., 3 + n] - self.mean_i[..., pair[0]] * self.mean_i[..., pair[1]]
+             for n, pair in enumerate(self._PAIRS)}
+        for i in range(3):
+            c[i, i] = c[i, i] + eps
+        # The inverse of each window's regularised 3x3 covariance, in closed form.
+        adjugate = {(0, 0): c[1, 1] * c[2, 2] - c[1, 2] ** 2, (0, 1): c[0, 2] * c[1, 2] - c[0, 1] * c[2, 2],
+                    (0, 2): c[0, 1] * c[1, 2] - c[0, 2] * c[1, 1], (1, 1): c[0, 0] * c[2, 2] - c[0, 2] ** 2,
+                    (1, 2): c[0, 1] * c[0, 2] - c[0, 0] * c[1, 2], (2, 2): c[0, 0] * c[1, 1] - c[0, 1] ** 2}
+        determinant = c[0, 0] * adjugate[0, 0] + c[0, 1] * adjugate[0, 1] + c[0, 2] * adjugate[0, 2]
+        self.inverse = {pair: value / determinant for pair, value in adjugate.items()}
+
+    def __call__(self, source: np.ndarray) -> np.ndarray:
+        """``(H, W)`` source -> ``(H, W)`` float32 refined, as :func:`guided_filter`."""
+        import cv2
+
+        source = np.asarray(source, np.float32)
+        rows, cols = source.shape
+        if self.subsample > 1:
+            source = cv2.resize(source, self.small_size, interpolation=cv2.INTER_AREA)
+        means = box_mean(np.concatenate([source[..., None], self.guide * source[..., None]], axis=-1), self.radius)
+        mean_p, mean_ip = means[..., 0], means[..., 1:4]
+        cov_ip = mean_ip - self.mean_i * mean_p[..., None]
+        a = np.stack([sum(self.inverse[min(i, j), max(i, j)] * cov_ip[..., j] for j in range(3)) for i in range(3)],
+                     axis=-1)
+        b = mean_p - np.einsum("hwi,hwi->hw", a, self.mean_i)
+        coefficients = box_mean(np.concatenate([a, b[..., None]], axis=-1), self.radius)
+        mean_a, mean_b = coefficients[..., :3], coefficients[..., 3]
+        if self.subsample > 1:
+            mean_a = cv2.resize(np.ascontiguousarray(mean_a), (cols, rows), interpolation=cv2.INTER_LINEAR)
+            mean_b = cv2.resize(np.ascontiguousarray(mean_b), (cols, rows), interpolation=cv2.INTER_LINEAR)
+        return (np.einsum("hwi,hwi->hw", mean_a, self.full) + mean_b).astype(np.float32)
 
 
 def snap_mask(guide: np.ndarray, soft: np.ndarray, radius: int, eps: float = 1e-3, *,
@@ -105,9 +127,10 @@ def snap_mask(guide: np.ndarray, soft: np.ndarray, radius: int, eps: float = 1e-
     20
     """
     soft = np.asarray(soft, np.float32)
+    refine = GuidedFilter(guide, radius, eps, subsample=subsample)
     for _ in range(passes - 1):
-        soft = (guided_filter(guide, soft, radius, eps, subsample=subsample) > 0.5).astype(np.float32)
-    return np.clip(guided_filter(guide, soft, radius, eps, subsample=subsample), 0.0, 1.0)
+        soft = (refine(soft) > 0.5).astype(np.float32)
+    return np.clip(refine(soft), 0.0, 1.0)
 
 
 # The outline refinement's working long side (pixels) and window (a share of that side).

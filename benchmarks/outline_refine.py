@@ -1,0 +1,80 @@
+"""Benchmark of the outline refinement (relief.core.outline.refine_instances) alone, against
+the same refinement computing the photo's window statistics at every pass.
+
+The person-mask step's last part moves the detectors' soft outline onto the photo's edges by
+three guided-filter passes (``snap_mask``). The guide's window means and the inverses of its
+3x3 covariances do not depend on the mask, so they are now computed once
+(``GuidedFilter``); the reference, in the same process, recomputes them at every pass, as
+before. On the example portrait and frame 400 of OpenCV's pedestrian video (where Debian's
+opencv-doc is installed), at 1024 px, the detectors' ids and probability computed once;
+median of 9 alternating runs after a warm-up, the ratio and the number of pixels whose id
+differs.
+
+    python benchmarks/outline_refine.py
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+import relief.core.outline as outline
+from relief.persons import PersonSegmenter
+
+from masks import GuidePerPassSegmenter
+
+ROOT = Path(__file__).resolve().parents[1]
+VIDEO = Path("/usr/share/doc/opencv-doc/examples/data/vtest.avi")
+
+
+def photos() -> dict[str, np.ndarray]:
+    found = {"portrait": Image.open(ROOT / "examples" / "photos" / "grace_hopper.jpg").convert("RGB")}
+    if VIDEO.exists():
+        import cv2
+
+        video = cv2.VideoCapture(str(VIDEO))
+        video.set(cv2.CAP_PROP_POS_FRAMES, 400)
+        ok, frame = video.read()
+        if ok:
+            found["video frame 400"] = Image.fromarray(frame[..., ::-1])
+    out = {}
+    for name, image in found.items():
+        scale = 1024 / max(image.size)
+        image = image.resize((round(image.size[0] * scale), round(image.size[1] * scale)), Image.Resampling.LANCZOS)
+        out[name] = np.asarray(image, np.float32) / 255
+    return out
+
+
+def main() -> None:
+    segmenter = PersonSegmenter()
+    for name, rgb in photos().items():
+        labels, probability = segmenter.detect(rgb)
+        new = lambda: outline.refine_instances(rgb, labels, probability)  # noqa: E731
+
+        def earlier():
+            original = outline.snap_mask
+            outline.snap_mask = GuidePerPassSegmenter.snap_mask
+            try:
+                return outline.refine_instances(rgb, labels, probability)
+            finally:
+                outline.snap_mask = original
+
+        new(), earlier()
+        times = {"new": [], "earlier": []}
+        for _ in range(9):
+            for key, fn in (("earlier", earlier), ("new", new)):
+                started = time.perf_counter()
+                result = fn()
+                times[key].append(time.perf_counter() - started)
+                if key == "earlier":
+                    reference = result
+        a, b = float(np.median(times["earlier"])), float(np.median(times["new"]))
+        print(f"{name}: refinement, guide per pass {a:.3f} s, kept {b:.3f} s, ratio {b / a:.2f}; "
+              f"ids differing on {int((result != reference).sum())} pixels", flush=True)
+
+
+if __name__ == "__main__":
+    main()
