@@ -450,7 +450,8 @@ def main() -> None:
                         help="which of new, several (benchmarks/several_poses.py), unrefined, hog-only, "
                              "nanodet-only, no-grid, two-body, no-segmented-bodies, unvouched-search, "
                              "lying-as-upright, unvouched-close-ups, unmeshed-close-up-faces, "
-                             "hog-1.05, all-tiles, weak-search-vouchers, old to run")
+                             "hog-1.05, all-tiles, weak-search-vouchers, any-outline-fills, guide-per-pass, "
+                             "rivals-allowed, old to run")
     parser.add_argument("--pose-complexity", type=int, choices=(1, 2), default=1,
                         help="the pose model of the new method: 1 (full, in mediapipe's wheel) or 2 (heavy: copy "
                              "pose_landmark_heavy.tflite from the npm package @mediapipe/pose into mediapipe's "
@@ -507,6 +508,8 @@ def main() -> None:
              "weak-search-vouchers": ("new before a search's find needed a surer box", WeakSearchVouchersSegmenter),
              "any-outline-fills": ("new before an outline filled one body box at most", AnyOutlineFillsSegmenter),
              "guide-per-pass": ("new before the refinement kept the guide's statistics", GuidePerPassSegmenter),
+             "rivals-allowed": ("new before a NanoDet cell needed the person clear of other classes",
+                                RivalsAllowedSegmenter),
              "old": ("first (iterative pose)", IterativePoseSegmenter)}
     methods = [known[key] for key in args.methods.split(",")]
     for name, make in methods:
@@ -523,9 +526,6 @@ def main() -> None:
                   f"(goal >= 0.8), {r['seconds']:.2f} s per photo (goal <= 0.5 s, ratio {r['seconds'] / 0.5:.2f}); "
                   f"{goals[label]}")
 
-
-if __name__ == "__main__":
-    main()
 
 
 class GuidePerPassSegmenter(PersonSegmenter):
@@ -551,3 +551,22 @@ class GuidePerPassSegmenter(PersonSegmenter):
             return super().instances(rgb)
         finally:
             outline.snap_mask = original
+
+
+class RivalsAllowedSegmenter(PersonSegmenter):
+    """The detection-first persons before a NanoDet cell needed the person class clear of
+    its rivals (``relief.person_detector.RIVAL_SHARE``, 2026-12-22)."""
+
+    def instances(self, rgb: np.ndarray) -> np.ndarray:
+        import relief.person_detector as person_detector
+
+        original = person_detector.RIVAL_SHARE
+        person_detector.RIVAL_SHARE = np.inf
+        try:
+            return super().instances(rgb)
+        finally:
+            person_detector.RIVAL_SHARE = original
+
+
+if __name__ == "__main__":
+    main()

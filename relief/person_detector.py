@@ -11,7 +11,8 @@ The network: a 416x416 input (the photo squeezed to it, BGR, normalised by Image
 means and deviations in 8-bit units), three levels of cells (strides 8, 16, 32) with 80
 class probabilities each and a box as four distances (left, top, right, bottom) from the
 cell's corner, each a distribution over 11 bins of one stride (Generalized Focal Loss's
-integral regression). Boxes over ``PERSON_SCORE`` are kept after non-maximum suppression.
+integral regression). Boxes over ``PERSON_SCORE`` are kept after non-maximum suppression,
+from cells where no other class rivals the person (``RIVAL_SHARE``).
 """
 
 from __future__ import annotations
@@ -39,6 +40,19 @@ PERSON_SCORE = 0.3
 # persons of 5 and no true one.
 VERIFY_SCORE = 0.1
 NMS_IOU = 0.5
+# A cell whose strongest rival class (a dog, a banana) has this share of its person
+# probability or more is not a person's: NanoDet saw a person at 0.59 in scikit-image's cat
+# (a dog at 0.31 in the same cell) and at 0.31 in a baboon's face (a banana at 0.19), each of
+# which became a person; on the persons of the real photos the strongest other class stayed
+# under a quarter of the person's.
+RIVAL_SHARE = 0.4
+# COCO's classes that a person wears, carries, rides, sits on or sits at overlap the person
+# in its training photos, so in a person's cell they are no evidence against one (a rider's
+# motorcycle, a diner's table, a tie): bicycle, motorcycle, bench, horse, backpack, umbrella,
+# handbag, tie, suitcase, the sports gear (frisbee to tennis racket), chair, couch, bed, dining
+# table and cell phone. Every other class is a rival.
+WITH_PERSONS = (1, 3, 13, 17, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 56, 57, 59, 60, 67)
+RIVALS = [k for k in range(80) if k != PERSON and k not in WITH_PERSONS]
 
 
 class PersonDetector:
@@ -66,8 +80,10 @@ class PersonDetector:
             outputs = self.model.run({self.input: x}, [name for level in LEVELS for name in level[1:]])
         found, scores = [], []
         for index, (stride, _, _) in enumerate(LEVELS):
-            probability = outputs[2 * index][0, :, PERSON].numpy()
-            keep = np.flatnonzero(probability > min_score)
+            classes = outputs[2 * index][0].numpy()
+            probability = classes[:, PERSON]
+            rival = classes[:, RIVALS].max(axis=1)
+            keep = np.flatnonzero((probability > min_score) & (rival < RIVAL_SHARE * probability))
             if not len(keep):
                 continue
             logits = outputs[2 * index + 1][0].numpy()[keep].reshape(len(keep), 4, BINS)

@@ -107,3 +107,20 @@ def test_nanodet_boxes_the_portrait_and_each_rendered_person(detector):
     assert left[2] < right[0] + 0.1 * photo.shape[1]  # side by side, not one box over both
     for box in sure:
         assert (box[3] - box[1]) > 0.4 * photo.shape[0]
+
+
+def test_a_cell_where_another_class_rivals_the_person_gives_no_person_box(detector, monkeypatch):
+    import skimage.data
+
+    import relief.person_detector as person_detector
+
+    # scikit-image's cat: NanoDet's person probability reaches 0.59 over it, with a dog at
+    # 0.31 in the same cell; without the rule that box became a person of its own.
+    cat = skimage.data.chelsea()
+    portrait = np.asarray(Image.open(PHOTOS / "grace_hopper.jpg").convert("RGB"))
+    assert not [box for box, score in detector.boxes(cat, min_score=0.1) if score >= person_detector.PERSON_SCORE]
+    with_rule = detector.boxes(portrait)
+    monkeypatch.setattr(person_detector, "RIVAL_SHARE", np.inf)
+    assert max(score for _, score in detector.boxes(cat)) > 0.5
+    # The portrait's person has no rival: her box is the same with the rule and without.
+    assert detector.boxes(portrait)[0] == with_rule[0]

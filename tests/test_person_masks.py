@@ -190,12 +190,13 @@ def test_a_window_or_tile_is_searched_only_where_something_hints_at_a_person():
     assert worth(Candidate((0, 0, 100, 100), "whole photo"), {}, [], None)
 
 
-@pytest.mark.parametrize("name", ["coffee", "logo"])
+@pytest.mark.parametrize("name", ["coffee", "logo", "chelsea"])
 def test_a_photo_without_people_has_no_person(segmenter, name):
     import skimage.data
 
     # A cup of coffee and a logo, which the selfie segmentation marks as sure as a close-up of
-    # a person, with no face and no sure body box on them.
+    # a person, with no face and no sure body box on them; a cat, on which NanoDet sees a
+    # person (0.59) but a dog (0.31) in the same cell.
     image = getattr(skimage.data, name)()[..., :3]
     assert segmenter.instances(image.astype(np.float32) / 255).max() == 0
 
