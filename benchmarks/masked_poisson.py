@@ -26,9 +26,9 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import time
 
 import numpy as np
+from poisson import best_of
 from scipy.ndimage import gaussian_filter
 
 from relief.core.gradients import gradient
@@ -58,15 +58,6 @@ def masks() -> dict[str, np.ndarray]:
     return {"bust 1024x873": bust, "street 768x576, 3 persons": street, "one small person in 1024x1024": small}
 
 
-def median_seconds(fn, repeats: int) -> tuple[float, np.ndarray]:
-    times, result = [], None
-    for _ in range(repeats):
-        started = time.perf_counter()
-        result = fn()
-        times.append(time.perf_counter() - started)
-    return float(np.median(times)), result
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
@@ -77,9 +68,9 @@ def main() -> None:
         height = gaussian_filter(rng.normal(size=mask.shape), 3) * 40 + np.linspace(0, 5, mask.shape[1])[None]
         gx, gy = gradient(height)
         integrate_poisson_masked(gx, gy, mask, rtol=1e-4)  # warm the FFT plans
-        whole, reference = median_seconds(lambda: _integrate_part(gx, gy, mask, rtol=1e-4, max_iter=500),
+        whole, reference = best_of(lambda: _integrate_part(gx, gy, mask, rtol=1e-4, max_iter=500),
                                           args.repeats)
-        parts, result = median_seconds(lambda: integrate_poisson_masked(gx, gy, mask, rtol=1e-4), args.repeats)
+        parts, result = best_of(lambda: integrate_poisson_masked(gx, gy, mask, rtol=1e-4), args.repeats)
         span = float(np.ptp(reference[mask]))
         difference = float(np.abs(result - reference).max()) / span
         print(f"{name:32s} whole grid {whole * 1e3:7.1f} ms   by parts {parts * 1e3:7.1f} ms   "

@@ -543,14 +543,12 @@ class GuidePerPassSegmenter(PersonSegmenter):
         return np.clip(outline.GuidedFilter(guide, radius, eps, subsample=subsample)(soft), 0.0, 1.0)
 
     def instances(self, rgb: np.ndarray) -> np.ndarray:
+        from unittest import mock
+
         import relief.core.outline as outline
 
-        original = outline.snap_mask
-        outline.snap_mask = self.snap_mask
-        try:
+        with mock.patch.object(outline, "snap_mask", self.snap_mask):
             return super().instances(rgb)
-        finally:
-            outline.snap_mask = original
 
 
 class RivalsAllowedSegmenter(PersonSegmenter):
@@ -558,14 +556,12 @@ class RivalsAllowedSegmenter(PersonSegmenter):
     its rivals (``relief.person_detector.RIVAL_SHARE``, 2026-12-22)."""
 
     def instances(self, rgb: np.ndarray) -> np.ndarray:
+        from unittest import mock
+
         import relief.person_detector as person_detector
 
-        original = person_detector.RIVAL_SHARE
-        person_detector.RIVAL_SHARE = np.inf
-        try:
+        with mock.patch.object(person_detector, "RIVAL_SHARE", np.inf):
             return super().instances(rgb)
-        finally:
-            person_detector.RIVAL_SHARE = original
 
 
 if __name__ == "__main__":
