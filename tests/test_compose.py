@@ -66,6 +66,19 @@ def test_the_frame_weight_is_smooth_from_the_cut_to_the_outline():
     assert (frame_weight(free) == free).all() and (sink_frame_edges(free * 2.0, free, fade_px=3) == free * 2.0).all()
 
 
+def test_the_fade_into_the_base_is_the_smooth_step_of_the_distance_to_the_cut():
+    from scipy.ndimage import distance_transform_edt
+
+    from relief.core.compose import _smooth_step_from
+
+    # Cut along the bottom and the left edges: the step is computed on their box alone.
+    cut = np.zeros((90, 70), bool)
+    cut[-1, 20:50] = True
+    cut[60:80, 0] = True
+    t = np.clip(distance_transform_edt(~cut) / 12.0, 0.0, 1.0)
+    np.testing.assert_allclose(_smooth_step_from(cut, 12.0), t * t * (3 - 2 * t), atol=1e-6)
+
+
 def test_a_one_pixel_spike_does_not_change_the_scale():
     y, x = np.mgrid[:100, :100].astype(float)
     mask = (x - 50) ** 2 + (y - 50) ** 2 < 40 ** 2

@@ -146,10 +146,20 @@ def sink_frame_edges(height: np.ndarray, mask: np.ndarray, *, fade_px: float, in
 
 
 def _smooth_step_from(cut: np.ndarray, length_px: float) -> np.ndarray:
-    """A smooth step from 0 on ``cut`` to 1 at ``length_px`` from it, ``(H, W)`` float64."""
-    distance = _distance_inside(~cut)
-    t = np.clip(distance / length_px, 0.0, 1.0)
-    return t * t * (3.0 - 2.0 * t)
+    """A smooth step from 0 on ``cut`` to 1 at ``length_px`` from it, ``(H, W)`` float64.
+
+    Only the box around the cut pixels widened by ``length_px`` can be below 1, and every
+    cut pixel is in it, so the distances there are the whole photo's (a bust cut by the
+    bottom edge: a strip, not 12 MP)."""
+    step = np.ones(cut.shape)
+    rows, cols = np.nonzero(cut)
+    if not len(rows):
+        return step
+    reach = int(np.ceil(length_px)) + 1
+    box = np.s_[max(rows.min() - reach, 0):rows.max() + reach + 1, max(cols.min() - reach, 0):cols.max() + reach + 1]
+    t = np.clip(_distance_inside(~cut[box]) / length_px, 0.0, 1.0)
+    step[box] = t * t * (3.0 - 2.0 * t)
+    return step
 
 
 # A head raised to its floor (:func:`emphasise_faces`) gets this emphasis at most at its
