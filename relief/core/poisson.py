@@ -175,10 +175,25 @@ def solve_neumann_poisson(f: np.ndarray, *, workers: int | None = None, overwrit
     return scipy.fft.idctn(spectrum, type=2, norm="ortho", workers=workers, overwrite_x=True)
 
 
-@functools.lru_cache(maxsize=16)
+# Eigenvalue grids up to this many pixels are kept for the next solve of their size (a CG's
+# preconditioner solves dozens); larger ones are recomputed rather than held in memory.
+CACHED_EIGENVALUE_PIXELS = 1 << 21
+
+
 def _laplacian_eigenvalues(height: int, width: int, dtype) -> np.ndarray:
-    """``(H, W)`` eigenvalues of the Neumann 5-point Laplacian in the DCT-II basis (DC set to 1),
-    read-only: kept for the next solve of that size (a CG's preconditioner solves dozens)."""
+    """``(H, W)`` eigenvalues of the Neumann 5-point Laplacian in the DCT-II basis (DC set to
+    1), read-only."""
+    if height * width <= CACHED_EIGENVALUE_PIXELS:
+        return _kept_eigenvalues(height, width, np.dtype(dtype))
+    return _eigenvalues(height, width, dtype)
+
+
+@functools.lru_cache(maxsize=8)
+def _kept_eigenvalues(height: int, width: int, dtype) -> np.ndarray:
+    return _eigenvalues(height, width, dtype)
+
+
+def _eigenvalues(height: int, width: int, dtype) -> np.ndarray:
     ky = -4.0 * np.sin(np.pi * np.arange(height) / (2 * height)) ** 2
     kx = -4.0 * np.sin(np.pi * np.arange(width) / (2 * width)) ** 2
     eig = (ky[:, None] + kx[None, :]).astype(dtype)
