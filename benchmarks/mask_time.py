@@ -6,7 +6,8 @@ portrait at 1024 px, frame 400 of OpenCV's pedestrian video (where Debian's open
 installed) and scikit-image's rocket (no people). Median of 5 after two warm-ups each, the
 ratio new / earlier.
 
-    python benchmarks/mask_time.py [--against all-tiles|hog-1.05|weak-search-vouchers|any-outline-fills|guide-per-pass]
+    python benchmarks/mask_time.py [--against all-tiles|hog-1.05|weak-search-vouchers|any-outline-fills|
+                                              guide-per-pass|grid-first]
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from masks import (
     AllTilesSegmenter,
     AnyOutlineFillsSegmenter,
     FineHogDetectors,
+    GridFirstSegmenter,
     GuidePerPassSegmenter,
     WeakSearchVouchersSegmenter,
 )
@@ -32,7 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 VIDEO = Path("/usr/share/doc/opencv-doc/examples/data/vtest.avi")
 AGAINST = {"all-tiles": AllTilesSegmenter, "hog-1.05": lambda: PersonSegmenter(detectors=FineHogDetectors()),
            "weak-search-vouchers": WeakSearchVouchersSegmenter, "any-outline-fills": AnyOutlineFillsSegmenter,
-           "guide-per-pass": GuidePerPassSegmenter}
+           "guide-per-pass": GuidePerPassSegmenter, "grid-first": GridFirstSegmenter}
 
 
 def photos() -> dict[str, np.ndarray]:

@@ -396,12 +396,25 @@ class FineHogDetectors(Detectors):
     hog_scale = 1.05
 
 
-class AllTilesSegmenter(PersonSegmenter):
+class GridFirstSegmenter(PersonSegmenter):
+    """The detection-first persons before the windows and tiles were searched after the
+    other candidates, for what those left unexplained (``PersonSegmenter._search_candidates``,
+    2026-12-22, stop 41): every candidate in one round, a window or tile wherever any hint's
+    centre or the selfie segmentation was."""
+
+    def _search_candidates(self, work, candidates, bodies, faces, selfie):
+        hints = self._hints(bodies, faces)
+        chosen = [candidate for candidate in candidates if self._worth_searching(candidate, hints, selfie)]
+        return [person for found in self._detectors.map(lambda candidate: self._whole_persons_in(work, candidate.box),
+                                                        chosen) for person in found]
+
+
+class AllTilesSegmenter(GridFirstSegmenter):
     """The detection-first persons before windows and tiles needed a hint of a person to be
     searched (``PersonSegmenter._worth_searching``, 2026-12-22)."""
 
     @staticmethod
-    def _worth_searching(candidate, bodies, faces, selfie) -> bool:
+    def _worth_searching(candidate, hints, selfie) -> bool:
         return True
 
 
@@ -450,7 +463,8 @@ def main() -> None:
                         help="which of new, several (benchmarks/several_poses.py), unrefined, hog-only, "
                              "nanodet-only, no-grid, two-body, no-segmented-bodies, unvouched-search, "
                              "lying-as-upright, unvouched-close-ups, unmeshed-close-up-faces, "
-                             "hog-1.05, all-tiles, weak-search-vouchers, any-outline-fills, guide-per-pass, "
+                             "hog-1.05, all-tiles, grid-first, "
+                             "weak-search-vouchers, any-outline-fills, guide-per-pass, "
                              "rivals-allowed, old to run")
     parser.add_argument("--pose-complexity", type=int, choices=(1, 2), default=1,
                         help="the pose model of the new method: 1 (full, in mediapipe's wheel) or 2 (heavy: copy "
@@ -505,6 +519,8 @@ def main() -> None:
              "hog-1.05": ("new before HOG's pyramid step went to 1.1",
                           lambda: PersonSegmenter(detectors=FineHogDetectors())),
              "all-tiles": ("new before windows and tiles needed a hint of a person", AllTilesSegmenter),
+             "grid-first": ("new before windows and tiles waited for the other candidates' finds",
+                            GridFirstSegmenter),
              "weak-search-vouchers": ("new before a search's find needed a surer box", WeakSearchVouchersSegmenter),
              "any-outline-fills": ("new before an outline filled one body box at most", AnyOutlineFillsSegmenter),
              "guide-per-pass": ("new before the refinement kept the guide's statistics", GuidePerPassSegmenter),

@@ -84,6 +84,12 @@ ACROSS_SHARE = 0.25  # a pose with this share of its landmarks on each of two ot
 ACROSS_TOGETHER = 0.75  # ... and this much on the two, its outline as much theirs, is fitted across them
 SEARCH_VOUCHER_SCORE = 0.2  # a search's find needs a NanoDet box this sure on it (or a face, a HOG window)
 WORTH_SELFIE_SHARE = 0.005  # a window or tile this much sure in the selfie segmentation is searched
+OUTLINE_GROWTH = 0.02  # a found person's outline grown by this share of the long side explains the selfie's fringe
+# A found person explains a body box when this share of the smaller of the box and its
+# outline's box lies in the other (HOG's windows are padded: a pedestrian's IoU with its
+# window is about a quarter).
+HINT_OVERLAP = 0.5
+GRID_SOURCES = ("window", "tile")  # the candidates searched after the others, where those left something
 MAX_ASPECT = 2.0  # a photo longer than this many short sides is searched in windows
 WINDOW_ASPECT = 2.0  # each window's long side, in the photo's short sides
 WINDOW_STEP = 0.5  # windows start at most this share of a window's long side apart
@@ -167,12 +173,8 @@ class PersonSegmenter:
         candidates = self._detectors.candidates(work, bodies)
         faces = [candidate.face for candidate in candidates if candidate.face is not None]
         selfie = self._detectors.selfie(work)
-        candidates = [candidate for candidate in candidates if self._worth_searching(candidate, bodies, faces, selfie)]
-        # The candidates are searched in parallel and their finds added in order, as one
-        # after the other would.
-        for found in self._detectors.map(lambda candidate: self._whole_persons_in(work, candidate.box), candidates):
-            for person in found:
-                self._add(persons, person)
+        for found in self._search_candidates(work, candidates, bodies, faces, selfie):
+            self._add(persons, found)
         from relief.person_detector import PERSON_SCORE
 
         sure = [box for box, score in bodies.get("nanodet", []) if score >= PERSON_SCORE]
@@ -211,6 +213,58 @@ class PersonSegmenter:
             probability = np.where(close_up, selfie, probability)
         return labels, probability.astype(np.float32)
 
+    def _search_candidates(self, work: np.ndarray, candidates: list, bodies: dict, faces: list,
+                           selfie: np.ndarray | None) -> list[Person]:
+        """The persons the pose model finds in the candidates, in the order :meth:`_add`
+        takes them. The candidates a detector or the face detector gave are searched first;
+        then the windows and tiles worth it given what those found (:meth:`_worth_searching`
+        of the hints they leave unexplained, :meth:`_hints`): on a photo of one or two
+        persons every window and tile held only a person found already (13 pose calls for
+        the example portrait's one person, 7 now). Each round's calls run in parallel, their
+        finds in the candidates' order."""
+        def search(chosen: list) -> list[Person]:
+            finds = self._detectors.map(lambda candidate: self._whole_persons_in(work, candidate.box), chosen)
+            return [person for found in finds for person in found]
+
+        first = search([candidate for candidate in candidates if candidate.source not in GRID_SOURCES])
+        found: list[Person] = []
+        for person in first:
+            self._add(found, person)
+        found = [person for person in found if self._vouched(person, faces, bodies)]
+        hints = self._hints(bodies, faces, found)
+        if selfie is not None and found:
+            selfie = np.where(_outlines(found, work.shape[:2]), 0.0, selfie)
+        return first + search([candidate for candidate in candidates if candidate.source in GRID_SOURCES
+                               and self._worth_searching(candidate, hints, selfie)])
+
+    @staticmethod
+    def _hints(bodies: dict, faces: list, found: list[Person] = ()) -> list[tuple[float, float, float, float]]:
+        """The boxes ``(x0, y0, x1, y1)`` that hint at a person the ``found`` persons do not
+        explain: a sure NanoDet person's (``PERSON_SCORE``), a HOG window's, a face's. Each
+        found person explains at most one box of each detector, the one its outline's box
+        matches best (by IoU, among those it overlaps by ``HINT_OVERLAP``, :func:`_overlap`;
+        a face, one whose centre its outline holds): two pedestrians walking side by side
+        give two NanoDet boxes, and the pose calls on both boxes' crops found only the more
+        prominent of them (the video's frame 100; a tile found the other)."""
+        from relief.person_detector import PERSON_SCORE
+
+        boxes = [person.outline_box() for person in found]
+        hints = []
+        for name, detected in bodies.items():
+            detected = [box for box, score in detected if name != "nanodet" or score >= PERSON_SCORE]
+            pairs = sorted(((box_iou(hint, box), i, j) for i, hint in enumerate(detected)
+                            for j, box in enumerate(boxes) if box is not None and _overlap(hint, box) >= HINT_OVERLAP),
+                           reverse=True)
+            hints += [detected[i] for i in _unmatched(pairs, len(detected))]
+        pairs = []
+        for i, (x0, y0, x1, y1) in enumerate(faces):
+            x, y = (x0 + x1) / 2, (y0 + y1) / 2
+            for j, person in enumerate(found):
+                rows, cols = person.probability.shape
+                if 0 <= x < cols and 0 <= y < rows and person.probability[int(y), int(x)] > 0.5:
+                    pairs.append((1.0, i, j))
+        return hints + [faces[i] for i in _unmatched(pairs, len(faces))]
+
     @staticmethod
     def _search_vouchers(bodies: dict) -> dict:
         """The body boxes that may vouch for a search's find (:meth:`_search`): NanoDet's over
@@ -219,20 +273,16 @@ class PersonSegmenter:
                 for name, found in bodies.items()}
 
     @staticmethod
-    def _worth_searching(candidate, bodies: dict, faces: list, selfie: np.ndarray | None) -> bool:
+    def _worth_searching(candidate, hints: list, selfie: np.ndarray | None) -> bool:
         """Whether a candidate is worth a pose call: a window or a tile only where something
-        hints at a person, a sure NanoDet person's (``PERSON_SCORE``), a HOG window's or a
-        face's centre in it, or ``WORTH_SELFIE_SHARE`` of it sure in the selfie segmentation
-        (``(h, w)`` probability); every other candidate always. A fifth of the window and tile
-        calls went to sky, walls and floor, and on photos without people they found poses in
-        lights and chimneys (``benchmarks/masks.py``, method ``all-tiles``)."""
-        if candidate.source not in ("window", "tile"):
+        hints at a person, one of the ``hints``' boxes' centre in it (:meth:`_hints`), or
+        ``WORTH_SELFIE_SHARE`` of it sure in the selfie segmentation (``(h, w)`` probability,
+        0 where a found person is); every other candidate always. A fifth of the window and
+        tile calls went to sky, walls and floor, and on photos without people they found
+        poses in lights and chimneys (``benchmarks/masks.py``, method ``all-tiles``)."""
+        if candidate.source not in GRID_SOURCES:
             return True
-        from relief.person_detector import PERSON_SCORE
-
         x0, y0, x1, y1 = candidate.box
-        hints = [box for name, found in bodies.items() for box, score in found if name != "nanodet" or
-                 score >= PERSON_SCORE] + list(faces)
         if any(x0 <= (bx0 + bx1) / 2 < x1 and y0 <= (by0 + by1) / 2 < y1 for bx0, by0, bx1, by1 in hints):
             return True
         return selfie is not None and bool((selfie[y0:y1, x0:x1] > 0.5).mean() >= WORTH_SELFIE_SHARE)
@@ -565,6 +615,42 @@ def _person(pose, probability: np.ndarray, box, shape: tuple[int, int], scaled: 
     full[y0:y0 + rows, x0:x0 + cols] = probability
     offset = np.array([x0, y0])
     return Person(skeleton[indices] + offset, indices, full, confidence, skeleton + offset)
+
+
+def _unmatched(pairs: list[tuple[float, int, int]], count: int) -> list[int]:
+    """The indices ``i < count`` left unmatched when ``pairs`` ``(score, i, j)``, best first,
+    match each ``i`` to one ``j`` and each ``j`` to one ``i`` greedily.
+
+    >>> _unmatched([(0.9, 0, 0), (0.8, 1, 0), (0.2, 2, 1)], 4)
+    [1, 3]
+    """
+    taken_i, taken_j = set(), set()
+    for _, i, j in pairs:
+        if i not in taken_i and j not in taken_j:
+            taken_i.add(i)
+            taken_j.add(j)
+    return [i for i in range(count) if i not in taken_i]
+
+
+def _overlap(a, b) -> float:
+    """The share of the smaller of boxes ``a`` and ``b`` (``(x0, y0, x1, y1)``) that lies in the other.
+
+    >>> _overlap((0, 0, 10, 10), (5, 0, 100, 100))
+    0.5
+    """
+    inter = max(0.0, min(a[2], b[2]) - max(a[0], b[0])) * max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+    smaller = min((a[2] - a[0]) * (a[3] - a[1]), (b[2] - b[0]) * (b[3] - b[1]))
+    return float(inter / smaller) if smaller > 0 else 0.0
+
+
+def _outlines(persons: list[Person], shape: tuple[int, int]) -> np.ndarray:
+    """Where the persons' outlines (probability over 0.5) lie, grown by ``OUTLINE_GROWTH``
+    of the photo's long side (a selfie segmentation's fringe around a found person is not
+    someone else): ``(h, w)`` bool of a ``shape`` (rows, columns) photo."""
+    outlines = np.zeros(shape, bool)
+    for person in persons:
+        outlines |= person.probability > 0.5
+    return grown(outlines, max(1, round(OUTLINE_GROWTH * max(shape)))) if outlines.any() else outlines
 
 
 def _reaches_inner_edge(outline: np.ndarray, box, shape: tuple[int, int], margin: int = 2) -> bool:

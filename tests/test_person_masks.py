@@ -176,18 +176,34 @@ def test_a_window_or_tile_is_searched_only_where_something_hints_at_a_person():
     tile = Candidate((0, 0, 100, 100), "tile")
     worth = PersonSegmenter._worth_searching
     empty = np.zeros((200, 200), np.float32)
-    assert not worth(tile, {"nanodet": [], "hog": []}, [], empty)
-    assert not worth(tile, {"nanodet": [((20, 20, 40, 80), 0.2)]}, [], empty)  # NanoDet unsure
-    assert not worth(tile, {"nanodet": [((90, 20, 150, 80), 0.9)]}, [], empty)  # its centre elsewhere
-    assert worth(tile, {"nanodet": [((20, 20, 40, 80), 0.5)]}, [], empty)
-    assert worth(tile, {"hog": [((20, 20, 40, 80), 0.6)]}, [], empty)
-    assert worth(tile, {}, [(40, 40, 50, 50)], empty)  # a face
+    assert not worth(tile, [], empty)
+    assert not worth(tile, [(90, 20, 150, 80)], empty)  # its centre elsewhere
+    assert worth(tile, [(20, 20, 40, 80)], empty)
     sure = empty.copy()
     sure[10:20, 10:20] = 0.9  # 1% of the tile
-    assert worth(tile, {}, [], sure) and not worth(tile, {}, [], sure[::-1, ::-1])
+    assert worth(tile, [], sure) and not worth(tile, [], sure[::-1, ::-1])
     # Every other candidate is searched.
-    assert worth(Candidate((0, 0, 100, 100), "body"), {}, [], empty)
-    assert worth(Candidate((0, 0, 100, 100), "whole photo"), {}, [], None)
+    assert worth(Candidate((0, 0, 100, 100), "body"), [], empty)
+    assert worth(Candidate((0, 0, 100, 100), "whole photo"), [], None)
+
+
+def test_a_found_person_explains_one_hint_of_each_detector():
+    from relief.persons import Person, PersonSegmenter
+
+    hints = PersonSegmenter._hints
+    left, right = (20, 20, 40, 80), (30, 20, 52, 80)  # two pedestrians side by side
+    assert hints({"nanodet": [(left, 0.2)]}, []) == []  # NanoDet unsure
+    face = (40, 40, 50, 50)
+    assert hints({"nanodet": [(left, 0.5)], "hog": [(right, 0.6)]}, [face]) == [left, right, face]
+    probability = np.zeros((200, 200), np.float32)
+    probability[21:80, 21:41] = 0.9  # found: the left one
+    found = [Person(np.array([[25.0, 30.0], [35.0, 70.0]]), np.array([0, 1]), probability, 0.9)]
+    # The person explains the box it matches best, not its neighbour's, and each detector's.
+    assert hints({"nanodet": [(left, 0.5), (right, 0.5)], "hog": [(left, 0.9)]}, [], found) == [right]
+    assert hints({"nanodet": [((120, 20, 140, 80), 0.5)]}, [], found) == [(120, 20, 140, 80)]
+    # A face on its outline is explained, a second face on it is not.
+    faces = [(25, 22, 35, 30), (26, 50, 34, 58), (150, 150, 160, 160)]
+    assert hints({}, faces, found) == faces[1:]
 
 
 @pytest.mark.parametrize("name", ["coffee", "logo", "chelsea"])
