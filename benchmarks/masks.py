@@ -55,7 +55,7 @@ from several_poses import SeveralPosesDetectors
 from relief.core.resample import detector_map
 from relief.detectors import Detectors
 from relief.labels import renumber
-from relief.persons import MIN_PERSON_SHARE, PersonSegmenter
+from relief.persons import LYING_SHARE, MIN_PERSON_SHARE, PersonSegmenter
 from relief.shards import iter_samples, list_shards
 from train.crowds import MIN_SHARE, composite, cutouts_and_backgrounds
 
@@ -444,6 +444,15 @@ class AnyOutlineFillsSegmenter(PersonSegmenter):
         return cls._filled(boxes, outlines)
 
 
+class StripLyingSegmenter(PersonSegmenter):
+    """The detection-first persons before a pose whose torso lies flat counted as lying
+    (``relief.persons.LYING_TORSO_SLOPE``, stop 41): only its landmarks' strip did."""
+
+    @staticmethod
+    def _lying(person) -> bool:
+        return bool(np.ptp(person.points[:, 1]) < LYING_SHARE * np.ptp(person.points[:, 0]))
+
+
 class LyingAsUprightSegmenter(PersonSegmenter):
     """The detection-first persons before a pose lying flat needed a face or a sure box
     (``relief.persons.LYING_SCORE``, 2026-12-22)."""
@@ -462,7 +471,7 @@ def main() -> None:
     parser.add_argument("--methods", default="new,several,unrefined,old",
                         help="which of new, several (benchmarks/several_poses.py), unrefined, hog-only, "
                              "nanodet-only, no-grid, two-body, no-segmented-bodies, unvouched-search, "
-                             "lying-as-upright, unvouched-close-ups, unmeshed-close-up-faces, "
+                             "lying-as-upright, strip-lying, unvouched-close-ups, unmeshed-close-up-faces, "
                              "hog-1.05, all-tiles, grid-first, "
                              "weak-search-vouchers, any-outline-fills, guide-per-pass, "
                              "rivals-allowed, old to run")
@@ -512,6 +521,7 @@ def main() -> None:
              "no-segmented-bodies": ("new before sure bodies were segmented on their own", BoxOnlyPoseSegmenter),
              "unvouched-search": ("new before the searches' finds were vouched for", UnvouchedSearchSegmenter),
              "lying-as-upright": ("new before lying poses needed a face or a sure box", LyingAsUprightSegmenter),
+             "strip-lying": ("new before a torso lying flat made a lying pose", StripLyingSegmenter),
              "unvouched-close-ups": ("new before close-ups needed a NanoDet box or a meshed face",
                                      UnvouchedCloseUpsSegmenter),
              "unmeshed-close-up-faces": ("new before a close-up's face had to be meshed",

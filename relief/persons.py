@@ -77,6 +77,7 @@ REACH = 0.35  # a person's pixels lie within this share of its skeleton's spread
 EXPLAINING_FACE_SHARE = 0.1  # a face this share of an outline's width, on it, vouches for it
 EXPLAINING_BOX_IOU = 0.3  # a body detector's box overlapping an outline's box this much vouches for it
 LYING_SHARE = 0.25  # a pose whose visible landmarks lie in a strip this share as tall as it is wide lies flat ...
+LYING_TORSO_SLOPE = 0.5  # ... or its torso rises less than this share of its run across (27 degrees)
 LYING_SCORE = 0.4  # ... and is vouched for only by a face or a NanoDet box this sure (a table top's edge lies flat too)
 LYING_BOX_IOU = 0.5  # ... on its outline's box this much
 SAME_BODY_BONES = 0.05  # two poses this near each other's bones, on each other's outlines, are one body
@@ -307,8 +308,18 @@ class PersonSegmenter:
         """Whether a pose lies flat: its visible landmarks within a strip less than
         ``LYING_SHARE`` as tall as it is wide (persons standing, sitting, bending or cut by
         the frame to the head and shoulders span about half as much height as width or more:
-        0.47 at least, on the benchmarks' rendered and real-background sets)."""
-        return bool(np.ptp(person.points[:, 1]) < LYING_SHARE * np.ptp(person.points[:, 0]))
+        0.47 at least, on the benchmarks' rendered and real-background sets), or its torso
+        (from the visible hips' middle to the visible shoulders' middle) rising less than
+        ``LYING_TORSO_SLOPE`` of its length across: the pose model lays a body along a table
+        top in front of persons whose legs it hides, its arms raised out of the strip."""
+        if np.ptp(person.points[:, 1]) < LYING_SHARE * np.ptp(person.points[:, 0]):
+            return True
+        shoulders = person.points[np.isin(person.indices, (11, 12))]
+        hips = person.points[np.isin(person.indices, (23, 24))]
+        if not len(shoulders) or not len(hips):
+            return False
+        dx, dy = shoulders.mean(axis=0) - hips.mean(axis=0)
+        return bool(abs(dy) < LYING_TORSO_SLOPE * abs(dx))
 
     def _segmented_bodies(self, work: np.ndarray, bodies: list, labels: np.ndarray) -> np.ndarray:
         """Persons the pose model cannot place though a body detector is sure of them (a

@@ -278,6 +278,32 @@ def test_a_pose_lying_flat_needs_a_face_or_a_sure_body_box(segmenter):
     assert segmenter._vouched(flat, [(280.0, 285.0, 340.0, 345.0)], {"nanodet": []})
 
 
+def test_a_pose_whose_torso_lies_flat_lies_though_its_arms_are_raised(segmenter):
+    from relief.persons import Person
+
+    # The pose the pose model laid along a table top across the real-background set's photo
+    # (its 18 visible landmarks, working-copy pixels): head at the right, hips at the left,
+    # the torso level, the arms raised above the table out of the landmarks' strip (84 px
+    # tall and 313 wide: not a strip of a quarter).
+    points = np.array([[494, 498], [508, 509], [508, 513], [507, 518], [509, 500], [510, 498], [510, 496],
+                       [498, 532], [502, 504], [477, 509], [479, 496], [412, 540], [426, 506], [291, 464],
+                       [301, 460], [290, 456], [197, 525], [207, 500]], float)
+    indices = np.array([0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 16, 18, 23, 24])
+    empty = np.zeros((768, 768), np.float32)
+    assert segmenter._lying(Person(points, indices, empty, 0.98))
+
+    def pose(shoulders, hips):
+        head = (shoulders[0], shoulders[1] - 40)
+        return Person(np.array([head, shoulders, shoulders, hips, hips], float), np.array([0, 11, 12, 23, 24]),
+                      empty, 0.9)
+
+    assert not segmenter._lying(pose((300, 200), (300, 400)))  # standing
+    assert not segmenter._lying(pose((380, 250), (300, 330)))  # bending at 45 degrees
+    assert segmenter._lying(pose((500, 320), (300, 360)))  # lying, the torso 11 degrees off level
+    # Without both a shoulder and a hip in view only the strip decides.
+    assert not segmenter._lying(Person(points[:16], indices[:16], empty, 0.98))
+
+
 def test_pose_calls_on_threads_give_the_masks_of_one_thread(monkeypatch):
     import relief.detectors
     from relief.persons import PersonSegmenter
