@@ -181,6 +181,11 @@ def load_networks(*, style: str = "l2", model: str | Path | None = None, detail_
     if dnet_info is not None and dnet_info.get("stage") != "dnet":
         raise ModelError(f"{detail}: is a structure network (stage {dnet_info.get('stage')}), not a detail network; "
                          "give it as --model and a DNet file (dnet.safetensors) as --detail-model")
+    import torch
+
+    for network in (snet, dnet):
+        if network is not None:  # the order run_network gives their input in
+            network.to(memory_format=torch.channels_last)
     model_id = {"snet": str(snet_path), "snet_stage": snet_info.get("stage"),
                 "dnet": str(detail) if dnet is not None else None,
                 "default": snet_path.resolve().parent == DEFAULT_MODEL_DIR.resolve()}
@@ -394,6 +399,9 @@ def run_network(network, rgb: np.ndarray, mask: np.ndarray, *, device: str = "cp
         canvas = canvas if canvas is not None else np.zeros((len(CANVAS_CHANNELS),) + mask.shape, np.float32)
     else:
         canvas = None
-    with torch.no_grad():
-        out = network(network_tensor(rgb, mask, dome=needs_dome(network), canvas=canvas).to(device))
+    with torch.inference_mode():
+        # Channels last: oneDNN's convolutions on the CPU run on it without reordering
+        # every layer's input (DNet at 1024 px: see docs/benchmarks.md).
+        x = network_tensor(rgb, mask, dome=needs_dome(network), canvas=canvas).to(device)
+        out = network(x.contiguous(memory_format=torch.channels_last))
     return out[0, 0].double().cpu().numpy()

@@ -156,8 +156,6 @@ def refine_instances(photo: np.ndarray, labels: np.ndarray, probability: np.ndar
     Returns:
         ``(H, W)`` uint8 instance ids.
     """
-    from scipy.ndimage import distance_transform_edt
-
     from relief.core.resample import resize_image
 
     rows, cols = photo.shape[:2]
@@ -172,12 +170,36 @@ def refine_instances(photo: np.ndarray, labels: np.ndarray, probability: np.ndar
     soft = np.where(near > 0, soft, np.minimum(soft, 0.3))
     radius = max(2, round(radius_share * max(size)))
     refined = snap_mask(guide, soft, radius, eps, subsample=2 if radius >= 4 else 1)
-    distance, (nearest_row, nearest_col) = distance_transform_edt(near == 0, return_indices=True)
-    ids = np.where(distance <= 3 * radius, near[nearest_row, nearest_col], 0).astype(np.uint8)
+    ids = _nearest_ids(near, 3 * radius)
     if (size[1], size[0]) != (rows, cols):
         refined = resize_image(refined, (cols, rows), method="bilinear")
         ids = _nearest(ids, (cols, rows))
     return np.where(refined > 0.5, ids, 0).astype(np.uint8)
+
+
+def _nearest_ids(labels: np.ndarray, reach: float) -> np.ndarray:
+    """Each pixel within ``reach`` pixels (Euclidean) of a labelled one takes the id of the
+    nearest labelled pixel; farther ones 0. ``(H, W)`` uint8 ids -> ``(H, W)`` uint8.
+
+    OpenCV's distance transforms (the exact one for the reach; the nearest pixel from its
+    5x5 approximation, which may pick another of two nearly equidistant persons), a fifth
+    of scipy's exact transform with indices at 1024 px.
+
+    >>> ids = np.zeros((1, 9), np.uint8); ids[0, 0], ids[0, 8] = 1, 2
+    >>> _nearest_ids(ids, 3).tolist()
+    [[1, 1, 1, 1, 0, 2, 2, 2, 2]]
+    """
+    import cv2
+
+    background = (labels == 0).astype(np.uint8)
+    within = cv2.distanceTransform(background, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) <= reach
+    present = np.unique(labels[labels > 0])
+    if len(present) <= 1:
+        return np.where(within, present[0] if len(present) else 0, 0).astype(np.uint8)
+    # Each labelled pixel is its own label, numbered from 1 in raster order.
+    _, nearest = cv2.distanceTransformWithLabels(background, cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
+    ids = np.concatenate([[0], labels[labels > 0]]).astype(np.uint8)
+    return np.where(within, ids[nearest], 0).astype(np.uint8)
 
 
 def _nearest(labels: np.ndarray, size: tuple[int, int]) -> np.ndarray:

@@ -1,0 +1,53 @@
+"""Benchmark of the networks' memory layout at prediction: channels last against contiguous.
+
+``relief.predict.run_network`` gives the shipped SNet and DNet (``relief/models/default``)
+their input in channels-last order, and ``relief.predict.load_networks`` puts their weights
+in it (oneDNN's CPU convolutions work in that order, so each layer's input is not reordered).
+The reference is the same networks in torch's default contiguous order, in the same
+process: SNet at the structure size of a 1024 px portrait (327x384) and DNet at the photo's
+own size (873x1024), random inputs; median of 9 alternating runs after a warm-up, the ratio,
+and the largest difference of the outputs against their range.
+
+    python benchmarks/network_layout.py
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import torch
+
+from relief.model import load_model
+
+ROOT = Path(__file__).resolve().parents[1]
+MODELS = ROOT / "relief" / "models" / "default"
+
+
+def main() -> None:
+    torch.manual_seed(0)
+    for name, file, size in (("SNet", "snet-l2", (384, 327)), ("DNet", "dnet", (1024, 873))):
+        last, _ = load_model(MODELS / f"{file}.safetensors")
+        last.to(memory_format=torch.channels_last)  # as relief.predict.load_networks
+        contiguous, _ = load_model(MODELS / f"{file}.safetensors")
+        x = torch.rand((1, last.in_channels) + size)
+        runs = {"contiguous": (contiguous, x), "channels last": (last, x.contiguous(memory_format=torch.channels_last))}
+        times = {key: [] for key in runs}
+        outputs = {}
+        with torch.inference_mode():
+            for key, (network, tensor) in runs.items():
+                outputs[key] = network(tensor)
+            for _ in range(9):
+                for key, (network, tensor) in runs.items():
+                    started = time.perf_counter()
+                    network(tensor)
+                    times[key].append(time.perf_counter() - started)
+        a, b = (sorted(times[key])[4] for key in runs)
+        reference = outputs["contiguous"]
+        difference = float((outputs["channels last"] - reference).abs().max() / (reference.max() - reference.min()))
+        print(f"{name} at {size[1]}x{size[0]}: contiguous {a:.3f} s, channels last {b:.3f} s, ratio {b / a:.2f}; "
+              f"largest difference {difference:.1e} of the output's range", flush=True)
+
+
+if __name__ == "__main__":
+    main()
