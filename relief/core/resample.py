@@ -102,20 +102,38 @@ def detector_copy(rgb: np.ndarray, side: int) -> tuple[np.ndarray, float]:
     Returns:
         ``(h, w, 3)`` uint8, C-contiguous, and the scale factor ``side / max(H, W)``.
     """
+    import cv2
+
     rows, cols = rgb.shape[:2]
     factor = side / max(rows, cols)
     size = (max(1, round(cols * factor)), max(1, round(rows * factor)))
+    image = to_8bit(rgb)
+    if size != (cols, rows):
+        image = cv2.resize(image, size, interpolation=cv2.INTER_AREA if factor < 1 else cv2.INTER_LINEAR)
+    return np.ascontiguousarray(image), factor
+
+
+def to_8bit(rgb: np.ndarray) -> np.ndarray:
+    """Float values in [0, 1] (any shape) -> uint8, rounded half to even and clipped.
+
+    float32 goes through OpenCV (negatives to zero, then scaled, rounded and saturated, on
+    its threads: a 12 MP photo several times faster than numpy's four passes, the same
+    bytes); other dtypes through numpy.
+
+    >>> to_8bit(np.array([-0.1, 0.5 / 255, 1.5 / 255, 0.5, 1.2], np.float32)).tolist()
+    [0, 0, 2, 128, 255]
+    """
+    import cv2
+
     rgb = np.asarray(rgb)
+    if rgb.dtype == np.float32 and rgb.ndim in (2, 3) and (rgb.ndim == 2 or rgb.shape[2] <= 4):
+        _, positive = cv2.threshold(rgb, 0, 0, cv2.THRESH_TOZERO)
+        return cv2.convertScaleAbs(positive, alpha=255)
     # In place from here: a 12 MP photo is 144 MB a copy.
     scaled = np.multiply(rgb, 255, dtype=np.result_type(rgb.dtype, np.float32))
     np.rint(scaled, out=scaled)
     np.clip(scaled, 0, 255, out=scaled)
-    image = scaled.astype(np.uint8)
-    if size != (cols, rows):
-        import cv2
-
-        image = cv2.resize(image, size, interpolation=cv2.INTER_AREA if factor < 1 else cv2.INTER_LINEAR)
-    return np.ascontiguousarray(image), factor
+    return scaled.astype(np.uint8)
 
 
 def detector_map(values: np.ndarray, size: tuple[int, int], *, nearest: bool = False) -> np.ndarray:
