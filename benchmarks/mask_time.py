@@ -1,13 +1,13 @@
 """Benchmark of the person-mask step against an earlier method, in one process.
 
 ``PersonSegmenter.instances`` (the new method) and one of ``benchmarks/masks.py``'s earlier
-methods (``--against``, default ``all-tiles``) alternating on three photos: the example
-portrait at 1024 px, frame 400 of OpenCV's pedestrian video (where Debian's opencv-doc is
-installed) and scikit-image's rocket (no people). Median of 5 after two warm-ups each, the
-ratio new / earlier.
+methods (``--against``, default ``all-tiles``) alternating on four photos: the example
+portrait at 1024 px, frames 400 and 700 of OpenCV's pedestrian video (where Debian's
+opencv-doc is installed; 3 and 7 persons found) and scikit-image's rocket (no people).
+Median of 5 after two warm-ups each, the ratio new / earlier.
 
     python benchmarks/mask_time.py [--against all-tiles|hog-1.05|weak-search-vouchers|any-outline-fills|
-                                              guide-per-pass|grid-first]
+                                              guide-per-pass|grid-first|all-pairs]
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from PIL import Image
 from relief.persons import PersonSegmenter
 
 from masks import (
+    AllPairsSegmenter,
     AllTilesSegmenter,
     AnyOutlineFillsSegmenter,
     FineHogDetectors,
@@ -34,7 +35,8 @@ ROOT = Path(__file__).resolve().parents[1]
 VIDEO = Path("/usr/share/doc/opencv-doc/examples/data/vtest.avi")
 AGAINST = {"all-tiles": AllTilesSegmenter, "hog-1.05": lambda: PersonSegmenter(detectors=FineHogDetectors()),
            "weak-search-vouchers": WeakSearchVouchersSegmenter, "any-outline-fills": AnyOutlineFillsSegmenter,
-           "guide-per-pass": GuidePerPassSegmenter, "grid-first": GridFirstSegmenter}
+           "guide-per-pass": GuidePerPassSegmenter, "grid-first": GridFirstSegmenter,
+           "all-pairs": AllPairsSegmenter}
 
 
 def photos() -> dict[str, np.ndarray]:
@@ -47,10 +49,11 @@ def photos() -> dict[str, np.ndarray]:
         import cv2
 
         capture = cv2.VideoCapture(str(VIDEO))
-        capture.set(cv2.CAP_PROP_POS_FRAMES, 400)
-        ok, frame = capture.read()
-        if ok:
-            found["video frame 400"] = frame[..., ::-1].astype(np.float32) / 255
+        for number in (400, 700):
+            capture.set(cv2.CAP_PROP_POS_FRAMES, number)
+            ok, frame = capture.read()
+            if ok:
+                found[f"video frame {number}"] = frame[..., ::-1].astype(np.float32) / 255
     found["rocket (no people)"] = skimage.data.rocket().astype(np.float32) / 255
     return found
 

@@ -474,7 +474,7 @@ def main() -> None:
                              "lying-as-upright, strip-lying, unvouched-close-ups, unmeshed-close-up-faces, "
                              "hog-1.05, all-tiles, grid-first, "
                              "weak-search-vouchers, any-outline-fills, guide-per-pass, "
-                             "rivals-allowed, old to run")
+                             "rivals-allowed, all-pairs, old to run")
     parser.add_argument("--pose-complexity", type=int, choices=(1, 2), default=1,
                         help="the pose model of the new method: 1 (full, in mediapipe's wheel) or 2 (heavy: copy "
                              "pose_landmark_heavy.tflite from the npm package @mediapipe/pose into mediapipe's "
@@ -536,6 +536,7 @@ def main() -> None:
              "guide-per-pass": ("new before the refinement kept the guide's statistics", GuidePerPassSegmenter),
              "rivals-allowed": ("new before a NanoDet cell needed the person clear of other classes",
                                 RivalsAllowedSegmenter),
+             "all-pairs": ("new before the part rules skipped persons apart", AllPairsSegmenter),
              "old": ("first (iterative pose)", IterativePoseSegmenter)}
     methods = [known[key] for key in args.methods.split(",")]
     for name, make in methods:
@@ -587,6 +588,29 @@ class RivalsAllowedSegmenter(PersonSegmenter):
         import relief.person_detector as person_detector
 
         with mock.patch.object(person_detector, "RIVAL_SHARE", np.inf):
+            return super().instances(rgb)
+
+
+class AllPairsSegmenter(PersonSegmenter):
+    """The detection-first persons before ``relief.persons._without_parts`` skipped the pairs
+    of persons apart (stop 41): every pair through ``_part_of``. The same ids."""
+
+    @staticmethod
+    def without_parts(persons, bones=(), boxes=()):
+        import relief.persons as persons_module
+
+        kept = [person for person in persons
+                if not any(other is not person and persons_module._part_of(person, other, bones, boxes)
+                           for other in persons)]
+        return [person for person in kept
+                if not persons_module._across_two(person, [other for other in kept if other is not person])]
+
+    def instances(self, rgb: np.ndarray) -> np.ndarray:
+        from unittest import mock
+
+        import relief.persons as persons_module
+
+        with mock.patch.object(persons_module, "_without_parts", self.without_parts):
             return super().instances(rgb)
 
 

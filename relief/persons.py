@@ -806,9 +806,36 @@ def _without_parts(persons: list[Person], bones=(), boxes=()) -> list[Person]:
     (:func:`_part_of`; ``bones``: the pose model's landmark pairs, ``boxes``: a person
     detector's sure boxes ``(x0, y0, x1, y1)``), and without poses fitted across two of the
     others (:func:`_across_two`)."""
-    kept = [person for person in persons if not any(other is not person and _part_of(person, other, bones, boxes)
-                                                    for other in persons)]
+    # A pair apart (outline boxes disjoint, no landmark of either in the other's outline box)
+    # meets none of _part_of's tests, each of which needs landmarks on the other's outline
+    # or the outlines to overlap: skipping it spares full-photo masks for every pair (a
+    # street of a dozen pedestrians is 132 pairs).
+    outline_boxes = {id(person): person.outline_box() for person in persons}
+
+    def near(person: Person, other: Person) -> bool:
+        a, b = outline_boxes[id(person)], outline_boxes[id(other)]
+        if b is None:
+            return False
+        if a is not None and a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]:
+            return True
+        return _any_inside(person.points, b, person.probability.shape) or \
+            (a is not None and _any_inside(other.points, a, other.probability.shape))
+
+    kept = [person for person in persons if not any(other is not person and near(person, other)
+                                                    and _part_of(person, other, bones, boxes) for other in persons)]
     return [person for person in kept if not _across_two(person, [other for other in kept if other is not person])]
+
+
+def _any_inside(points: np.ndarray, box, shape: tuple[int, int]) -> bool:
+    """Whether any of ``points`` (``(n, 2)`` x, y) lies in ``box`` (x0, y0, x1, y1), read as
+    :func:`_part_of` reads them: whole pixels, clipped to a ``shape`` (rows, columns) photo.
+
+    >>> _any_inside(np.array([[-5.0, 3.0]]), (0, 0, 2, 5), (10, 10))    # clipped to column 0
+    True
+    """
+    x = np.clip(points[:, 0].astype(int), 0, shape[1] - 1)
+    y = np.clip(points[:, 1].astype(int), 0, shape[0] - 1)
+    return bool(((x >= box[0]) & (x < box[2]) & (y >= box[1]) & (y < box[3])).any())
 
 
 def _across_two(person: Person, others: list[Person]) -> bool:
