@@ -154,11 +154,18 @@ def _nchw(function):
 
 @_nchw
 def _conv2d(node, x, kernel):
+    import torch
     from torch.nn import functional as F
 
     if _attr(node, "data_format", "NHWC") != "NHWC":
         raise GraphModelError(f"{node['name']}: only NHWC convolutions are supported")
-    weight = _tensor(kernel).permute(3, 2, 0, 1)  # HWIO -> OIHW
+    # The kernel HWIO -> OIHW, in channels-last order as the activations are (NHWC seen as
+    # NCHW): made once per node and kept on it (a node belongs to one model), not at every
+    # call; NanoDet's 34 convolutions ran at about half the speed reordering both each time.
+    weight = node.get("_weight")
+    if weight is None:
+        weight = _tensor(kernel).permute(3, 2, 0, 1).contiguous(memory_format=torch.channels_last)
+        node["_weight"] = weight
     strides, dilations = _attr(node, "strides")[1:3], _attr(node, "dilations", [1, 1, 1, 1])[1:3]
     if _attr(node, "padding") == "SAME":  # TensorFlow's SAME: the extra pixel after
         pads = []
@@ -166,7 +173,7 @@ def _conv2d(node, x, kernel):
             total = max((-(-size // stride) - 1) * stride + (k - 1) * dilation + 1 - size, 0)
             pads = [total // 2, total - total // 2] + pads
         x = F.pad(x, pads)
-    return F.conv2d(x, weight, stride=strides, dilation=dilations)
+    return F.conv2d(x.contiguous(memory_format=torch.channels_last), weight, stride=strides, dilation=dilations)
 
 
 @_nchw
