@@ -253,6 +253,37 @@ class PhotoRunner:
                 self._mesher = FaceMesher()
         return self._mesher
 
+    def canvases(self, rgb: np.ndarray, mask: np.ndarray, instances: np.ndarray):
+        """The faces on the persons and the canvases of a photo (``(H, W, 3)`` float RGB, its
+        ``(H, W)`` bool mask and uint8 instance ids): ``(faces, face canvas or None, the
+        network's (4, h, w) canvases or None, their record for the run's JSON or None)``.
+
+        Faces count on the persons only (a face on a poster or in a crowd the mask left out
+        is not theirs). The canvases are drawn for an SNet that takes them and for the body
+        volume. (The body canvas on a thread of its own beside the faces' steps gained 0.92x
+        on the example portrait and nothing on a street photo, on 2 cores: not kept.)"""
+        wants_canvases = needs_canvas(self.networks.snet) or self.config.body_volume > 0
+        faces, canvas = [], None
+        if self.config.face_emphasis > 0 or self.config.face_depth > 0 or wants_canvases:
+            rows, cols = mask.shape
+
+            def on_person(box) -> bool:
+                row, col = np.clip((box[1] + box[3]) / 2, 0, rows - 1), np.clip((box[0] + box[2]) / 2, 0, cols - 1)
+                return bool(mask[int(row), int(col)])
+
+            faces = [box for box in self.segmenter().faces(rgb) if on_person(box)]
+            if (self.config.face_depth > 0 or wants_canvases) and faces:
+                with third_party_quiet(self.verbose):
+                    canvas = self.mesher().canvas(rgb, faces)
+        if not wants_canvases:
+            return faces, canvas, None, None
+        with third_party_quiet(self.verbose):
+            body = self.poser().canvas(rgb, instances, side=MAX_STRUCTURE_SIDE)
+        # The faces' and the bodies' canvases (relief.canvas), at SNet's size at most.
+        record = {"faces_meshed": 0 if canvas is None else int(sum(canvas.found)),
+                  "bodies_found": int(sum(body.found.values())), "order": body.order}
+        return faces, canvas, _network_canvas(canvas, body), record
+
     @property
     def model_id(self) -> dict | None:
         return None if self.networks is None else self.networks.model_id
@@ -308,30 +339,8 @@ class PhotoRunner:
         if self.config.mask_only:
             return result, None
 
-        # Faces on the persons only (a face on a poster or in a crowd the mask left out is not theirs).
         started = time.perf_counter()
-        # The canvases are drawn for an SNet that takes them, and for the body volume.
-        wants_canvases = needs_canvas(self.networks.snet) or self.config.body_volume > 0
-        faces, canvas = [], None
-        if self.config.face_emphasis > 0 or self.config.face_depth > 0 or wants_canvases:
-            rows, cols = mask.shape
-
-            def on_person(box) -> bool:
-                row, col = np.clip((box[1] + box[3]) / 2, 0, rows - 1), np.clip((box[0] + box[2]) / 2, 0, cols - 1)
-                return bool(mask[int(row), int(col)])
-
-            faces = [box for box in self.segmenter().faces(photo.rgb) if on_person(box)]
-            if (self.config.face_depth > 0 or wants_canvases) and faces:
-                with third_party_quiet(self.verbose):
-                    canvas = self.mesher().canvas(photo.rgb, faces)
-        network_canvas, canvas_record = None, None
-        if wants_canvases:
-            # The faces' and the bodies' canvases (relief.canvas), at SNet's size at most.
-            with third_party_quiet(self.verbose):
-                body = self.poser().canvas(photo.rgb, instances, side=MAX_STRUCTURE_SIDE)
-            network_canvas = _network_canvas(canvas, body)
-            canvas_record = {"faces_meshed": 0 if canvas is None else int(sum(canvas.found)),
-                             "bodies_found": int(sum(body.found.values())), "order": body.order}
+        faces, canvas, network_canvas, canvas_record = self.canvases(photo.rgb, mask, instances)
         result.seconds["canvases"] = time.perf_counter() - started
 
         prediction = predict_relief(photo.rgb, mask, networks=self.networks, structure_size=self.config.structure_size,
