@@ -13,10 +13,10 @@ ratio and the number of differing bytes.
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import numpy as np
+from alternating import alternating
 from PIL import Image
 
 import relief.core.resample as resample
@@ -48,16 +48,9 @@ def main() -> None:
         def new():
             return resample.detector_copy(rgb, 768)[0]
 
-        earlier(), new()
-        times = {"numpy": [], "OpenCV": []}
-        for _ in range(7):
-            for key, fn in (("numpy", earlier), ("OpenCV", new)):
-                started = time.perf_counter()
-                result = fn()
-                times[key].append(time.perf_counter() - started)
-                if key == "numpy":
-                    reference = result
-        a, b = (float(np.median(times[key])) for key in ("numpy", "OpenCV"))
+        medians, results = alternating({"numpy": earlier, "OpenCV": new}, repeats=7)
+        a, b = medians["numpy"], medians["OpenCV"]
+        reference, result = results["numpy"], results["OpenCV"]
         print(f"{size[0]}x{size[1]} to 768 px: numpy {a:.4f} s, OpenCV {b:.4f} s, ratio {b / a:.2f}; "
               f"{int((result != reference).sum())} bytes differ", flush=True)
 

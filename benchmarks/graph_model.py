@@ -15,11 +15,11 @@ warm-up, the ratio and the largest difference of the boxes (pixels) and scores.
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from unittest import mock
 
 import numpy as np
+from alternating import alternating
 from PIL import Image
 
 import relief.graph_model as graph_model
@@ -70,16 +70,9 @@ def main() -> None:
         def new():
             return detector.boxes(work, min_score=0.1)
 
-        earlier(), new()
-        times = {"earlier": [], "new": []}
-        for _ in range(7):
-            for key, fn in (("earlier", earlier), ("new", new)):
-                started = time.perf_counter()
-                result = fn()
-                times[key].append(time.perf_counter() - started)
-                if key == "earlier":
-                    reference = result
-        a, b = (float(np.median(times[key])) for key in ("earlier", "new"))
+        medians, results = alternating({"earlier": earlier, "new": new}, repeats=7)
+        a, b = medians["earlier"], medians["new"]
+        reference, result = results["earlier"], results["new"]
         same = len(result) == len(reference)
         box = max((float(np.abs(np.subtract(r[0], n[0])).max()) for r, n in zip(reference, result)), default=0.0)
         score = max((abs(r[1] - n[1]) for r, n in zip(reference, result)), default=0.0)

@@ -20,10 +20,10 @@ pixels whose id differs.
 from __future__ import annotations
 
 import argparse
-import time
 from pathlib import Path
 
 import numpy as np
+from alternating import alternating
 from PIL import Image
 
 import relief.core.outline as outline
@@ -83,16 +83,9 @@ def main() -> None:
             finally:
                 setattr(outline, attribute, original)
 
-        new(), earlier()
-        times = {"new": [], "earlier": []}
-        for _ in range(9):
-            for key, fn in (("earlier", earlier), ("new", new)):
-                started = time.perf_counter()
-                result = fn()
-                times[key].append(time.perf_counter() - started)
-                if key == "earlier":
-                    reference = result
-        a, b = float(np.median(times["earlier"])), float(np.median(times["new"]))
+        medians, results = alternating({"earlier": earlier, "new": new}, repeats=9)
+        a, b = medians["earlier"], medians["new"]
+        reference, result = results["earlier"], results["new"]
         print(f"{name}: refinement, {earlier_name} {a:.3f} s, {new_name} {b:.3f} s, ratio {b / a:.2f}; "
               f"ids differing on {int((result != reference).sum())} pixels", flush=True)
 
