@@ -161,7 +161,8 @@ def _conv2d(node, x, kernel):
         raise GraphModelError(f"{node['name']}: only NHWC convolutions are supported")
     # The kernel HWIO -> OIHW, in channels-last order as the activations are (NHWC seen as
     # NCHW): made once per node and kept on it (a node belongs to one model), not at every
-    # call; NanoDet's 34 convolutions ran at about half the speed reordering both each time.
+    # call (NanoDet's boxes 0.67-0.95x the time of reordering both at each call:
+    # benchmarks/graph_model.py).
     weight = node.get("_weight")
     if weight is None:
         weight = _tensor(kernel).permute(3, 2, 0, 1).contiguous(memory_format=torch.channels_last)

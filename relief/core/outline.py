@@ -182,8 +182,9 @@ def _nearest_ids(labels: np.ndarray, reach: float) -> np.ndarray:
     nearest labelled pixel; farther ones 0. ``(H, W)`` uint8 ids -> ``(H, W)`` uint8.
 
     OpenCV's distance transforms (the exact one for the reach; the nearest pixel from its
-    5x5 approximation, which may pick another of two nearly equidistant persons), a fifth
-    of scipy's exact transform with indices at 1024 px.
+    5x5 approximation, which may pick another of two nearly equidistant persons): several
+    times faster than scipy's exact transform with indices at 1024 px (the whole refinement
+    0.82-0.86x, ``benchmarks/outline_refine.py --against exact-nearest``).
 
     >>> ids = np.zeros((1, 9), np.uint8); ids[0, 0], ids[0, 8] = 1, 2
     >>> _nearest_ids(ids, 3).tolist()
