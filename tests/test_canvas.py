@@ -223,3 +223,33 @@ def test_the_face_patch_is_resampled_as_scipy_would():
     expected = ndimage.map_coordinates(patch, [yy, xx], order=1, mode="nearest")
     assert np.allclose(_bilinear_at(patch, rows, cols), expected, atol=1e-12)
     assert _bilinear_at(np.ones((1, 1)), np.array([0.0, 0.5]), np.array([0.0])).tolist() == [[1.0], [1.0]]
+
+
+@pytest.mark.parametrize("chunk", [None, 5])
+def test_the_rasterised_depth_is_the_nearest_triangle_at_every_pixel(monkeypatch, chunk):
+    """The z-buffer (all triangles' candidate pixels at once, or a few at a time) against one
+    pixel at a time: at each pixel centre inside a triangle (barycentric weights >= 0), the
+    largest of the triangles' linear nearness there; triangles partly or wholly outside the
+    image and degenerate ones included."""
+    import relief.core.raster as raster
+
+    if chunk is not None:
+        monkeypatch.setattr(raster, "CHUNK_PIXELS", chunk)
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        vertices = np.column_stack([rng.uniform(-4, 14, 7), rng.uniform(-4, 11, 7), rng.normal(size=7)])
+        triangles = rng.integers(0, 7, (int(rng.integers(0, 6)), 3))
+        depth, covered = raster.rasterise_depth(vertices, triangles, (8, 11))
+        expected = np.full((8, 11), -np.inf)
+        for row in range(8):
+            for col in range(11):
+                for a, b, c in vertices[triangles]:
+                    area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+                    if abs(area) < 1e-12:
+                        continue
+                    wa = ((b[0] - col) * (c[1] - row) - (b[1] - row) * (c[0] - col)) / area
+                    wb = ((c[0] - col) * (a[1] - row) - (c[1] - row) * (a[0] - col)) / area
+                    if min(wa, wb, 1 - wa - wb) >= -1e-9:
+                        expected[row, col] = max(expected[row, col], wa * a[2] + wb * b[2] + (1 - wa - wb) * c[2])
+        assert np.array_equal(covered, np.isfinite(expected))
+        assert np.allclose(depth, np.where(covered, expected, 0.0), atol=1e-6)
