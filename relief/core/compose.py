@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from relief.core.gradients import sigmoid_variant
+from relief.core.gradients import gradient, sigmoid_variant
 
 # The share of a figure's pixels that :func:`draft_edges` keeps below its cone by lowering
 # the figure: with the rest cut, a rim of about a quarter of a small figure's width, its top
@@ -53,6 +53,9 @@ def frame_cut(mask: np.ndarray, inside: np.ndarray | None = None) -> np.ndarray:
     return mask & border
 
 
+FRAME_WEIGHT_RTOL = 1e-6  # the frame weight's CG stops at this relative residual
+
+
 def frame_weight(mask: np.ndarray, *, side: int = 256, inside: np.ndarray | None = None) -> np.ndarray:
     """How much of a person's height to keep when the frame cuts it: the harmonic function
     (the smoothest surface) that is 0 on the cut edge and 1 on the person's outline, solved
@@ -62,8 +65,8 @@ def frame_weight(mask: np.ndarray, *, side: int = 256, inside: np.ndarray | None
     ``inside``: the frame is that region's outline (:func:`frame_cut`).
     """
     import cv2
-    import scipy.sparse
-    import scipy.sparse.linalg
+
+    from relief.core.poisson import integrate_poisson_masked
 
     mask = np.asarray(mask, bool)
     rows, cols = mask.shape
@@ -79,31 +82,15 @@ def frame_weight(mask: np.ndarray, *, side: int = 256, inside: np.ndarray | None
     m = cv2.resize(mask.astype(np.float32), small, interpolation=cv2.INTER_AREA) > 0.5
     cut = frame_cut(m, inside_small)
     free = m & ~cut
-    weight = np.where(m, 0.0, 1.0)  # 0 on the cut edge, 1 on the background beyond the outline
+    # 0 on the cut edge, 1 on the background beyond the outline, harmonic in between: the
+    # difference from that step is 0 on both, so it is the masked Poisson solve (held at 0
+    # outside the free pixels, every edge touching them) of the step's negated gradient. Its
+    # preconditioned CG is within 3e-6 of the direct sparse solve it replaced, at 0.5x the
+    # time (docs/benchmarks.md, the frame weight).
+    weight = np.where(m, 0.0, 1.0)
     if free.any():
-        index = -np.ones(m.shape, np.int64)
-        index[free] = np.arange(int(free.sum()))
-        r, c = np.nonzero(free)
-        me = index[r, c]
-        rows_i, cols_i, values = [me], [me], [np.zeros(len(me))]
-        rhs = np.zeros(len(me))
-        for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-            rr, cc = r + dr, c + dc
-            inside = (rr >= 0) & (rr < m.shape[0]) & (cc >= 0) & (cc < m.shape[1])
-            values[0] = values[0] + inside  # the 5-point Laplacian's diagonal
-            neighbour = np.full(len(me), -1)
-            neighbour[inside] = index[rr[inside], cc[inside]]
-            unknown = neighbour >= 0
-            rows_i.append(me[unknown])
-            cols_i.append(neighbour[unknown])
-            values.append(-np.ones(int(unknown.sum())))
-            known = inside & ~unknown
-            rhs[known] += weight[rr[known], cc[known]]
-        matrix = scipy.sparse.csr_matrix((np.concatenate(values), (np.concatenate(rows_i), np.concatenate(cols_i))),
-                                         shape=(len(me), len(me)))
-        # The matrix is symmetric: a minimum-degree ordering of A + A^T fills in less than
-        # the default column ordering (the same solution, 2-3x faster at 256 px).
-        weight[free] = scipy.sparse.linalg.spsolve(matrix, rhs, permc_spec="MMD_AT_PLUS_A")
+        gx, gy = gradient(weight)
+        weight = weight + integrate_poisson_masked(-gx, -gy, free, rtol=FRAME_WEIGHT_RTOL)
     full = cv2.resize(weight, (cols, rows), interpolation=cv2.INTER_LINEAR)
     return np.where(mask, np.clip(full, 0.0, 1.0), 0.0)
 
