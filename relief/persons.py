@@ -40,6 +40,7 @@ to right (:func:`relief.labels.renumber`).
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -142,6 +143,10 @@ class PersonSegmenter:
 
     def __init__(self, *, verbose: bool = False, detectors: Detectors | None = None):
         self._detectors = detectors or Detectors(verbose=verbose)
+        # The photo last searched (a weak reference: a 12 MP photo is not kept alive for it)
+        # and the face boxes found in it, in its pixels: :meth:`faces` of that same array
+        # returns them instead of detecting them again.
+        self._searched: tuple[weakref.ref, list] | None = None
 
     def instances(self, rgb: np.ndarray) -> np.ndarray:
         """``(H, W, 3)`` float RGB in [0, 1] -> ``(H, W)`` uint8 instance mask."""
@@ -161,14 +166,17 @@ class PersonSegmenter:
         ``(h, w)`` uint8 (not yet numbered or cleaned of fragments) and the person
         probability ``(h, w)`` float32 in [0, 1] they rest on."""
         boxes = windows(rgb.shape[:2])
+        self._searched = None
+        found = [self._detect_in(rgb[y0:y1, x0:x1]) for x0, y0, x1, y1 in boxes]
+        self._searched = (weakref.ref(rgb), _photo_faces([faces for _, _, faces in found], boxes))
         if len(boxes) == 1:
-            return self._detect_in(rgb)
-        return join_windows([self._detect_in(rgb[y0:y1, x0:x1]) for x0, y0, x1, y1 in boxes], boxes,
-                            rgb.shape[:2])
+            return found[0][:2]
+        return join_windows([(labels, probability) for labels, probability, _ in found], boxes, rgb.shape[:2])
 
-    def _detect_in(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`detect` on one photo or window, searched whole."""
-        work, _ = detector_copy(rgb, DETECTION_SIDE)
+    def _detect_in(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[list, float]]:
+        """:meth:`detect` on one photo or window, searched whole; also the face boxes found,
+        with the working copy's scale: ``(boxes, factor)``."""
+        work, factor = detector_copy(rgb, DETECTION_SIDE)
         persons: list[Person] = []
         bodies = self._detectors.body_boxes(work)
         candidates = self._detectors.candidates(work, bodies)
@@ -212,7 +220,7 @@ class PersonSegmenter:
             close_up = self._add_close_ups(selfie, labels, faces, bodies.get("nanodet", []),
                                            face_ok=lambda face: self._detectors.face_meshed(work, face))
             probability = np.where(close_up, selfie, probability)
-        return labels, probability.astype(np.float32)
+        return labels, probability.astype(np.float32), (faces, factor)
 
     def _search_candidates(self, work: np.ndarray, candidates: list, bodies: dict, faces: list,
                            selfie: np.ndarray | None) -> list[Person]:
@@ -414,15 +422,16 @@ class PersonSegmenter:
     def faces(self, rgb: np.ndarray) -> list[tuple[float, float, float, float]]:
         """The face detector's boxes ``(x0, y0, x1, y1)`` in the photo's pixels
         (``(H, W, 3)`` float RGB in [0, 1]); a long photo's searched in :func:`windows`, a
-        face found in two of them kept once."""
-        found: list[tuple[float, float, float, float]] = []
-        for x0, y0, x1, y1 in windows(rgb.shape[:2]):
+        face found in two of them kept once. Those of the photo last searched for persons
+        (the same array) are the faces that search found, not detected again."""
+        if self._searched is not None and self._searched[0]() is rgb:
+            return list(self._searched[1])
+        boxes = windows(rgb.shape[:2])
+        found = []
+        for x0, y0, x1, y1 in boxes:
             work, factor = detector_copy(rgb[y0:y1, x0:x1], DETECTION_SIDE)
-            for box in self._detectors.faces(work):
-                box = (box[0] / factor + x0, box[1] / factor + y0, box[2] / factor + x0, box[3] / factor + y0)
-                if not any(box_iou(box, known) >= 0.5 for known in found):
-                    found.append(box)
-        return found
+            found.append((self._detectors.faces(work), factor))
+        return _photo_faces(found, boxes)
 
     def segment(self, rgb: np.ndarray) -> tuple[np.ndarray, int]:
         """The binary mask of all persons and their count (for callers that want no ids)."""
@@ -535,6 +544,19 @@ class PersonSegmenter:
                 return
         if len(persons) < MAX_PERSONS:
             persons.append(person)
+
+
+def _photo_faces(found: list[tuple[list, float]], boxes: list[tuple[int, int, int, int]]
+                 ) -> list[tuple[float, float, float, float]]:
+    """The face boxes of each window's working copy (``(boxes, factor)`` per window of
+    ``boxes``) in the photo's pixels, a face found in two windows kept once."""
+    faces: list[tuple[float, float, float, float]] = []
+    for (found_here, factor), (x0, y0, _, _) in zip(found, boxes):
+        for box in found_here:
+            box = (box[0] / factor + x0, box[1] / factor + y0, box[2] / factor + x0, box[3] / factor + y0)
+            if not any(box_iou(box, known) >= 0.5 for known in faces):
+                faces.append(box)
+    return faces
 
 
 def windows(shape: tuple[int, int]) -> list[tuple[int, int, int, int]]:

@@ -315,3 +315,25 @@ def test_pose_calls_on_threads_give_the_masks_of_one_thread(monkeypatch):
     for photo in (_photo("synthetic-seed117.png"), _astronaut()):
         alone, threaded = (segmenter.instances(photo) for segmenter in segmenters)
         assert alone.max() >= 1 and np.array_equal(alone, threaded)
+
+
+def test_the_faces_of_the_photo_just_searched_are_the_searchs_not_detected_again(monkeypatch):
+    """After ``instances`` of a photo, ``faces`` of that same array returns the face boxes the
+    search found (the canvases' step asks for them), without a face detector call; those of
+    any other array, an equal copy included, are detected, and are the same boxes. A long
+    photo (searched in windows) too."""
+    from relief.persons import PersonSegmenter
+
+    segmenter = PersonSegmenter()
+    portrait = _photo("grace_hopper.jpg")
+    row = np.ascontiguousarray(np.tile(_astronaut(), (1, 3, 1)))  # 3:1, searched in windows
+    for rgb in (portrait, row):
+        segmenter.instances(rgb)
+        calls = []
+        detect = segmenter._detectors.faces
+        monkeypatch.setattr(segmenter._detectors, "faces", lambda work: calls.append(1) or detect(work))
+        remembered = segmenter.faces(rgb)
+        assert not calls and remembered
+        assert segmenter.faces(rgb.copy()) == remembered and calls
+        monkeypatch.undo()
+    assert len(segmenter.faces(row)) == 3
