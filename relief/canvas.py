@@ -22,6 +22,7 @@ import numpy as np
 
 from relief.core.raster import rasterise_depth
 from relief.detectors import close_with
+from relief.labels import ids_present
 
 TRIANGLES_FILE = Path(__file__).parent / "models" / "face_mesh_triangles.json"
 # The crop around a face box: this many box sides, so the whole head and chin are in it.
@@ -308,7 +309,7 @@ class BodyPoser:
         depth = np.zeros((rows, cols), np.float32)
         covered = np.zeros((rows, cols), bool)
         found, scale, feet, bodies = {}, {}, {}, {}
-        for person in (int(k) for k in np.unique(instances) if k):
+        for person in ids_present(instances):
             pose = self.skeleton(rgb, instances == person)
             found[person], scale[person] = pose is not None, 0.0
             if pose is None:

@@ -54,6 +54,26 @@ def renumber(labels: np.ndarray, *, min_share: float = 0.0) -> np.ndarray:
     return lookup[labels]
 
 
+def ids_present(labels: np.ndarray) -> list[int]:
+    """The ids (above 0) that occur in ``labels`` (non-negative integers), ascending: a count
+    per id, not a sort of every pixel (``np.unique`` took 0.24 s on a 12 MP photo's uint8 ids,
+    OpenCV's histogram of them 5-10 ms).
+
+    >>> ids_present(np.array([[0, 7, 0, 3], [0, 7, 0, 3]], dtype=np.uint8))
+    [3, 7]
+    """
+    labels = np.asarray(labels)
+    if labels.size == 0:
+        return []
+    if labels.dtype == np.uint8 and labels.ndim == 2:
+        import cv2
+
+        counts = cv2.calcHist([np.ascontiguousarray(labels)], [0], None, [256], [0, 256])[:, 0]
+    else:
+        counts = np.bincount(labels.ravel().astype(np.int64))
+    return [int(k) for k in np.flatnonzero(counts)[1:]]
+
+
 def regions(mask: np.ndarray) -> np.ndarray:
     """A binary ``(H, W)`` mask's connected regions (4-connected) as ids, left to right.
 

@@ -25,6 +25,7 @@ from relief.core import shrink_area
 from relief.core.compose import add_face_depth, emphasise_faces, frame_cut, robust_level, sink_frame_edges
 from relief.export import ExportOptions, ExportReport, draft_warnings, export_relief
 from relief.io import InputError, write_grey_png
+from relief.labels import ids_present
 from relief.logs import third_party_quiet
 from relief.masks import (
     INSTANCES_SUFFIX,
@@ -321,7 +322,7 @@ class PhotoRunner:
         result.persons_found = int(instances.max())
         if persons:
             instances = keep_persons(instances, persons, photo_path)
-        result.persons_kept = sorted(int(k) for k in np.unique(instances) if k)
+        result.persons_kept = ids_present(instances)
         mask = instances > 0
         result.warnings += mask_warnings(mask)
         mask_file = out_dir / f"{photo_path.stem}{MASK_SUFFIX}"

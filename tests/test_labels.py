@@ -33,3 +33,16 @@ def test_bad_labels_are_refused():
     with pytest.raises(ValueError, match="non-negative"):
         renumber(np.array([[-1, 2]]))
     assert renumber(np.zeros((0, 3))).shape == (0, 3)
+
+
+def test_ids_present_are_the_ids_above_zero_np_unique_finds():
+    """By OpenCV's histogram for uint8 ids (strided views too), by a count otherwise."""
+    from relief.labels import ids_present
+
+    rng = np.random.default_rng(5)
+    for dtype in (np.uint8, np.int32, np.int64):
+        for _ in range(20):
+            labels = (rng.integers(0, 256, (37, 41)) * (rng.random((37, 41)) < rng.random())).astype(dtype)
+            for view in (labels, labels[::3, 1::2], labels.T):
+                assert ids_present(view) == [int(k) for k in np.unique(view) if k > 0]
+    assert ids_present(np.zeros((0, 4), np.uint8)) == [] and ids_present(np.zeros((3, 3), np.uint8)) == []

@@ -71,3 +71,17 @@ def test_shrink_area_keeps_the_mean_and_the_detector_copy_is_8_bit():
     assert shrink_area(values, (12, 16)).mean() == pytest.approx(values.mean(), rel=1e-5)
     copy, factor = detector_copy(np.ones((100, 50, 3)), 40)
     assert copy.dtype == np.uint8 and copy.shape == (40, 20, 3) and factor == 0.4 and (copy == 255).all()
+
+
+@pytest.mark.parametrize("channels", [None, 1, 3, 4, 6])
+def test_shrink_area_weighs_every_input_pixel_by_the_area_an_output_pixel_covers(channels):
+    """The exact area average: each pixel repeated by the output's size (rows and columns)
+    and the copies averaged in blocks of the input's size give the same values."""
+    rng = np.random.default_rng(11)
+    shape = (10, 15) if channels is None else (10, 15, channels)
+    values = rng.random(shape)
+    out_rows, out_cols = 4, 6
+    fine = np.repeat(np.repeat(values, out_rows, axis=0), out_cols, axis=1)
+    blocks = fine.reshape(out_rows, 10, out_cols, 15, *shape[2:]).mean(axis=(1, 3))
+    assert np.allclose(shrink_area(values, (out_cols, out_rows)), blocks, atol=1e-6)
+    assert shrink_area(values, (out_cols, out_rows)).shape == blocks.shape

@@ -87,14 +87,33 @@ def network_inputs(rgb: np.ndarray, mask: np.ndarray, size: tuple[int, int]) -> 
 
 
 def shrink_area(values: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    """Values averaged over the pixels each output pixel covers (box filter) -> float32.
+    """Values averaged over the area each output pixel covers -> float32, ``(H, W)`` or
+    ``(H, W, C)`` to ``size`` = (width, height).
 
     For shrinking without aliasing where every input pixel should count equally: a very
-    large photo's working copy, a height map coarsened for a mesh.
+    large photo's working copy, a height map coarsened for a mesh. Shrinking, OpenCV's
+    ``INTER_AREA`` weighs each input pixel by the share of it an output pixel covers (ten
+    pixels to four: 2.5 each), so every input pixel counts equally and the mean is kept;
+    Pillow's box filter, used before, takes whole pixels by their centres (ten to four:
+    three, two, three, two) and took 3-8x as long at 12 MP. Enlarging (any side) stays with
+    Pillow's box (each output pixel the input pixel it falls in).
 
     >>> shrink_area(np.array([[0.0, 2.0, 4.0, 6.0]]), (2, 1))
     array([[1., 5.]], dtype=float32)
+    >>> shrink_area(np.arange(10.0)[None], (4, 1))
+    array([[0.8, 3.2, 5.8, 8.2]], dtype=float32)
     """
+    values = np.asarray(values)
+    width, height = (int(v) for v in size)
+    if values.ndim in (2, 3) and 1 <= width <= values.shape[1] and 1 <= height <= values.shape[0] \
+            and values.shape[1::-1] != (width, height):
+        import cv2
+
+        floats = np.ascontiguousarray(values, dtype=np.float32)
+        channels = [floats] if floats.ndim == 2 else [floats[..., c:c + 4] for c in range(0, floats.shape[2], 4)]
+        out = [cv2.resize(np.ascontiguousarray(c), (width, height), interpolation=cv2.INTER_AREA) for c in channels]
+        out = [o[..., None] if o.ndim == 2 and c.ndim == 3 else o for o, c in zip(out, channels)]
+        return out[0] if len(out) == 1 else np.concatenate(out, axis=2)
     return resize_image(values, size, method="box")
 
 
