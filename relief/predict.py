@@ -296,12 +296,12 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
     else:
         height = structure.astype(np.float64)
     if pieces:
-        height = np.where(mask, np.clip(height, 0.0, None), 0.0)
+        height = np.where(mask, np.maximum(height, 0.0), 0.0)
         for crop, piece in pieces:
             height = paste_person(height, _piece(crop, piece, layer, detail_weight), labels, crop.label, crop.box)
     if (rows, cols) != (full_rows, full_cols):
         height = upsample_height(height, (full_rows, full_cols))
-    relief = np.where(full_mask, np.clip(height, 0.0, None), 0.0)
+    relief = np.where(full_mask, np.maximum(height, 0.0), 0.0)
     crops = [{"person": crop.label, "box": list(crop.box), "size": list(crop.size), "zoom": round(crop.zoom, 3)}
              for crop, _ in pieces]
     return Prediction(relief, small, detail is not None,

@@ -126,7 +126,7 @@ def sink_frame_edges(height: np.ndarray, mask: np.ndarray, *, fade_px: float, in
     cut = frame_cut(mask, inside)
     if not cut.any():
         return height if inside is None else np.where(mask, height, 0.0)
-    relief = np.where(mask, np.clip(height, 0.0, None) * frame_weight(mask, inside=inside), 0.0)
+    relief = np.where(mask, np.maximum(height, 0.0) * frame_weight(mask, inside=inside), 0.0)
     if fade_px > 0:
         relief *= _smooth_step_from(cut, fade_px)
     return relief
@@ -484,7 +484,7 @@ def draft_edges(height_mm: np.ndarray, mask: np.ndarray, *, pixel_mm: float, ang
     apart = np.abs(lowered - cone) / k
     near = mask & (apart < 12.0)
     soft[near] -= k * np.log1p(np.exp(-apart[near]))
-    return np.minimum(np.clip(np.where(mask, soft, 0.0), 0.0, None), lowered)
+    return np.minimum(np.maximum(np.where(mask, soft, 0.0), 0.0), lowered)
 
 
 def _lowered_under(height_mm: np.ndarray, mask: np.ndarray, cone: np.ndarray, share: float) -> np.ndarray:

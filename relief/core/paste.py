@@ -61,5 +61,5 @@ def paste_person(height: np.ndarray, piece: np.ndarray, labels: np.ndarray, labe
     change = integrate_poisson_masked(np.where(ex, new_x - old_x, 0.0), np.where(ey, new_y - old_y, 0.0), person,
                                       rtol=rtol)
     out = height.copy()
-    out[y0:y1, x0:x1] = np.where(person, np.clip(sub + change, 0.0, None), sub)
+    out[y0:y1, x0:x1] = np.where(person, np.maximum(sub + change, 0.0), sub)
     return out

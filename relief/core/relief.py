@@ -121,4 +121,4 @@ def stand_gradients_on_background(gx: np.ndarray, gy: np.ndarray, mask: np.ndarr
     if not mask.any():
         return np.zeros(mask.shape)
     relief = integrate_poisson_masked(gx, gy, mask, rtol=rtol)
-    return np.where(mask, np.clip(relief, 0.0, None), 0.0)
+    return np.where(mask, np.maximum(relief, 0.0), 0.0)
