@@ -156,14 +156,15 @@ def refine_instances(photo: np.ndarray, labels: np.ndarray, probability: np.ndar
     Returns:
         ``(H, W)`` uint8 instance ids.
     """
-    from relief.core.resample import resize_image
+    from relief.core.resample import resize_image, shrink_area
 
     rows, cols = photo.shape[:2]
     if not labels.any():
         return np.zeros((rows, cols), np.uint8)
     scale = min(1.0, side / max(rows, cols))
     size = (max(1, round(cols * scale)), max(1, round(rows * scale)))
-    guide = np.clip(resize_image(photo, size, method="box" if scale < 1 else "bilinear"), 0.0, 1.0)
+    # A larger photo's guide is its area average (OpenCV's, 0.2x Pillow's box at 12 MP).
+    guide = np.clip(shrink_area(photo, size) if scale < 1 else resize_image(photo, size, method="bilinear"), 0.0, 1.0)
     # Only the kept persons' probability: fragments the ids dropped are not brought back.
     near = _nearest(labels, size)
     soft = np.clip(resize_image(probability, size, method="bilinear"), 0.0, 1.0)
