@@ -186,10 +186,20 @@ def relative_to_outline(points: np.ndarray, outline: np.ndarray) -> np.ndarray:
 
 
 def _crop(rgb: np.ndarray, left: int, top: int, size: int) -> np.ndarray:
-    """The ``size`` square from ``(left, top)``, edge pixels repeated where it leaves the photo."""
+    """The ``size`` square from ``(left, top)``, edge pixels repeated where it leaves the photo
+    (``(H, W, C)``)."""
     rows, cols = rgb.shape[:2]
     if left >= 0 and top >= 0 and left + size <= cols and top + size <= rows:
         return np.ascontiguousarray(rgb[top:top + size, left:left + size])  # inside: a plain slice
+    if top < rows and left < cols and top + size > 0 and left + size > 0 and rgb.shape[2] <= 4:
+        # Overlapping the photo: its part, padded by OpenCV (a tenth of the time of the
+        # indexing below for a bust's crop, which leaves the photo on three sides).
+        import cv2
+
+        inside = np.ascontiguousarray(rgb[max(top, 0):top + size, max(left, 0):left + size])
+        padded = cv2.copyMakeBorder(inside, max(0, -top), max(0, top + size - rows), max(0, -left),
+                                    max(0, left + size - cols), cv2.BORDER_REPLICATE)
+        return padded.reshape(size, size, rgb.shape[2])
     r = np.clip(np.arange(top, top + size), 0, rows - 1)
     c = np.clip(np.arange(left, left + size), 0, cols - 1)
     return np.ascontiguousarray(rgb[r[:, None], c[None, :]])

@@ -253,3 +253,20 @@ def test_the_rasterised_depth_is_the_nearest_triangle_at_every_pixel(monkeypatch
                         expected[row, col] = max(expected[row, col], wa * a[2] + wb * b[2] + (1 - wa - wb) * c[2])
         assert np.array_equal(covered, np.isfinite(expected))
         assert np.allclose(depth, np.where(covered, expected, 0.0), atol=1e-6)
+
+
+def test_a_crop_repeats_the_edge_pixels_where_it_leaves_the_photo():
+    """``relief.canvas._crop`` (a plain slice inside, OpenCV's padding where the square
+    overlaps the photo, indexing where it misses it) against clipped indices."""
+    from relief.canvas import _crop
+
+    rng = np.random.default_rng(4)
+    for _ in range(500):
+        rows, cols = (int(v) for v in rng.integers(1, 30, 2))
+        channels = int(rng.choice([1, 3, 4]))
+        photo = rng.integers(0, 256, (rows, cols, channels)).astype(rng.choice([np.uint8, np.float32, np.float64]))
+        size, left, top = int(rng.integers(1, 60)), int(rng.integers(-40, cols + 10)), int(rng.integers(-40, rows + 10))
+        r = np.clip(np.arange(top, top + size), 0, rows - 1)
+        c = np.clip(np.arange(left, left + size), 0, cols - 1)
+        crop = _crop(photo, left, top, size)
+        assert crop.dtype == photo.dtype and np.array_equal(crop, photo[r[:, None], c[None, :]])
