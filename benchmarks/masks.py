@@ -474,7 +474,7 @@ def main() -> None:
                              "lying-as-upright, strip-lying, unvouched-close-ups, unmeshed-close-up-faces, "
                              "hog-1.05, all-tiles, grid-first, "
                              "weak-search-vouchers, any-outline-fills, guide-per-pass, "
-                             "rivals-allowed, all-pairs, old to run")
+                             "rivals-allowed, all-pairs, tiny-parts-kept, old to run")
     parser.add_argument("--pose-complexity", type=int, choices=(1, 2), default=1,
                         help="the pose model of the new method: 1 (full, in mediapipe's wheel) or 2 (heavy: copy "
                              "pose_landmark_heavy.tflite from the npm package @mediapipe/pose into mediapipe's "
@@ -537,6 +537,7 @@ def main() -> None:
              "rivals-allowed": ("new before a NanoDet cell needed the person clear of other classes",
                                 RivalsAllowedSegmenter),
              "all-pairs": ("new before the part rules skipped persons apart", AllPairsSegmenter),
+             "tiny-parts-kept": ("new before a tiny pose on a large person was a part of it", TinyPartsKeptSegmenter),
              "old": ("first (iterative pose)", IterativePoseSegmenter)}
     methods = [known[key] for key in args.methods.split(",")]
     for name, make in methods:
@@ -611,6 +612,20 @@ class AllPairsSegmenter(PersonSegmenter):
         import relief.persons as persons_module
 
         with mock.patch.object(persons_module, "_without_parts", self.without_parts):
+            return super().instances(rgb)
+
+
+class TinyPartsKeptSegmenter(PersonSegmenter):
+    """The detection-first persons before a pose ten times smaller than a person whose
+    outline holds half of its own was a part of that person (``relief.persons.TINY_PART_SCALE``,
+    stop 42)."""
+
+    def instances(self, rgb: np.ndarray) -> np.ndarray:
+        from unittest import mock
+
+        import relief.persons as persons_module
+
+        with mock.patch.object(persons_module, "TINY_PART_SCALE", float("inf")):
             return super().instances(rgb)
 
 

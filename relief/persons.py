@@ -72,6 +72,7 @@ NESTED_WIDTH_IOU = 0.7  # ... their horizontal extents overlapping this much, bo
 NEAR_SHARE = 0.02  # a region this share of the photo's long side from a found person is beside them
 PART_SCALE = 3.0  # a person this many times smaller than one whose outline holds its landmarks is a part of it
 PART_REACH_SCALE = 1.5  # a searched pose this much smaller than a found person, within its reach, is a part of it
+TINY_PART_SCALE = 10.0  # a pose this many times smaller than a person whose outline holds half of its own is part of it
 ON_BONES_SHARE = 0.04  # a pose whose landmarks lie this near another's bones (share of its spread) is on its body
 SAME_OUTLINE_IOU = 0.7  # two finds on this much the same outline, one's landmarks inside the other's, are one body
 REACH = 0.35  # a person's pixels lie within this share of its skeleton's spread from its bones
@@ -892,6 +893,10 @@ def _part_of(person: Person, other: Person, bones=(), boxes=()) -> bool:
       whole person);
     - its outline lies, most of it, inside an outline ``PART_SCALE`` squared times its area
       (a second pose the landmarker fits to someone's legs or arms);
+    - its outline lies, half of it, inside the outline of a person ``TINY_PART_SCALE`` times
+      its size: a whole skeleton the pose model squeezed into a portrait's hair beside the
+      ear (the example portrait at 3000x4000 px: 75 px against 1714, its outline 68% inside
+      the portrait's and 24% of its landmarks), where no one stands a tenth of another's size;
     - its outline is nearly ``other``'s and its visible landmarks lie inside ``other``'s,
       who has more of them (one body taken for two overlapping persons; a person hidden
       behind it but for an arm goes with it, which is the lesser harm: the body stays whole);
@@ -914,6 +919,8 @@ def _part_of(person: Person, other: Person, bones=(), boxes=()) -> bool:
         return True
     area, overlap = int(own.sum()), int((own & theirs).sum())
     if area and theirs.sum() >= PART_SCALE ** 2 * area and overlap >= 0.8 * area:
+        return True
+    if area and _spread(other) >= TINY_PART_SCALE * _spread(person) and overlap >= 0.5 * area:
         return True
     (ax0, ay0), (ax1, ay1) = person.points.min(axis=0), person.points.max(axis=0)
     (bx0, by0), (bx1, by1) = other.points.min(axis=0), other.points.max(axis=0)

@@ -337,3 +337,16 @@ def test_the_faces_of_the_photo_just_searched_are_the_searchs_not_detected_again
         assert segmenter.faces(rgb.copy()) == remembered and calls
         monkeypatch.undo()
     assert len(segmenter.faces(row)) == 3
+
+
+def test_a_tiny_pose_in_a_portraits_hair_is_part_of_the_portrait():
+    """The example portrait at 3000x4000 px: the pose model also fits a whole skeleton, 75 px
+    across, into the hair beside the ear (the portrait's own is 1714 px), its outline 68%
+    inside the portrait's; it is a part of her, not a second person."""
+    import cv2
+
+    from relief.persons import PersonSegmenter
+
+    large = np.clip(cv2.resize(_photo("grace_hopper.jpg"), (3000, 4000), interpolation=cv2.INTER_LANCZOS4), 0, 1)
+    ids = PersonSegmenter().instances(large)
+    assert ids.max() == 1 and (ids > 0).mean() > 0.5
