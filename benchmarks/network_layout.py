@@ -1,4 +1,5 @@
-"""Benchmark of the networks' memory layout at prediction: channels last against contiguous.
+"""Benchmark of the networks' memory layout at prediction: channels last against contiguous,
+and the prediction's forward without concatenations against the layers' plain one.
 
 ``relief.predict.run_network`` gives the shipped SNet and DNet (``relief/models/default``)
 their input in channels-last order, and ``relief.predict.load_networks`` puts their weights
@@ -7,6 +8,13 @@ The reference is the same networks in torch's default contiguous order, in the s
 process: SNet at the structure size of a 1024 px portrait (327x384) and DNet at the photo's
 own size (873x1024), random inputs; median of 9 alternating runs after a warm-up, the ratio,
 and the largest difference of the outputs against their range.
+
+Then, both in channels-last order, the forward the networks run at prediction (eval mode
+without gradients: each dense block writes its layers' channels into one buffer, and the
+convolutions of concatenations are split by input channel, :mod:`relief.networks`) against
+the layers' plain forward that training runs (forced with gradients on and the weights
+frozen, so nothing is recorded): SNet as above, DNet at 873x1024 and at 1732x2309 (its 4 MP
+cap, a 12 MP photo's); median of 9 alternating runs after a warm-up.
 
     python benchmarks/network_layout.py
 """
@@ -47,6 +55,24 @@ def main() -> None:
         difference = float((outputs["channels last"] - reference).abs().max() / (reference.max() - reference.min()))
         print(f"{name} at {size[1]}x{size[0]}: contiguous {a:.3f} s, channels last {b:.3f} s, ratio {b / a:.2f}; "
               f"largest difference {difference:.1e} of the output's range", flush=True)
+    for name, file, size in (("SNet", "snet-l2", (384, 327)), ("DNet", "dnet", (1024, 873)),
+                             ("DNet", "dnet", (2309, 1732))):
+        network, _ = load_model(MODELS / f"{file}.safetensors")
+        network.eval().requires_grad_(False).to(memory_format=torch.channels_last)
+        x = torch.rand((1, network.in_channels) + size).contiguous(memory_format=torch.channels_last)
+        times, outputs = {"plain": [], "prediction": []}, {}
+        for run in range(10):
+            for key in times:
+                with torch.enable_grad() if key == "plain" else torch.inference_mode():
+                    started = time.perf_counter()
+                    outputs[key] = network(x)
+                    if run:  # the first is the warm-up
+                        times[key].append(time.perf_counter() - started)
+        a, b = (sorted(times[key])[4] for key in times)
+        reference = outputs["plain"]
+        difference = float((outputs["prediction"] - reference).abs().max() / (reference.max() - reference.min()))
+        print(f"{name} at {size[1]}x{size[0]}: plain forward {a:.3f} s, prediction forward {b:.3f} s, "
+              f"ratio {b / a:.2f}; largest difference {difference:.1e} of the output's range", flush=True)
 
 
 if __name__ == "__main__":

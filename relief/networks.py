@@ -88,6 +88,21 @@ class DenseBlock(nn.Sequential):
         super().__init__(*(DenseLayer(channels + i * growth, growth) for i in range(layers)))
         self.out_channels = channels + layers * growth
 
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if _training(self):
+            return super().forward(x)
+        # At prediction each layer writes its new channels into one buffer of the block's
+        # output and reads the channels before them as a view of it: a concatenation at every
+        # layer copies all the earlier features again (DNet at 1024 px 0.86x the time,
+        # benchmarks/network_layout.py). The same values as the layers' own forward.
+        out = torch.empty((x.shape[0], self.out_channels, *x.shape[2:]), dtype=x.dtype, device=x.device,
+                          memory_format=_memory_format(x))
+        out[:, :x.shape[1]] = x
+        for layer in self:
+            channels = layer.norm.num_features
+            out[:, channels:channels + layer.conv.out_channels] = layer.conv(F.relu(layer.norm(out[:, :channels])))
+        return out
+
 
 class Transition(nn.Sequential):
     """BN-ReLU-Conv1x1 compression and 2x2 average pooling (rounding odd sizes up)."""
@@ -111,7 +126,10 @@ class UpStep(nn.Module):
 
     def forward(self, x: torch.Tensor, skip: torch.Tensor) -> torch.Tensor:
         x = F.interpolate(x, size=skip.shape[-2:], mode="bilinear", align_corners=False)
-        return self.block(self.fuse(torch.cat([x, skip], dim=1)))
+        if _training(self):
+            return self.block(self.fuse(torch.cat([x, skip], dim=1)))
+        norm, _, conv = self.fuse
+        return self.block(_conv_of_concat(conv, [x, skip], norm=norm))
 
 
 class ReliefNet(nn.Module):
@@ -193,10 +211,44 @@ class ReliefNet(nn.Module):
         for step, skip in zip(self.up, reversed(skips)):
             y = step(y, skip)
         y = F.interpolate(self.reduce(y), size=stem.shape[-2:], mode="bilinear", align_corners=False)
-        y = self.at_half(torch.cat([y, stem], dim=1))
-        y = F.interpolate(y, size=x.shape[-2:], mode="bilinear", align_corners=False)
-        out = self.head(torch.cat([y, x], dim=1))
+        if _training(self):
+            y = self.at_half(torch.cat([y, stem], dim=1))
+            y = F.interpolate(y, size=x.shape[-2:], mode="bilinear", align_corners=False)
+            out = self.head(torch.cat([y, x], dim=1))
+        else:  # the same without the concatenations (the head's is at full resolution)
+            conv, norm, relu = self.at_half
+            y = relu(norm(_conv_of_concat(conv, [y, stem])))
+            y = F.interpolate(y, size=x.shape[-2:], mode="bilinear", align_corners=False)
+            out = _conv_of_concat(self.head, [y, x])
         return out + self.prior_scale * dome if self.prior is not None else out
+
+
+def _training(module: nn.Module) -> bool:
+    """Whether ``module`` runs for training (batch statistics or gradients): the layers' plain
+    forward, which autograd follows; otherwise the prediction's, without concatenations."""
+    return module.training or torch.is_grad_enabled()
+
+
+def _memory_format(x: torch.Tensor) -> torch.memory_format:
+    return torch.channels_last if x.is_contiguous(memory_format=torch.channels_last) else torch.contiguous_format
+
+
+def _conv_of_concat(conv: nn.Conv2d, parts: list[torch.Tensor], norm: nn.BatchNorm2d | None = None) -> torch.Tensor:
+    """``conv(torch.cat(parts, 1))``, or ``conv(relu(norm(torch.cat(parts, 1))))`` with a
+    ``norm``, as the sum of each part's convolution with its slice of the input channels:
+    the same values without the concatenation's copy (in eval mode only: the norm's running
+    statistics). ``(B, C_k, H, W)`` parts -> ``(B, conv.out_channels, H', W')``."""
+    out, start = None, 0
+    for part in parts:
+        stop = start + part.shape[1]
+        if norm is not None:
+            part = F.relu(F.batch_norm(part, norm.running_mean[start:stop], norm.running_var[start:stop],
+                                       norm.weight[start:stop], norm.bias[start:stop], False, 0.0, norm.eps))
+        y = F.conv2d(part, conv.weight[:, start:stop], conv.bias if out is None else None, conv.stride,
+                     conv.padding, conv.dilation, conv.groups)
+        out = y if out is None else out.add_(y)
+        start = stop
+    return out
 
 
 def _conv_bn_relu(channels: int, out_channels: int, *, stride: int = 1) -> nn.Sequential:

@@ -176,3 +176,36 @@ def test_prediction_gives_a_canvas_network_its_canvases_at_the_structure_size():
     assert small.shape == (4, 15, 20) and np.isclose(small[2].max(), 6.0) and set(np.unique(small[3])) == {0.0, 1.0}
     with pytest.raises(ValueError, match="4 channels"):
         canvas_at(canvas[:3], (20, 15))
+
+
+@pytest.mark.parametrize("variant", sorted(VARIANTS))
+def test_the_prediction_forward_gives_the_training_forward_values(variant):
+    """Without gradients an eval-mode network runs without concatenations (dense blocks into
+    one buffer, convolutions of concatenations split by input channel): the same output."""
+    torch.manual_seed(1)
+    net = build_network(variant)
+    for module in net.modules():  # running statistics and affine terms other than 0 and 1
+        if isinstance(module, torch.nn.BatchNorm2d):
+            module.running_mean.uniform_(-0.5, 0.5)
+            module.running_var.uniform_(0.5, 2.0)
+            torch.nn.init.uniform_(module.weight, 0.5, 1.5)
+            torch.nn.init.uniform_(module.bias, -0.2, 0.2)
+    torch.nn.init.normal_(net.head.weight, std=0.1)  # the prior variants' head starts at zero
+    net.eval()
+    size = (37, 50)
+    photo, mask = torch.rand(1, 3, *size), (torch.rand(1, 1, *size) > 0.4).float()
+    dome = torch.rand(1, 1, *size) * 5 if net.prior else None
+    canvas = torch.rand(1, 4, *size) * 40 if net.canvas else None
+    x = network_input(photo, mask, dome, canvas)
+    for memory_format in (torch.contiguous_format, torch.channels_last):
+        net.to(memory_format=memory_format)
+        x = x.contiguous(memory_format=memory_format)
+        with torch.enable_grad():
+            trained = net(x)  # the layers' plain forward, as in training
+        with torch.inference_mode():
+            predicted = net(x)
+        assert trained.requires_grad and not predicted.requires_grad
+        trained = trained.detach()
+        if net.prior:  # the networks' own part, without the dome both add
+            trained, predicted = (out - net.prior_scale.detach() * dome for out in (trained, predicted))
+        torch.testing.assert_close(predicted, trained, rtol=1e-5, atol=1e-5 * float(trained.abs().max()))
