@@ -474,7 +474,7 @@ def main() -> None:
                              "lying-as-upright, strip-lying, unvouched-close-ups, unmeshed-close-up-faces, "
                              "hog-1.05, all-tiles, grid-first, "
                              "weak-search-vouchers, any-outline-fills, guide-per-pass, "
-                             "rivals-allowed, all-pairs, tiny-parts-kept, old to run")
+                             "rivals-allowed, all-pairs, tiny-parts-kept, repeated-boxes, old to run")
     parser.add_argument("--pose-complexity", type=int, choices=(1, 2), default=1,
                         help="the pose model of the new method: 1 (full, in mediapipe's wheel) or 2 (heavy: copy "
                              "pose_landmark_heavy.tflite from the npm package @mediapipe/pose into mediapipe's "
@@ -538,6 +538,7 @@ def main() -> None:
                                 RivalsAllowedSegmenter),
              "all-pairs": ("new before the part rules skipped persons apart", AllPairsSegmenter),
              "tiny-parts-kept": ("new before a tiny pose on a large person was a part of it", TinyPartsKeptSegmenter),
+             "repeated-boxes": ("new before candidates of one box shared a pose call", RepeatedBoxesSegmenter),
              "old": ("first (iterative pose)", IterativePoseSegmenter)}
     methods = [known[key] for key in args.methods.split(",")]
     for name, make in methods:
@@ -627,6 +628,15 @@ class TinyPartsKeptSegmenter(PersonSegmenter):
 
         with mock.patch.object(persons_module, "TINY_PART_SCALE", float("inf")):
             return super().instances(rgb)
+
+
+class RepeatedBoxesSegmenter(PersonSegmenter):
+    """The detection-first persons before candidates of one box shared one pose call
+    (``PersonSegmenter._search_boxes``, stop 43): a call per candidate. The same ids."""
+
+    def _search_boxes(self, work: np.ndarray, chosen: list) -> list:
+        finds = self._detectors.map(lambda candidate: self._whole_persons_in(work, candidate.box), chosen)
+        return [person for found in finds for person in found]
 
 
 if __name__ == "__main__":

@@ -40,6 +40,7 @@ to right (:func:`relief.labels.renumber`).
 
 from __future__ import annotations
 
+import copy
 import weakref
 from dataclasses import dataclass
 
@@ -233,8 +234,7 @@ class PersonSegmenter:
         the example portrait's one person, 7 now). Each round's calls run in parallel, their
         finds in the candidates' order."""
         def search(chosen: list) -> list[Person]:
-            finds = self._detectors.map(lambda candidate: self._whole_persons_in(work, candidate.box), chosen)
-            return [person for found in finds for person in found]
+            return self._search_boxes(work, chosen)
 
         first = search([candidate for candidate in candidates if candidate.source not in GRID_SOURCES])
         found: list[Person] = []
@@ -246,6 +246,16 @@ class PersonSegmenter:
             selfie = np.where(_outlines(found, work.shape[:2]), 0.0, selfie)
         return first + search([candidate for candidate in candidates if candidate.source in GRID_SOURCES
                                and self._worth_searching(candidate, hints, selfie)])
+
+    def _search_boxes(self, work: np.ndarray, chosen: list) -> list[Person]:
+        """The persons :meth:`_whole_persons_in` each candidate's box, in the candidates'
+        order, the pose calls in parallel. Candidates of one box (the whole photo, a face's
+        grown box and NanoDet's box on a portrait) give the same finds: the pose model runs
+        once per box (static image mode: the same crop, the same poses), and each candidate
+        gets its own copies (the example portrait at 1024 px: 8 pose calls -> 6)."""
+        boxes = list(dict.fromkeys(tuple(candidate.box) for candidate in chosen))
+        finds = dict(zip(boxes, self._detectors.map(lambda box: self._whole_persons_in(work, box), boxes)))
+        return [copy.copy(person) for candidate in chosen for person in finds[tuple(candidate.box)]]
 
     @staticmethod
     def _hints(bodies: dict, faces: list, found: list[Person] = ()) -> list[tuple[float, float, float, float]]:

@@ -317,6 +317,33 @@ def test_pose_calls_on_threads_give_the_masks_of_one_thread(monkeypatch):
         assert alone.max() >= 1 and np.array_equal(alone, threaded)
 
 
+def test_candidates_of_one_box_share_a_pose_call(segmenter):
+    """On the example portrait the whole photo, the face's grown box and NanoDet's box are
+    one box: the pose model runs once on it, and the ids are those of a call per candidate
+    (the code before)."""
+    from relief.persons import PersonSegmenter
+
+    class RepeatedBoxesSegmenter(PersonSegmenter):
+        def _search_boxes(self, work, chosen):
+            finds = self._detectors.map(lambda candidate: self._whole_persons_in(work, candidate.box), chosen)
+            return [person for found in finds for person in found]
+
+    portrait = _photo("grace_hopper.jpg")
+    counts = []
+    for method in (segmenter, RepeatedBoxesSegmenter(detectors=segmenter._detectors)):
+        calls = []
+        poses = method._detectors.poses
+        method._detectors.poses = lambda image: calls.append(image.shape) or poses(image)
+        try:
+            ids = method.instances(portrait)
+        finally:
+            del method._detectors.poses
+        counts.append((len(calls), ids))
+    (shared, ids), (repeated, before) = counts
+    assert ids.max() == 1 and np.array_equal(ids, before)
+    assert shared <= repeated - 2
+
+
 def test_the_faces_of_the_photo_just_searched_are_the_searchs_not_detected_again(monkeypatch):
     """After ``instances`` of a photo, ``faces`` of that same array returns the face boxes the
     search found (the canvases' step asks for them), without a face detector call; those of
