@@ -57,35 +57,52 @@ def guided_filter(guide: np.ndarray, source: np.ndarray, radius: int, eps: float
 class GuidedFilter:
     """:func:`guided_filter` with one guide for several sources: the guide's window means
     and its regularised covariances' inverses (nine of the thirteen box-filtered channels,
-    and the 3x3 inversions) are computed once, not at every pass of :func:`snap_mask`."""
+    and the 3x3 inversions) are computed once, not at every pass of :func:`snap_mask`.
+
+    Every channel is kept as its own contiguous ``(h, w)`` plane, and each window's pixel
+    count (the borders' partial windows) is box-filtered once: arithmetic on the slices of
+    an ``(h, w, C)`` array strides across its channels (the refinement 0.46x the time,
+    ``benchmarks/outline_refine.py --against interleaved-guide``)."""
 
     _PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 
     def __init__(self, guide: np.ndarray, radius: int, eps: float = 1e-3, *, subsample: int = 1):
         import cv2
 
-        self.full = np.asarray(guide, np.float32)
-        rows, cols = self.full.shape[:2]
+        full = np.asarray(guide, np.float32)
+        rows, cols = full.shape[:2]
         self.subsample = subsample
-        small = self.full
+        small = full
         if subsample > 1:
             self.small_size = (max(1, cols // subsample), max(1, rows // subsample))
-            small = cv2.resize(self.full, self.small_size, interpolation=cv2.INTER_AREA)
+            small = cv2.resize(full, self.small_size, interpolation=cv2.INTER_AREA)
             radius = max(1, round(radius / subsample))
-        self.guide, self.radius = small, radius
-        products = np.stack([small[..., i] * small[..., j] for i, j in self._PAIRS], axis=-1)
-        means = box_mean(np.concatenate([small, products], axis=-1), radius)
-        self.mean_i = means[..., 0:3]
-        c = {pair: means[..., 3 + n] - self.mean_i[..., pair[0]] * self.mean_i[..., pair[1]]
-             for n, pair in enumerate(self._PAIRS)}
+        self.radius = radius
+        self.full = [np.ascontiguousarray(full[..., i]) for i in range(3)]
+        self.guide = [np.ascontiguousarray(small[..., i]) for i in range(3)]
+        size = (2 * radius + 1, 2 * radius + 1)
+        count = cv2.boxFilter(np.ones(small.shape[:2], np.float32), -1, size, normalize=False,
+                              borderType=cv2.BORDER_CONSTANT)
+        self._per_window = np.float32(1.0) / count
+        self.mean_i = [self._mean(channel) for channel in self.guide]
+        mean_i = self.mean_i
+        c = {(i, j): self._mean(self.guide[i] * self.guide[j]) - mean_i[i] * mean_i[j] for i, j in self._PAIRS}
         for i in range(3):
-            c[i, i] = c[i, i] + eps
+            c[i, i] += np.float32(eps)
         # The inverse of each window's regularised 3x3 covariance, in closed form.
         adjugate = {(0, 0): c[1, 1] * c[2, 2] - c[1, 2] ** 2, (0, 1): c[0, 2] * c[1, 2] - c[0, 1] * c[2, 2],
                     (0, 2): c[0, 1] * c[1, 2] - c[0, 2] * c[1, 1], (1, 1): c[0, 0] * c[2, 2] - c[0, 2] ** 2,
                     (1, 2): c[0, 1] * c[0, 2] - c[0, 0] * c[1, 2], (2, 2): c[0, 0] * c[1, 1] - c[0, 1] ** 2}
         determinant = c[0, 0] * adjugate[0, 0] + c[0, 1] * adjugate[0, 1] + c[0, 2] * adjugate[0, 2]
         self.inverse = {pair: value / determinant for pair, value in adjugate.items()}
+
+    def _mean(self, plane: np.ndarray) -> np.ndarray:
+        """The mean over each pixel's window of an ``(h, w)`` plane, as :func:`box_mean`."""
+        import cv2
+
+        size = (2 * self.radius + 1, 2 * self.radius + 1)
+        total = cv2.boxFilter(plane, -1, size, normalize=False, borderType=cv2.BORDER_CONSTANT)
+        return total * self._per_window
 
     def __call__(self, source: np.ndarray) -> np.ndarray:
         """``(H, W)`` source -> ``(H, W)`` float32 refined, as :func:`guided_filter`."""
@@ -95,18 +112,21 @@ class GuidedFilter:
         rows, cols = source.shape
         if self.subsample > 1:
             source = cv2.resize(source, self.small_size, interpolation=cv2.INTER_AREA)
-        means = box_mean(np.concatenate([source[..., None], self.guide * source[..., None]], axis=-1), self.radius)
-        mean_p, mean_ip = means[..., 0], means[..., 1:4]
-        cov_ip = mean_ip - self.mean_i * mean_p[..., None]
-        a = np.stack([sum(self.inverse[min(i, j), max(i, j)] * cov_ip[..., j] for j in range(3)) for i in range(3)],
-                     axis=-1)
-        b = mean_p - np.einsum("hwi,hwi->hw", a, self.mean_i)
-        coefficients = box_mean(np.concatenate([a, b[..., None]], axis=-1), self.radius)
-        mean_a, mean_b = coefficients[..., :3], coefficients[..., 3]
+        mean_p = self._mean(source)
+        cov_ip = [self._mean(channel * source) - mean_i * mean_p for channel, mean_i in zip(self.guide, self.mean_i)]
+        inverse = self.inverse
+        a = [inverse[min(i, 0), max(i, 0)] * cov_ip[0] + inverse[min(i, 1), max(i, 1)] * cov_ip[1]
+             + inverse[min(i, 2), max(i, 2)] * cov_ip[2] for i in range(3)]
+        b = mean_p - a[0] * self.mean_i[0] - a[1] * self.mean_i[1] - a[2] * self.mean_i[2]
+        mean_a, mean_b = [self._mean(plane) for plane in a], self._mean(b)
         if self.subsample > 1:
-            mean_a = cv2.resize(np.ascontiguousarray(mean_a), (cols, rows), interpolation=cv2.INTER_LINEAR)
-            mean_b = cv2.resize(np.ascontiguousarray(mean_b), (cols, rows), interpolation=cv2.INTER_LINEAR)
-        return (np.einsum("hwi,hwi->hw", mean_a, self.full) + mean_b).astype(np.float32)
+            mean_a = [cv2.resize(plane, (cols, rows), interpolation=cv2.INTER_LINEAR) for plane in mean_a]
+            mean_b = cv2.resize(mean_b, (cols, rows), interpolation=cv2.INTER_LINEAR)
+        out = mean_a[0] * self.full[0]
+        out += mean_a[1] * self.full[1]
+        out += mean_a[2] * self.full[2]
+        out += mean_b
+        return out
 
 
 def snap_mask(guide: np.ndarray, soft: np.ndarray, radius: int, eps: float = 1e-3, *,
