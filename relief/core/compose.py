@@ -476,15 +476,21 @@ def draft_edges(height_mm: np.ndarray, mask: np.ndarray, *, pixel_mm: float, ang
     cone = np.maximum(distance_mm, 0.0) * np.tan(np.radians(angle_deg))
     lowered = _lowered_under(height_mm, mask, cone, under_cone) if under_cone > 0 else height_mm
     k = max(round_mm, 1e-9)
-    soft = np.minimum(lowered, cone)
     # Smooth minimum: -k log(exp(-a/k) + exp(-b/k)), computed around the smaller of the two;
     # where the two are more than 12 k apart it is the plain minimum (the difference there is
     # below 2e-6 k), so the relief away from its outline keeps its heights exactly. Only the
-    # band where they are closer (near the outline) pays for the logarithm.
-    apart = np.abs(lowered - cone) / k
-    near = mask & (apart < 12.0)
+    # band where they are closer (near the outline) pays for the logarithm. Where the cone
+    # stands 12 k or more above the relief nothing changes at all, and the work is done on
+    # the other pixels only: the band along the outline (a fifth of a 12 MP portrait's).
+    out = np.where(mask, lowered, np.minimum(lowered, 0.0))
+    band = np.flatnonzero(mask & ((cone - lowered) / k < 12.0))
+    height, reach = lowered.ravel()[band], cone.ravel()[band]
+    soft = np.minimum(height, reach)
+    apart = np.abs(height - reach) / k
+    near = apart < 12.0
     soft[near] -= k * np.log1p(np.exp(-apart[near]))
-    return np.minimum(np.maximum(np.where(mask, soft, 0.0), 0.0), lowered)
+    out.ravel()[band] = np.minimum(np.maximum(soft, 0.0), height)
+    return out
 
 
 def _lowered_under(height_mm: np.ndarray, mask: np.ndarray, cone: np.ndarray, share: float) -> np.ndarray:
