@@ -21,7 +21,7 @@ import numpy as np
 
 from relief import __version__
 from relief.atomic import sha256_of, write_bytes_atomic
-from relief.core import shrink_area
+from relief.core import enlarge_relief, shrink_area
 from relief.core.compose import add_face_depth, emphasise_faces, frame_cut, robust_level, sink_frame_edges
 from relief.export import ExportOptions, ExportReport, draft_warnings, export_relief
 from relief.io import InputError, write_grey_png
@@ -205,6 +205,25 @@ def compose(height: np.ndarray, mask: np.ndarray, config: PredictConfig, faces=(
     return height, record
 
 
+def _at_size(faces, canvas, instances: np.ndarray, mask: np.ndarray) -> tuple[list, object, np.ndarray]:
+    """The faces (boxes in pixels), the face canvas (or None) and the ``(H, W)`` instance ids
+    of a photo at the size of ``mask`` ``(h, w)``, the smaller one its relief was worked out
+    at: boxes and the canvas's depths (pixels) scaled, the ids by nearest neighbour."""
+    import cv2
+
+    from relief.canvas import FaceCanvas
+
+    rows, cols = mask.shape
+    factor = cols / instances.shape[1]
+    faces = [tuple(float(v) * factor for v in box) for box in faces]
+    if canvas is not None:
+        canvas = FaceCanvas(shrink_area(canvas.depth, (cols, rows)) * factor,
+                            shrink_area(canvas.covered.astype(np.float32), (cols, rows)) > 0.5,
+                            list(canvas.found), [points * factor for points in canvas.landmarks])
+    ids = cv2.resize(np.asarray(instances, np.uint8), (cols, rows), interpolation=cv2.INTER_NEAREST)
+    return faces, canvas, np.where(mask, ids, 0).astype(np.uint8)
+
+
 def _network_canvas(face, body) -> np.ndarray:
     """A conditioned SNet's ``(4, h, w)`` canvases at the body canvas's size (SNet never
     runs larger, :data:`relief.predict.MAX_STRUCTURE_SIDE`): the face canvas (``None``:
@@ -344,15 +363,23 @@ class PhotoRunner:
         faces, canvas, network_canvas, canvas_record = self.canvases(photo.rgb, mask, instances)
         result.seconds["canvases"] = time.perf_counter() - started
 
+        # A photo larger than DNet's working size is composed at that size too (every step of
+        # the composition is smooth at that scale) and enlarged after it: 12 MP, a third of the pixels.
         prediction = predict_relief(photo.rgb, mask, networks=self.networks, structure_size=self.config.structure_size,
                                     detail_weight=self.config.detail_weight, canvas=network_canvas,
                                     body_volume=self.config.body_volume,
-                                    instances=None if self.config.one_pass else instances)
+                                    instances=None if self.config.one_pass else instances, full_size=False)
         result.structure_size, result.used_detail = prediction.structure_size, prediction.used_detail
         result.person_crops = prediction.person_crops
         result.seconds.update(prediction.seconds)
         started = time.perf_counter()
-        relief, result.composition = compose(prediction.height, mask, self.config, faces, canvas, instances)
+        if prediction.mask.shape == mask.shape:
+            relief, result.composition = compose(prediction.height, mask, self.config, faces, canvas, instances)
+        else:
+            small = prediction.mask
+            relief, result.composition = compose(prediction.height, small, self.config,
+                                                 *_at_size(faces, canvas, instances, small))
+            relief = enlarge_relief(relief, small, mask)
         if canvas_record is not None:
             result.composition["network_canvases"] = canvas_record
         result.composition["body_volume"] = self.config.body_volume

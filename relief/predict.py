@@ -197,7 +197,8 @@ class Prediction:
     """A relief predicted from one photo.
 
     Attributes:
-        height: ``(H, W)`` float64 relief in pixel units of the photo; 0 outside the mask.
+        height: ``(H, W)`` float64 relief in pixel units of the photo; 0 outside the mask
+            (with ``full_size=False``, at DNet's working size and in its pixel units).
         structure_size: ``(width, height)`` at which SNet ran.
         used_detail: whether DNet's detail was fused in.
         seconds: wall time of the ``network`` and ``fusion`` steps.
@@ -213,6 +214,7 @@ class Prediction:
     seconds: dict
     body_volume_added: bool = False
     person_crops: list = field(default_factory=list)
+    mask: np.ndarray | None = None  # the persons at the height's size
 
 
 # DNet and the fusion run on at most this many pixels; a larger photo's relief is computed
@@ -225,7 +227,7 @@ MAX_DETAIL_PIXELS = 4_000_000
 def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, structure_size: int | None = None,
                    detail_weight: float = 1.0, max_detail_pixels: int = MAX_DETAIL_PIXELS,
                    canvas: np.ndarray | None = None, body_volume: float = 0.0,
-                   instances: np.ndarray | None = None) -> Prediction:
+                   instances: np.ndarray | None = None, full_size: bool = True) -> Prediction:
     """The relief of one photo of people.
 
     Args:
@@ -246,6 +248,9 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
         instances: ``(H, W)`` instance ids of the persons (0 = background): with them, a
             person far smaller than the training persons gets a structure pass of its own
             (:mod:`relief.person_crops`), except with ``body_volume``; None: one pass.
+        full_size: False leaves a photo larger than ``max_detail_pixels`` at the size DNet
+            worked at (its mask in ``mask``), for :func:`relief.core.enlarge_relief` after
+            the composition (a 12 MP photo's composition at a third of its pixels).
     """
     full_rows, full_cols = mask.shape
     if rgb.shape != (full_rows, full_cols, 3):
@@ -299,13 +304,13 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
         height = np.where(mask, np.maximum(height, 0.0), 0.0)
         for crop, piece in pieces:
             height = paste_person(height, _piece(crop, piece, layer, detail_weight), labels, crop.label, crop.box)
-    if (rows, cols) != (full_rows, full_cols):
-        height = upsample_height(height, (full_rows, full_cols))
-    relief = np.where(full_mask, np.maximum(height, 0.0), 0.0)
+    if (rows, cols) != (full_rows, full_cols) and full_size:
+        height, mask = upsample_height(height, (full_rows, full_cols)), full_mask
+    relief = np.where(mask, np.maximum(height, 0.0), 0.0)
     crops = [{"person": crop.label, "box": list(crop.box), "size": list(crop.size), "zoom": round(crop.zoom, 3)}
              for crop, _ in pieces]
     return Prediction(relief, small, detail is not None,
-                      {"network": network_seconds, "fusion": time.perf_counter() - started}, with_body, crops)
+                      {"network": network_seconds, "fusion": time.perf_counter() - started}, with_body, crops, mask)
 
 
 def _crop_structure(networks: Networks, rgb: np.ndarray, mask: np.ndarray, canvas: np.ndarray | None,

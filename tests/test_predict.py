@@ -149,6 +149,44 @@ def test_a_2048_photo_takes_the_two_scale_path(model, tmp_path):
     assert read_exr(tmp_path / "out" / "big.relief.exr")[0]["Y"].shape == (1536, 2048)
 
 
+def test_a_photo_over_the_detail_size_is_composed_at_it(tmp_path, monkeypatch):
+    """The example portrait at 2000x2344 px (4.7 MP, over DNet's 4 MP) with the shipped
+    model and every default: its relief is composed at DNet's working size and enlarged after
+    (:func:`relief.core.enlarge_relief`), not enlarged and then composed; the two agree to a
+    hundredth of the depth, and the outline is not sunk by the enlarging (a groove of the
+    background's 0 pulled in)."""
+    import cv2
+
+    import relief.pipeline as pipeline
+    from relief.core import scale_relief
+    from relief.export import ExportOptions
+    from relief.predict import MAX_DETAIL_PIXELS, PredictConfig
+
+    path = tmp_path / "big.png"
+    Image.open(HOPPER).convert("RGB").resize((2000, 2344), Image.Resampling.LANCZOS).save(path)
+    assert 2000 * 2344 > MAX_DETAIL_PIXELS
+    runner = pipeline.PhotoRunner(PredictConfig(export=ExportOptions(formats=("png",))))
+    sizes = []
+    predict_relief = pipeline.predict_relief
+
+    def recorded(*args, **kwargs):
+        prediction = predict_relief(*args, **kwargs)
+        sizes.append(prediction.height.shape)
+        return prediction
+
+    monkeypatch.setattr(pipeline, "predict_relief", recorded)
+    _, composed_small = runner.relief(path, tmp_path)
+    monkeypatch.setattr(pipeline, "predict_relief", lambda *a, **k: predict_relief(*a, **{**k, "full_size": True}))
+    _, composed_full = runner.relief(path, tmp_path)
+    assert sizes[0][1] < 2000 and composed_small.shape == composed_full.shape == (2344, 2000)
+    small, full = scale_relief(composed_small, 5.0), scale_relief(composed_full, 5.0)
+    persons = (small > 0) | (full > 0)
+    assert np.sqrt(np.mean((small - full)[persons] ** 2)) < 0.01 * 5.0
+    inside = cv2.distanceTransform(persons.astype(np.uint8), cv2.DIST_L2, 5)
+    rim = persons & (inside <= 1.5)  # the outline's first pixels: 0.94 without the spreading, 1.06 with it
+    assert small[rim].mean() >= 0.98 * full[rim].mean()
+
+
 def test_eval_ranks_the_oracle_first(model, tmp_path):
     data = make_training_shards(tmp_path / "heldout", scenes=2, views=4, size=48, seed=99)
     result = CliRunner().invoke(evaluate, [str(data), "--model", str(model), "--out", str(tmp_path / "eval")],

@@ -2,7 +2,7 @@
 
 from relief.core.colour import luminance
 from relief.core.dome import dome_height
-from relief.core.fusion import fuse_scales, upsample_height
+from relief.core.fusion import enlarge_relief, fuse_scales, upsample_height
 from relief.core.gradients import divergence, edge_domain, gradient, phi1, phi2, sigmoid_variant
 from relief.core.poisson import integrate_poisson, integrate_poisson_masked, solve_neumann_poisson
 from relief.core.relief import depth_to_height, relief_from_height, scale_relief, stand_on_background
@@ -17,6 +17,7 @@ __all__ = [
     "divergence",
     "dome_height",
     "edge_domain",
+    "enlarge_relief",
     "fuse_scales",
     "gradient",
     "height_target",

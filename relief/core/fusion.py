@@ -37,6 +37,31 @@ def upsample_height(height: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return resize_image(height, (cols, rows), method="bicubic").astype(np.float64) * factor
 
 
+def enlarge_relief(relief: np.ndarray, mask: np.ndarray, full_mask: np.ndarray) -> np.ndarray:
+    """A relief worked out at a smaller size at the photo's size, its units unchanged.
+
+    ``relief`` ``(h, w)``, 0 outside its ``mask``; ``full_mask`` ``(H, W)`` bool, the persons
+    at the photo's size. The heights are first spread two pixels past the outline (a grey
+    dilation), so that the bicubic enlarging does not pull the full-size outline's pixels
+    towards the background's 0 (a groove along it), then cut by the full-size mask.
+    Returns ``(H, W)`` float64 >= 0, 0 outside ``full_mask``.
+
+    >>> small = np.zeros((4, 4)); small[1:3, 1:3] = 2.0
+    >>> big = enlarge_relief(small, small > 0, np.pad(np.ones((4, 4), bool), 2))
+    >>> big.shape, float(big[2:6, 2:6].min()), float(big[0, 0])
+    ((8, 8), 2.0, 0.0)
+    """
+    import cv2
+
+    from relief.core.resample import resize_image
+
+    rows, cols = full_mask.shape
+    grown = cv2.dilate(np.asarray(relief, np.float32), np.ones((3, 3), np.uint8), iterations=2)
+    spread = np.where(mask, relief, grown)
+    enlarged = resize_image(spread, (cols, rows), method="bicubic").astype(np.float64)
+    return np.where(full_mask, np.maximum(enlarged, 0.0), 0.0)
+
+
 def fuse_scales(structure: np.ndarray, detail: np.ndarray, *, mask: np.ndarray | None = None,
                 detail_weight: float = 1.0) -> np.ndarray:
     """The fused relief at the detail's resolution.
