@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -23,6 +24,7 @@ from relief import __version__
 from relief.atomic import sha256_of, write_bytes_atomic
 from relief.core import enlarge_relief, shrink_area
 from relief.core.compose import add_face_depth, emphasise_faces, frame_cut, robust_level, sink_frame_edges
+from relief.detectors import close_with
 from relief.export import ExportOptions, ExportReport, draft_warnings, export_relief
 from relief.io import InputError, write_grey_png
 from relief.labels import ids_present
@@ -39,7 +41,7 @@ from relief.networks import needs_canvas
 from relief.outputs import OUTPUT_ENDINGS, SHEET_NAME, export_files  # noqa: F401 - the faces' names for them
 from relief.persons import PersonSegmenter
 from relief.photos import NOT_READ, PHOTO_SUFFIXES, not_read_message, read_photo
-from relief.predict import MAX_STRUCTURE_SIDE, PredictConfig, load_networks, predict_relief
+from relief.predict import MAX_STRUCTURE_SIDE, PredictConfig, detail_pass, load_networks, predict_relief
 
 
 def collect_photos(inputs: list[Path]) -> tuple[list[Path], list[str]]:
@@ -205,6 +207,12 @@ def compose(height: np.ndarray, mask: np.ndarray, config: PredictConfig, faces=(
     return height, record
 
 
+def _timed(function, *args, **kwargs):
+    """``(function(*args, **kwargs), its wall seconds)``."""
+    started = time.perf_counter()
+    return function(*args, **kwargs), time.perf_counter() - started
+
+
 def _at_size(faces, canvas, instances: np.ndarray, mask: np.ndarray) -> tuple[list, object, np.ndarray]:
     """The faces (boxes in pixels), the face canvas (or None) and the ``(H, W)`` instance ids
     of a photo at the size of ``mask`` ``(h, w)``, the smaller one its relief was worked out
@@ -254,6 +262,9 @@ class PhotoRunner:
         self._segmenter = None
         self._mesher = None
         self._poser = None
+        # DNet's thread beside the canvases (relief), shut down with the runner.
+        self._threads = ThreadPoolExecutor(1, thread_name_prefix="detail")
+        close_with(self, [], self._threads)
 
     def poser(self):
         """The pose model for the body canvas (:mod:`relief.canvas`), loaded on first need."""
@@ -360,18 +371,28 @@ class PhotoRunner:
             return result, None
 
         started = time.perf_counter()
+        # DNet reads neither canvas: it runs on a thread beside them (their pose and face
+        # models leave a core idle), its own seconds as "detail"; the wait for it after the
+        # canvases counts in "network", so that the steps still add up to the whole.
+        detail = self._threads.submit(_timed, detail_pass, photo.rgb, mask, networks=self.networks,
+                                      structure_size=self.config.structure_size)
         faces, canvas, network_canvas, canvas_record = self.canvases(photo.rgb, mask, instances)
         result.seconds["canvases"] = time.perf_counter() - started
+        started = time.perf_counter()
+        detail, result.seconds["detail"] = detail.result()
+        waited = time.perf_counter() - started
 
         # A photo larger than DNet's working size is composed at that size too (every step of
         # the composition is smooth at that scale) and enlarged after it: 12 MP, a third of the pixels.
         prediction = predict_relief(photo.rgb, mask, networks=self.networks, structure_size=self.config.structure_size,
                                     detail_weight=self.config.detail_weight, canvas=network_canvas,
                                     body_volume=self.config.body_volume,
-                                    instances=None if self.config.one_pass else instances, full_size=False)
+                                    instances=None if self.config.one_pass else instances, full_size=False,
+                                    detail=detail)
         result.structure_size, result.used_detail = prediction.structure_size, prediction.used_detail
         result.person_crops = prediction.person_crops
         result.seconds.update(prediction.seconds)
+        result.seconds["network"] += waited
         started = time.perf_counter()
         if prediction.mask.shape == mask.shape:
             relief, result.composition = compose(prediction.height, mask, self.config, faces, canvas, instances)

@@ -227,7 +227,7 @@ MAX_DETAIL_PIXELS = 4_000_000
 def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, structure_size: int | None = None,
                    detail_weight: float = 1.0, max_detail_pixels: int = MAX_DETAIL_PIXELS,
                    canvas: np.ndarray | None = None, body_volume: float = 0.0,
-                   instances: np.ndarray | None = None, full_size: bool = True) -> Prediction:
+                   instances: np.ndarray | None = None, full_size: bool = True, detail=...) -> Prediction:
     """The relief of one photo of people.
 
     Args:
@@ -251,27 +251,25 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
         full_size: False leaves a photo larger than ``max_detail_pixels`` at the size DNet
             worked at (its mask in ``mask``), for :func:`relief.core.enlarge_relief` after
             the composition (a 12 MP photo's composition at a third of its pixels).
+        detail: DNet's output for these inputs, :func:`detail_pass`'s, computed beforehand
+            (beside other work: the canvases); ``...`` (the default) runs DNet here.
     """
     full_rows, full_cols = mask.shape
     if rgb.shape != (full_rows, full_cols, 3):
         raise ValueError(f"photo is {rgb.shape} but the mask is {mask.shape}; they must have the same size")
     started = time.perf_counter()
     full_mask = mask
-    if full_rows * full_cols > max_detail_pixels:
-        shrink = np.sqrt(max_detail_pixels / (full_rows * full_cols))
-        work = (max(1, int(full_cols * shrink)), max(1, int(full_rows * shrink)))
-        rgb = np.clip(shrink_area(rgb, work), 0.0, 1.0)
-        mask = shrink_area(mask.astype(np.float32), work) > 0.5
+    rgb, mask = _working_copy(rgb, mask, max_detail_pixels)
     rows, cols = mask.shape
-    side = structure_size or structure_side(mask, networks.snet_info)
-    scale = min(1.0, side / max(rows, cols))
+    scale = _structure_scale(mask, networks, structure_size)
     small = (max(1, round(cols * scale)), max(1, round(rows * scale)))
     rgb_small, mask_small = network_inputs(rgb, mask, small)
     canvas_small = canvas_at(canvas, small) if canvas is not None else None
     structure = run_network(networks.snet, rgb_small, mask_small, device=networks.device, canvas=canvas_small)
-    detail = None
-    if scale < 1.0 and networks.dnet is not None:
-        detail = run_network(networks.dnet, rgb, mask, device=networks.device)
+    if detail is ...:
+        detail = None
+        if scale < 1.0 and networks.dnet is not None:
+            detail = run_network(networks.dnet, rgb, mask, device=networks.device)
     with_body = body_volume > 0 and canvas_small is not None and \
         bool(canvas_small[CANVAS_CHANNELS.index("body_covered")].any())
     labels, pieces = None, []
@@ -311,6 +309,33 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
              for crop, _ in pieces]
     return Prediction(relief, small, detail is not None,
                       {"network": network_seconds, "fusion": time.perf_counter() - started}, with_body, crops, mask)
+
+
+def detail_pass(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, structure_size: int | None = None,
+                max_detail_pixels: int = MAX_DETAIL_PIXELS) -> np.ndarray | None:
+    """DNet's output for :func:`predict_relief` of the same arguments (its ``detail``), or
+    None where it runs no DNet: on its own, so that it can run beside the canvases, which
+    DNet does not read (the canvases' pose and face models leave a core idle)."""
+    rgb, mask = _working_copy(rgb, mask, max_detail_pixels)
+    if networks.dnet is None or _structure_scale(mask, networks, structure_size) >= 1.0:
+        return None
+    return run_network(networks.dnet, rgb, mask, device=networks.device)
+
+
+def _working_copy(rgb: np.ndarray, mask: np.ndarray, max_detail_pixels: int) -> tuple[np.ndarray, np.ndarray]:
+    """The photo and mask DNet and the fusion work on: at most ``max_detail_pixels``."""
+    rows, cols = mask.shape
+    if rows * cols <= max_detail_pixels:
+        return rgb, mask
+    shrink = np.sqrt(max_detail_pixels / (rows * cols))
+    work = (max(1, int(cols * shrink)), max(1, int(rows * shrink)))
+    return np.clip(shrink_area(rgb, work), 0.0, 1.0), shrink_area(mask.astype(np.float32), work) > 0.5
+
+
+def _structure_scale(mask: np.ndarray, networks: Networks, structure_size: int | None) -> float:
+    """SNet's size against the working copy's (1: SNet at that size, and no DNet)."""
+    side = structure_size or structure_side(mask, networks.snet_info)
+    return min(1.0, side / max(mask.shape))
 
 
 def _crop_structure(networks: Networks, rgb: np.ndarray, mask: np.ndarray, canvas: np.ndarray | None,
