@@ -6,8 +6,9 @@ their input in channels-last order, and ``relief.predict.load_networks`` puts th
 in it (oneDNN's CPU convolutions work in that order, so each layer's input is not reordered).
 The reference is the same networks in torch's default contiguous order, in the same
 process: SNet at the structure size of a 1024 px portrait (327x384) and DNet at the photo's
-own size (873x1024), random inputs; median of 9 alternating runs after a warm-up, the ratio,
-and the largest difference of the outputs against their range.
+own size (873x1024), random inputs; median of 9 alternating runs after a warm-up
+(``benchmarks/alternating.py``), the ratio, and the largest difference of the outputs
+against their range.
 
 Then, both in channels-last order, the forward the networks run at prediction (eval mode
 without gradients: each dense block writes its layers' channels into one buffer, and the
@@ -21,15 +22,39 @@ cap, a 12 MP photo's); median of 9 alternating runs after a warm-up.
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import torch
+from alternating import alternating
 
 from relief.model import load_model
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "relief" / "models" / "default"
+
+
+def compare(name: str, size: tuple[int, int], runs: dict) -> None:
+    """Time two ways of running a network (``{label: function}``, the reference first; median
+    of 9 alternating after a warm-up) and print them, their ratio and the largest difference
+    of their outputs against the reference's range."""
+    medians, outputs = alternating(runs, repeats=9)
+    (first, reference), (second, other) = outputs.items()
+    a, b = medians[first], medians[second]
+    difference = float((other - reference).abs().max() / (reference.max() - reference.min()))
+    print(f"{name} at {size[1]}x{size[0]}: {first} {a:.3f} s, {second} {b:.3f} s, ratio {b / a:.2f}; "
+          f"largest difference {difference:.1e} of the output's range", flush=True)
+
+
+def predicted(network, x: torch.Tensor) -> torch.Tensor:
+    """The network's forward as relief.predict.run_network runs it (inference mode)."""
+    with torch.inference_mode():
+        return network(x)
+
+
+def plain(network, x: torch.Tensor) -> torch.Tensor:
+    """The network's plain forward, as training runs it (gradients on, its weights frozen)."""
+    with torch.enable_grad():
+        return network(x).detach()
 
 
 def main() -> None:
@@ -39,40 +64,16 @@ def main() -> None:
         last.to(memory_format=torch.channels_last)  # as relief.predict.load_networks
         contiguous, _ = load_model(MODELS / f"{file}.safetensors")
         x = torch.rand((1, last.in_channels) + size)
-        runs = {"contiguous": (contiguous, x), "channels last": (last, x.contiguous(memory_format=torch.channels_last))}
-        times = {key: [] for key in runs}
-        outputs = {}
-        with torch.inference_mode():
-            for key, (network, tensor) in runs.items():
-                outputs[key] = network(tensor)
-            for _ in range(9):
-                for key, (network, tensor) in runs.items():
-                    started = time.perf_counter()
-                    network(tensor)
-                    times[key].append(time.perf_counter() - started)
-        a, b = (sorted(times[key])[4] for key in runs)
-        reference = outputs["contiguous"]
-        difference = float((outputs["channels last"] - reference).abs().max() / (reference.max() - reference.min()))
-        print(f"{name} at {size[1]}x{size[0]}: contiguous {a:.3f} s, channels last {b:.3f} s, ratio {b / a:.2f}; "
-              f"largest difference {difference:.1e} of the output's range", flush=True)
+        x_last = x.contiguous(memory_format=torch.channels_last)
+        compare(name, size, {"contiguous": lambda: predicted(contiguous, x),
+                                "channels last": lambda: predicted(last, x_last)})
     for name, file, size in (("SNet", "snet-l2", (384, 327)), ("DNet", "dnet", (1024, 873)),
                              ("DNet", "dnet", (2309, 1732))):
         network, _ = load_model(MODELS / f"{file}.safetensors")
         network.eval().requires_grad_(False).to(memory_format=torch.channels_last)
         x = torch.rand((1, network.in_channels) + size).contiguous(memory_format=torch.channels_last)
-        times, outputs = {"plain": [], "prediction": []}, {}
-        for run in range(10):
-            for key in times:
-                with torch.enable_grad() if key == "plain" else torch.inference_mode():
-                    started = time.perf_counter()
-                    outputs[key] = network(x)
-                    if run:  # the first is the warm-up
-                        times[key].append(time.perf_counter() - started)
-        a, b = (sorted(times[key])[4] for key in times)
-        reference = outputs["plain"]
-        difference = float((outputs["prediction"] - reference).abs().max() / (reference.max() - reference.min()))
-        print(f"{name} at {size[1]}x{size[0]}: plain forward {a:.3f} s, prediction forward {b:.3f} s, "
-              f"ratio {b / a:.2f}; largest difference {difference:.1e} of the output's range", flush=True)
+        compare(name, size, {"plain forward": lambda: plain(network, x),
+                                "prediction forward": lambda: predicted(network, x)})
 
 
 if __name__ == "__main__":
