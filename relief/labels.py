@@ -41,6 +41,8 @@ def renumber(labels: np.ndarray, *, min_share: float = 0.0) -> np.ndarray:
         return np.zeros(labels.shape, np.uint8)
     if labels.min() < 0:
         raise ValueError("labels must be non-negative (0 is the background)")
+    if labels.dtype == np.uint8 and len(ids_present(labels)) <= FEW_IDS:
+        return _renumber_few(np.ascontiguousarray(labels), min_share)
     flat = labels.ravel().astype(np.int64)
     columns = np.broadcast_to(np.arange(labels.shape[1], dtype=np.float64), labels.shape).ravel()
     counts = np.bincount(flat)
@@ -52,6 +54,31 @@ def renumber(labels: np.ndarray, *, min_share: float = 0.0) -> np.ndarray:
     lookup = np.zeros(len(counts), np.uint8)
     lookup[order] = np.minimum(np.arange(1, len(order) + 1), MAX_INSTANCES)
     return lookup[labels]
+
+
+# uint8 ids with at most this many persons are numbered by one comparison per person
+# (OpenCV's column sums of it) instead of two weighted counts of every pixel in 64-bit: a 12 MP
+# photo's ids 0.21 -> 0.03 s. More ids (a speckled sidecar) take the one-pass way.
+FEW_IDS = 16
+
+
+def _renumber_few(labels: np.ndarray, min_share: float) -> np.ndarray:
+    """:func:`renumber` of contiguous uint8 ``labels`` holding few ids: the same ids."""
+    import cv2
+
+    columns = np.arange(labels.shape[1], dtype=np.int64)
+    centres, present = [], []
+    for k in ids_present(labels):
+        per_column = cv2.reduce((labels == k).view(np.uint8), 0, cv2.REDUCE_SUM, dtype=cv2.CV_32S)[0]
+        count = int(per_column.sum())
+        if count / labels.size >= min_share:
+            # The same float64 quotient as the one-pass way's: both sums are exact integers.
+            present.append(k)
+            centres.append(float(per_column.astype(np.int64) @ columns) / count)
+    order = np.asarray(present, np.int64)[np.argsort(np.asarray(centres), kind="stable")]
+    lookup = np.zeros(256, np.uint8)
+    lookup[order] = np.minimum(np.arange(1, len(order) + 1), MAX_INSTANCES)
+    return cv2.LUT(labels, lookup)
 
 
 def ids_present(labels: np.ndarray) -> list[int]:

@@ -46,3 +46,22 @@ def test_ids_present_are_the_ids_above_zero_np_unique_finds():
             for view in (labels, labels[::3, 1::2], labels.T):
                 assert ids_present(view) == [int(k) for k in np.unique(view) if k > 0]
     assert ids_present(np.zeros((0, 4), np.uint8)) == [] and ids_present(np.zeros((3, 3), np.uint8)) == []
+
+
+def test_few_uint8_ids_are_numbered_as_in_one_pass():
+    """uint8 ids of a few persons take their own way (a comparison per id): the same ids as
+    the one-pass way (int64 ids of the same values), for views, ties and dropped regions."""
+    import relief.labels as labels_module
+
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        labels = np.zeros((53, 61), np.uint8)
+        for k in rng.choice(np.arange(1, 256), int(rng.integers(1, labels_module.FEW_IDS + 1)), replace=False):
+            r, c = rng.integers(0, 50), rng.integers(0, 58)
+            labels[r:r + int(rng.integers(1, 20)), c:c + int(rng.integers(1, 20))] = k
+        share = float(rng.choice([0.0, 0.01, 0.05]))
+        for view in (labels, labels[::2, 1::3], labels.T):
+            assert np.array_equal(renumber(view, min_share=share), renumber(view.astype(np.int64), min_share=share))
+    tie = np.zeros((2, 4), np.uint8)
+    tie[0, 1], tie[1, 1], tie[0, 2] = 9, 4, 200  # ids 9 and 4 share a centre: the lower id first
+    assert renumber(tie).tolist() == renumber(tie.astype(np.int64)).tolist() == [[0, 2, 3, 0], [0, 1, 0, 0]]
