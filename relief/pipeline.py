@@ -41,7 +41,7 @@ from relief.networks import needs_canvas
 from relief.outputs import OUTPUT_ENDINGS, SHEET_NAME, export_files  # noqa: F401 - the faces' names for them
 from relief.persons import PersonSegmenter
 from relief.photos import NOT_READ, PHOTO_SUFFIXES, not_read_message, read_photo
-from relief.predict import MAX_STRUCTURE_SIDE, PredictConfig, detail_pass, load_networks, predict_relief
+from relief.predict import MAX_STRUCTURE_SIDE, PredictConfig, detail_pass, load_networks, predict_relief, working_copy
 
 
 def collect_photos(inputs: list[Path]) -> tuple[list[Path], list[str]]:
@@ -374,7 +374,8 @@ class PhotoRunner:
         # DNet reads neither canvas: it runs on a thread beside them (their pose and face
         # models leave a core idle), its own seconds as "detail"; the wait for it after the
         # canvases counts in "network", so that the steps still add up to the whole.
-        detail = self._threads.submit(_timed, detail_pass, photo.rgb, mask, networks=self.networks,
+        work = working_copy(photo.rgb, mask)  # a 12 MP photo's 4 MP copy, made once for both passes
+        detail = self._threads.submit(_timed, detail_pass, *work, networks=self.networks,
                                       structure_size=self.config.structure_size)
         faces, canvas, network_canvas, canvas_record = self.canvases(photo.rgb, mask, instances)
         result.seconds["canvases"] = time.perf_counter() - started
@@ -388,7 +389,7 @@ class PhotoRunner:
                                     detail_weight=self.config.detail_weight, canvas=network_canvas,
                                     body_volume=self.config.body_volume,
                                     instances=None if self.config.one_pass else instances, full_size=False,
-                                    detail=detail)
+                                    detail=detail, work=work)
         result.structure_size, result.used_detail = prediction.structure_size, prediction.used_detail
         result.person_crops = prediction.person_crops
         result.seconds.update(prediction.seconds)

@@ -227,7 +227,8 @@ MAX_DETAIL_PIXELS = 4_000_000
 def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, structure_size: int | None = None,
                    detail_weight: float = 1.0, max_detail_pixels: int = MAX_DETAIL_PIXELS,
                    canvas: np.ndarray | None = None, body_volume: float = 0.0,
-                   instances: np.ndarray | None = None, full_size: bool = True, detail=...) -> Prediction:
+                   instances: np.ndarray | None = None, full_size: bool = True, detail=...,
+                   work: tuple[np.ndarray, np.ndarray] | None = None) -> Prediction:
     """The relief of one photo of people.
 
     Args:
@@ -253,13 +254,15 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
             the composition (a 12 MP photo's composition at a third of its pixels).
         detail: DNet's output for these inputs, :func:`detail_pass`'s, computed beforehand
             (beside other work: the canvases); ``...`` (the default) runs DNet here.
+        work: the photo's and mask's :func:`working_copy`, where the caller has made it
+            (for :func:`detail_pass` too); None makes it here.
     """
     full_rows, full_cols = mask.shape
     if rgb.shape != (full_rows, full_cols, 3):
         raise ValueError(f"photo is {rgb.shape} but the mask is {mask.shape}; they must have the same size")
     started = time.perf_counter()
     full_mask = mask
-    rgb, mask = _working_copy(rgb, mask, max_detail_pixels)
+    rgb, mask = work if work is not None else working_copy(rgb, mask, max_detail_pixels)
     rows, cols = mask.shape
     scale = _structure_scale(mask, networks, structure_size)
     small = (max(1, round(cols * scale)), max(1, round(rows * scale)))
@@ -315,15 +318,18 @@ def detail_pass(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, struct
                 max_detail_pixels: int = MAX_DETAIL_PIXELS) -> np.ndarray | None:
     """DNet's output for :func:`predict_relief` of the same arguments (its ``detail``), or
     None where it runs no DNet: on its own, so that it can run beside the canvases, which
-    DNet does not read (the canvases' pose and face models leave a core idle)."""
-    rgb, mask = _working_copy(rgb, mask, max_detail_pixels)
+    DNet does not read (the canvases' pose and face models leave a core idle). Given the
+    :func:`working_copy` itself, it does not make it again."""
+    rgb, mask = working_copy(rgb, mask, max_detail_pixels)
     if networks.dnet is None or _structure_scale(mask, networks, structure_size) >= 1.0:
         return None
     return run_network(networks.dnet, rgb, mask, device=networks.device)
 
 
-def _working_copy(rgb: np.ndarray, mask: np.ndarray, max_detail_pixels: int) -> tuple[np.ndarray, np.ndarray]:
-    """The photo and mask DNet and the fusion work on: at most ``max_detail_pixels``."""
+def working_copy(rgb: np.ndarray, mask: np.ndarray, max_detail_pixels: int = MAX_DETAIL_PIXELS
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """The photo and mask DNet and the fusion work on: at most ``max_detail_pixels``
+    (``(h, w, 3)`` float and ``(h, w)`` bool; the inputs themselves when they fit)."""
     rows, cols = mask.shape
     if rows * cols <= max_detail_pixels:
         return rgb, mask
