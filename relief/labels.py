@@ -98,7 +98,7 @@ def ids_present(labels: np.ndarray) -> list[int]:
         counts = cv2.calcHist([np.ascontiguousarray(labels)], [0], None, [256], [0, 256])[:, 0]
     else:
         counts = np.bincount(labels.ravel().astype(np.int64))
-    return [int(k) for k in np.flatnonzero(counts)[1:]]
+    return [int(k) + 1 for k in np.flatnonzero(counts[1:])]  # ids above 0, a photo without background too
 
 
 def regions(mask: np.ndarray) -> np.ndarray:

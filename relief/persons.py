@@ -49,7 +49,7 @@ import numpy as np
 from relief.core.outline import REFINE_RADIUS_SHARE, REFINE_SIDE, refine_instances
 from relief.core.resample import detector_copy, detector_map
 from relief.detectors import Detectors, body_box, clip_box
-from relief.labels import renumber
+from relief.labels import ids_present, renumber
 
 DETECTION_SIDE = 768  # photos are searched at about this long side
 CROP_SIDE = 384  # each candidate crop is segmented at about this long side
@@ -621,7 +621,7 @@ def join_windows(found: list[tuple[np.ndarray, np.ndarray]], boxes: list[tuple[i
         place = np.s_[top:top + h, left:left + w]
         np.maximum(probability[place], prob[:h, :w], out=probability[place])
         box = (left, top, left + w, top + h)
-        for k in np.unique(ids[:h, :w])[1:]:
+        for k in ids_present(ids[:h, :w]):  # a window the person fills has no 0 to drop
             piece = ids[:h, :w] == k
             cut = _reaches_inner_edge(piece, box, size)
             pieces.append((cut, -int(piece.sum()), place, piece))

@@ -46,6 +46,9 @@ def test_ids_present_are_the_ids_above_zero_np_unique_finds():
             for view in (labels, labels[::3, 1::2], labels.T):
                 assert ids_present(view) == [int(k) for k in np.unique(view) if k > 0]
     assert ids_present(np.zeros((0, 4), np.uint8)) == [] and ids_present(np.zeros((3, 3), np.uint8)) == []
+    for dtype in (np.uint8, np.int64):  # no background at all: a person over the whole photo
+        assert ids_present(np.ones((3, 3), dtype)) == [1]
+        assert ids_present(np.array([[4, 4, 9]], dtype)) == [4, 9]
 
 
 def test_few_uint8_ids_are_numbered_as_in_one_pass():
@@ -62,6 +65,8 @@ def test_few_uint8_ids_are_numbered_as_in_one_pass():
         share = float(rng.choice([0.0, 0.01, 0.05]))
         for view in (labels, labels[::2, 1::3], labels.T):
             assert np.array_equal(renumber(view, min_share=share), renumber(view.astype(np.int64), min_share=share))
+    everywhere = np.full((3, 5), 6, np.uint8)  # a person over the whole photo, no background
+    assert renumber(everywhere).tolist() == renumber(everywhere.astype(np.int64)).tolist() == [[1] * 5] * 3
     tie = np.zeros((2, 4), np.uint8)
     tie[0, 1], tie[1, 1], tie[0, 2] = 9, 4, 200  # ids 9 and 4 share a centre: the lower id first
     assert renumber(tie).tolist() == renumber(tie.astype(np.int64)).tolist() == [[0, 2, 3, 0], [0, 1, 0, 0]]

@@ -61,6 +61,18 @@ def test_persons_seen_in_two_windows_are_joined_once_and_whole():
     assert (probability[truth > 0] == 1).all()  # the windows' maximum
 
 
+def test_a_person_filling_a_whole_window_is_kept():
+    """A window with no background at all (a close-up filling it): its person is joined
+    like any other, not taken for the background and dropped."""
+    boxes = [(0, 0, 10, 10), (8, 0, 18, 10)]
+    first = np.ones((10, 10), np.uint8)  # person 1 fills window 1
+    second = np.zeros((10, 10), np.uint8)
+    second[:, :2] = 1  # and reaches 2 px into window 2
+    labels, _ = join_windows([(first, first.astype(np.float32)), (second, second.astype(np.float32))], boxes,
+                             (10, 18))
+    assert (labels[:, :10] == 1).all() and (labels[:, 10:] == 0).all()
+
+
 @pytest.mark.slow
 def test_every_person_of_a_six_person_panorama_is_found_whole():
     """scikit-image's astronaut six times side by side (a 6:1 panorama): searched whole, each
