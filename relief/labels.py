@@ -41,8 +41,10 @@ def renumber(labels: np.ndarray, *, min_share: float = 0.0) -> np.ndarray:
         return np.zeros(labels.shape, np.uint8)
     if labels.min() < 0:
         raise ValueError("labels must be non-negative (0 is the background)")
-    if labels.dtype == np.uint8 and len(ids_present(labels)) <= FEW_IDS:
-        return _renumber_few(np.ascontiguousarray(labels), min_share)
+    if labels.dtype == np.uint8:
+        present = ids_present(labels)
+        if len(present) <= FEW_IDS:
+            return _renumber_few(np.ascontiguousarray(labels), present, min_share)
     flat = labels.ravel().astype(np.int64)
     columns = np.broadcast_to(np.arange(labels.shape[1], dtype=np.float64), labels.shape).ravel()
     counts = np.bincount(flat)
@@ -57,25 +59,27 @@ def renumber(labels: np.ndarray, *, min_share: float = 0.0) -> np.ndarray:
 
 
 # uint8 ids with at most this many persons are numbered by one comparison per person
-# (OpenCV's column sums of it) instead of two weighted counts of every pixel in 64-bit: a 12 MP
-# photo's ids 0.21 -> 0.03 s. More ids (a speckled sidecar) take the one-pass way.
+# (OpenCV's column sums of it) instead of two weighted counts of every pixel in 64-bit: three
+# persons at 12 MP 0.35x the time (benchmarks/renumber.py). More ids (a speckled sidecar) take
+# the one-pass way.
 FEW_IDS = 16
 
 
-def _renumber_few(labels: np.ndarray, min_share: float) -> np.ndarray:
-    """:func:`renumber` of contiguous uint8 ``labels`` holding few ids: the same ids."""
+def _renumber_few(labels: np.ndarray, present: list[int], min_share: float) -> np.ndarray:
+    """:func:`renumber` of contiguous uint8 ``labels`` holding the few ids ``present``
+    (:func:`ids_present` of them): the same ids."""
     import cv2
 
     columns = np.arange(labels.shape[1], dtype=np.int64)
-    centres, present = [], []
-    for k in ids_present(labels):
+    centres, kept = [], []
+    for k in present:
         per_column = cv2.reduce((labels == k).view(np.uint8), 0, cv2.REDUCE_SUM, dtype=cv2.CV_32S)[0]
         count = int(per_column.sum())
         if count / labels.size >= min_share:
             # The same float64 quotient as the one-pass way's: both sums are exact integers.
-            present.append(k)
+            kept.append(k)
             centres.append(float(per_column.astype(np.int64) @ columns) / count)
-    order = np.asarray(present, np.int64)[np.argsort(np.asarray(centres), kind="stable")]
+    order = np.asarray(kept, np.int64)[np.argsort(np.asarray(centres), kind="stable")]
     lookup = np.zeros(256, np.uint8)
     lookup[order] = np.minimum(np.arange(1, len(order) + 1), MAX_INSTANCES)
     return cv2.LUT(labels, lookup)
