@@ -207,12 +207,6 @@ def compose(height: np.ndarray, mask: np.ndarray, config: PredictConfig, faces=(
     return height, record
 
 
-def _timed(function, *args, **kwargs):
-    """``(function(*args, **kwargs), its wall seconds)``."""
-    started = time.perf_counter()
-    return function(*args, **kwargs), time.perf_counter() - started
-
-
 def _at_size(faces, canvas, instances: np.ndarray, mask: np.ndarray) -> tuple[list, object, np.ndarray]:
     """The faces (boxes in pixels), the face canvas (or None) and the ``(H, W)`` instance ids
     of a photo at the size of ``mask`` ``(h, w)``, the smaller one its relief was worked out
@@ -372,16 +366,21 @@ class PhotoRunner:
 
         started = time.perf_counter()
         # DNet reads neither canvas: it runs on a thread beside them (their pose and face
-        # models leave a core idle), its own seconds as "detail"; the wait for it after the
-        # canvases counts in "network", so that the steps still add up to the whole.
+        # models leave a core idle), and beside SNet after them, its own seconds as
+        # "detail"; predict_relief's wait for it counts in "network", so that the steps
+        # still add up to the whole.
         work = working_copy(photo.rgb, mask)  # a 12 MP photo's 4 MP copy, made once for both passes
-        detail = self._threads.submit(_timed, detail_pass, *work, networks=self.networks,
-                                      structure_size=self.config.structure_size)
+
+        def timed_detail():
+            begun = time.perf_counter()
+            try:
+                return detail_pass(*work, networks=self.networks, structure_size=self.config.structure_size)
+            finally:
+                result.seconds["detail"] = time.perf_counter() - begun
+
+        detail = self._threads.submit(timed_detail)
         faces, canvas, network_canvas, canvas_record = self.canvases(photo.rgb, mask, instances)
         result.seconds["canvases"] = time.perf_counter() - started
-        started = time.perf_counter()
-        detail, result.seconds["detail"] = detail.result()
-        waited = time.perf_counter() - started
 
         # A photo larger than DNet's working size is composed at that size too (every step of
         # the composition is smooth at that scale) and enlarged after it: 12 MP, a third of the pixels.
@@ -393,7 +392,6 @@ class PhotoRunner:
         result.structure_size, result.used_detail = prediction.structure_size, prediction.used_detail
         result.person_crops = prediction.person_crops
         result.seconds.update(prediction.seconds)
-        result.seconds["network"] += waited
         started = time.perf_counter()
         if prediction.mask.shape == mask.shape:
             relief, result.composition = compose(prediction.height, mask, self.config, faces, canvas, instances)

@@ -12,6 +12,7 @@ module's.
 from __future__ import annotations
 
 import time
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -253,7 +254,10 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
             worked at (its mask in ``mask``), for :func:`relief.core.enlarge_relief` after
             the composition (a 12 MP photo's composition at a third of its pixels).
         detail: DNet's output for these inputs, :func:`detail_pass`'s, computed beforehand
-            (beside other work: the canvases); ``...`` (the default) runs DNet here.
+            (beside other work: the canvases), or a :class:`concurrent.futures.Future` of it
+            (DNet still running on another thread), waited for only after SNet and the
+            structure's stand on the background, which run meanwhile (the wait counts in
+            ``network``); ``...`` (the default) runs DNet here.
         work: the photo's and mask's :func:`working_copy`, where the caller has made it
             (for :func:`detail_pass` too); None makes it here.
     """
@@ -291,6 +295,13 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
         structure = _stand_with_body(structure, canvas_small, mask_small, body_volume, networks.snet_info)
     else:
         structure = stand_on_background(structure, mask_small)
+    waited = 0.0
+    if isinstance(detail, Future):
+        # SNet and the stand above ran beside DNet's last layers (docs/benchmarks.md, SNet
+        # beside DNet's thread).
+        waiting = time.perf_counter()
+        detail = detail.result()
+        waited = time.perf_counter() - waiting
     layer = detail_layer(detail, mask) if detail is not None else None
     if detail is not None:
         # relief.core.fuse_scales, its detail layer kept for the persons' own passes.
@@ -311,7 +322,8 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
     crops = [{"person": crop.label, "box": list(crop.box), "size": list(crop.size), "zoom": round(crop.zoom, 3)}
              for crop, _ in pieces]
     return Prediction(relief, small, detail is not None,
-                      {"network": network_seconds, "fusion": time.perf_counter() - started}, with_body, crops, mask)
+                      {"network": network_seconds + waited, "fusion": time.perf_counter() - started - waited},
+                      with_body, crops, mask)
 
 
 def detail_pass(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, structure_size: int | None = None,

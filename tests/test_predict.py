@@ -297,6 +297,38 @@ def test_predict_relief_is_arrays_in_arrays_out():
         predict_relief(rgb[:10], mask, networks=networks)
 
 
+def test_dnet_still_running_on_a_thread_gives_the_same_relief():
+    """DNet's output handed over as a Future that is not done yet (relief-predict's DNet
+    thread): predict_relief runs SNet meanwhile, waits for it before the fusion, counts the
+    wait as network time, and gives exactly the relief of DNet run in place."""
+    import threading
+    import time
+    from concurrent.futures import ThreadPoolExecutor
+
+    from relief.predict import detail_pass, load_networks, predict_relief
+
+    networks = load_networks()
+    rgb = np.asarray(Image.open(SHIPPED / "three-persons.png").convert("RGB"), np.float32) / 255
+    mask = np.asarray(Image.open(SHIPPED / "three-persons.mask.png")) > 127
+    in_place = predict_relief(rgb, mask, networks=networks)
+    release = threading.Event()
+
+    def late_detail():
+        release.wait(10)
+        time.sleep(0.6)  # still running when SNet is done
+        return detail_pass(rgb, mask, networks=networks)
+
+    with ThreadPoolExecutor(1) as pool:
+        future = pool.submit(late_detail)
+        release.set()
+        beside = predict_relief(rgb, mask, networks=networks, detail=future)
+    assert future.done() and beside.used_detail
+    assert np.array_equal(beside.height, in_place.height)
+    seconds = beside.seconds
+    assert seconds["network"] + seconds["fusion"] >= 0.6  # the whole waited for DNet
+    assert seconds["fusion"] < in_place.seconds["fusion"] + 0.25  # the wait is not the fusion's
+
+
 def test_a_corrupted_model_file_is_refused_by_its_checksum(tmp_path):
     import shutil
 
