@@ -7,7 +7,7 @@ opencv-doc is installed; 3 and 7 persons found) and scikit-image's rocket (no pe
 Median of 5 after two warm-ups each, the ratio new / earlier.
 
     python benchmarks/mask_time.py [--against all-tiles|hog-1.05|weak-search-vouchers|any-outline-fills|
-                                              guide-per-pass|grid-first|all-pairs|repeated-boxes]
+                                              guide-per-pass|grid-first|all-pairs|repeated-boxes|hog-always]
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ from masks import (
     FineHogDetectors,
     GridFirstSegmenter,
     GuidePerPassSegmenter,
+    HogAlwaysDetectors,
     RepeatedBoxesSegmenter,
     WeakSearchVouchersSegmenter,
 )
@@ -37,7 +38,8 @@ VIDEO = Path("/usr/share/doc/opencv-doc/examples/data/vtest.avi")
 AGAINST = {"all-tiles": AllTilesSegmenter, "hog-1.05": lambda: PersonSegmenter(detectors=FineHogDetectors()),
            "weak-search-vouchers": WeakSearchVouchersSegmenter, "any-outline-fills": AnyOutlineFillsSegmenter,
            "guide-per-pass": GuidePerPassSegmenter, "grid-first": GridFirstSegmenter,
-           "all-pairs": AllPairsSegmenter, "repeated-boxes": RepeatedBoxesSegmenter}
+           "all-pairs": AllPairsSegmenter, "repeated-boxes": RepeatedBoxesSegmenter,
+           "hog-always": lambda: PersonSegmenter(detectors=HogAlwaysDetectors())}
 
 
 def photos() -> dict[str, np.ndarray]:

@@ -390,6 +390,13 @@ class UnmeshedCloseUpFacesSegmenter(PersonSegmenter):
         return PersonSegmenter._add_close_ups(probability, labels, faces, bodies)
 
 
+class HogAlwaysDetectors(Detectors):
+    """The detectors before HOG was skipped in a photo one person fills (a sure NanoDet box
+    over ``relief.detectors.HOG_SKIP_AREA`` of it, stop 44)."""
+
+    hog_skip_area = float("inf")
+
+
 class FineHogDetectors(Detectors):
     """The detectors before HOG's pyramid step went from 1.05 to 1.1 (2026-12-22)."""
 
@@ -474,7 +481,7 @@ def main() -> None:
                              "lying-as-upright, strip-lying, unvouched-close-ups, unmeshed-close-up-faces, "
                              "hog-1.05, all-tiles, grid-first, "
                              "weak-search-vouchers, any-outline-fills, guide-per-pass, "
-                             "rivals-allowed, all-pairs, tiny-parts-kept, repeated-boxes, old to run")
+                             "rivals-allowed, all-pairs, tiny-parts-kept, repeated-boxes, hog-always, old to run")
     parser.add_argument("--pose-complexity", type=int, choices=(1, 2), default=1,
                         help="the pose model of the new method: 1 (full, in mediapipe's wheel) or 2 (heavy: copy "
                              "pose_landmark_heavy.tflite from the npm package @mediapipe/pose into mediapipe's "
@@ -539,6 +546,8 @@ def main() -> None:
              "all-pairs": ("new before the part rules skipped persons apart", AllPairsSegmenter),
              "tiny-parts-kept": ("new before a tiny pose on a large person was a part of it", TinyPartsKeptSegmenter),
              "repeated-boxes": ("new before candidates of one box shared a pose call", RepeatedBoxesSegmenter),
+             "hog-always": ("new before HOG was skipped in a photo one person fills",
+                            lambda: PersonSegmenter(detectors=HogAlwaysDetectors())),
              "old": ("first (iterative pose)", IterativePoseSegmenter)}
     methods = [known[key] for key in args.methods.split(",")]
     for name, make in methods:

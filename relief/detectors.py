@@ -34,6 +34,12 @@ HOG_SIDE = 960
 # against 0.18 s on the video's frames). Alone it missed a pedestrian in the video's frame
 # 700; beside NanoDet's boxes it finds every person 1.05 finds (docs/benchmarks.md).
 HOG_SCALE = 1.1
+# HOG is there for the pedestrians NanoDet passes over. A photo one person fills (NanoDet
+# sure of a person whose box covers this share of it: a portrait, a bust) skips it: its
+# 0.1 s was a fifth of the portrait's mask step (docs/benchmarks.md, HOG skipped in a photo
+# one person fills). By height alone (0.6 of it) a man cut by the frame beside another
+# skipped it too, and the other's ball, which a HOG window's pose call had added, was lost.
+HOG_SKIP_AREA = 0.4
 TILES = (3, 2)  # columns, rows of overlapping tiles, each searched for its most prominent person
 TILE_OVERLAP = 0.25  # each tile reaches this share of a tile into its neighbours
 # mediapipe's pose graph runs on one core: the candidates' pose calls run on this many
@@ -136,6 +142,7 @@ class Detectors:
     """The loaded detectors (see the module doc); every call takes an 8-bit ``(h, w, 3)`` copy."""
 
     hog_scale = HOG_SCALE
+    hog_skip_area = HOG_SKIP_AREA
 
     def __init__(self, *, verbose: bool = False, bodies: tuple[str, ...] = BODY_DETECTORS):
         import cv2
@@ -230,14 +237,18 @@ class Detectors:
         """The body detectors' boxes on the 8-bit ``(h, w, 3)`` working copy, by detector:
         ``((x0, y0, x1, y1), score)`` in its pixels. NanoDet's down to ``VERIFY_SCORE`` (those
         over ``PERSON_SCORE`` become candidates; all of them vouch for a found person,
-        :func:`relief.persons.explained`), HOG's windows over ``HOG_MIN_WEIGHT``."""
-        from relief.person_detector import VERIFY_SCORE
+        :func:`relief.persons.explained`), HOG's windows over ``HOG_MIN_WEIGHT``, none
+        where NanoDet is sure of a person whose box covers ``hog_skip_area`` of the copy."""
+        from relief.person_detector import PERSON_SCORE, VERIFY_SCORE
 
         found = {}
         if "nanodet" in self.bodies:
             found["nanodet"] = self._nanodet.boxes(work, min_score=VERIFY_SCORE)
         if "hog" in self.bodies:
-            found["hog"] = self._hog_windows(work)
+            area = self.hog_skip_area * work.shape[0] * work.shape[1]
+            fills = any(score >= PERSON_SCORE and (x1 - x0) * (y1 - y0) >= area
+                        for (x0, y0, x1, y1), score in found.get("nanodet", []))
+            found["hog"] = [] if fills else self._hog_windows(work)
         return found
 
     def candidates(self, work: np.ndarray, bodies: dict | None = None) -> list[Candidate]:

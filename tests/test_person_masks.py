@@ -377,3 +377,21 @@ def test_a_tiny_pose_in_a_portraits_hair_is_part_of_the_portrait():
     large = np.clip(cv2.resize(_photo("grace_hopper.jpg"), (3000, 4000), interpolation=cv2.INTER_LANCZOS4), 0, 1)
     ids = PersonSegmenter().instances(large)
     assert ids.max() == 1 and (ids > 0).mean() > 0.5
+
+
+@pytest.mark.parametrize("name, skipped", [("grace_hopper.jpg", True), ("synthetic-seed117.png", False)])
+def test_hog_is_skipped_in_a_photo_one_person_fills(segmenter, name, skipped, monkeypatch):
+    """The example portrait, which its sitter fills, is searched without HOG and gets the ids
+    it got with it; a photo of two persons standing apart still runs HOG."""
+    from relief.persons import PersonSegmenter
+
+    detectors = segmenter._detectors
+    calls = []
+    windows = detectors._hog_windows
+    monkeypatch.setattr(detectors, "_hog_windows", lambda work: calls.append(work.shape) or windows(work))
+    photo = _photo(name)
+    ids = segmenter.instances(photo)
+    assert bool(calls) is not skipped
+    monkeypatch.setattr(detectors, "hog_skip_area", float("inf"))
+    always = PersonSegmenter(detectors=detectors).instances(photo)
+    assert len(calls) >= 1 and np.array_equal(ids, always)
