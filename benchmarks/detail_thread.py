@@ -2,25 +2,29 @@
 
 DNet reads neither canvas, so it runs while the canvases' pose and face models (mostly on
 one core) work, and then beside SNet and the structure's stand on the background, which do
-not read it either (``predict_relief`` waits for it after them). Three ways, in the same
-process, alternating:
+not read it either (``predict_relief`` waits for it after them); the detail layer DNet's
+output integrates to is computed on DNet's thread too. Four ways, in the same process,
+alternating:
 
 - in line: DNet after the canvases, inside ``predict_relief`` (the runner's thread pool
   replaced by one that runs each task at once; before stop 43);
 - waited for: DNet beside the canvases, waited for before SNet (stop 43);
-- beside SNet: as ``relief-predict`` runs it now.
+- beside SNet: waited for after SNet and the stand, its layer integrated after the wait
+  (stop 44's first change);
+- layer on its thread: as ``relief-predict`` runs it now.
 
 Photos: the example portrait at 1024 px, 2048 px and 12 MP (3000x4000), ``relief-predict``'s
 defaults. Per size: the seconds from the canvases to the end of the composition
 (``PhotoRunner.relief``'s wall time less its reading and mask steps; median of 5
-alternating runs after a warm-up, 3 at 12 MP), the ratios against in line and against
-waited for, and whether the reliefs are identical.
+alternating runs after a warm-up, 3 at 12 MP), the ratios of the last way against the
+others, and whether the reliefs are identical.
 
     python benchmarks/detail_thread.py
 """
 
 from __future__ import annotations
 
+import functools
 import tempfile
 import time
 from concurrent.futures import Future
@@ -30,9 +34,10 @@ import numpy as np
 from PIL import Image
 
 import relief.pipeline as pipeline
+from relief.core.fusion import detail_layer, highpass
 from relief.export import ExportOptions
 from relief.pipeline import PhotoRunner
-from relief.predict import PredictConfig
+from relief.predict import PredictConfig, _structure_scale, run_network, working_copy
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -46,25 +51,61 @@ class InLine:
         return future
 
 
-class WaitedFor(PhotoRunner):
-    """The runner of stop 43: DNet's thread waited for before ``predict_relief`` (SNet)."""
+class LayerAfterTheWait:
+    """A :class:`relief.predict.DetailPass` whose layer is integrated when ``predict_relief``
+    reads it, on its own thread, after the wait (as before stop 44's second change)."""
+
+    def __init__(self, output, mask, structure_cols: int):
+        self.output, self._mask, self._cols = output, mask, structure_cols
+
+    @functools.cached_property
+    def layer(self):
+        return detail_layer(self.output, self._mask)
+
+    @functools.cached_property
+    def fine(self):
+        return None if self.layer is None else highpass(self.layer, self.output.shape[1] / self._cols)
+
+
+def output_only(rgb, mask, *, networks, structure_size=None):
+    """:func:`relief.predict.detail_pass` that runs DNet alone on its thread (no layer)."""
+    rgb, mask = working_copy(rgb, mask)
+    scale = _structure_scale(mask, networks, structure_size)
+    if networks.dnet is None or scale >= 1.0:
+        return None
+    output = run_network(networks.dnet, rgb, mask, device=networks.device)
+    return LayerAfterTheWait(output, mask, max(1, round(mask.shape[1] * scale)))
+
+
+class BesideSNet(PhotoRunner):
+    """Stop 44's first change: DNet waited for after SNet, its layer integrated after the wait."""
+
+    wait_first = False
 
     def relief(self, *args, **kwargs):
-        real = pipeline.predict_relief
+        real_predict, real_pass = pipeline.predict_relief, pipeline.detail_pass
 
-        def waiting_first(*inner, detail=..., **named):
-            return real(*inner, detail=detail.result() if isinstance(detail, Future) else detail, **named)
+        def waiting(*inner, detail=..., **named):
+            if self.wait_first and isinstance(detail, Future):
+                detail = detail.result()
+            return real_predict(*inner, detail=detail, **named)
 
-        pipeline.predict_relief = waiting_first
+        pipeline.predict_relief, pipeline.detail_pass = waiting, output_only
         try:
             return super().relief(*args, **kwargs)
         finally:
-            pipeline.predict_relief = real
+            pipeline.predict_relief, pipeline.detail_pass = real_predict, real_pass
+
+
+class WaitedFor(BesideSNet):
+    """The runner of stop 43: DNet's thread waited for before ``predict_relief`` (SNet)."""
+
+    wait_first = True
 
 
 def main() -> None:
     config = PredictConfig(export=ExportOptions(formats=("png",)))
-    in_line, waited, beside = PhotoRunner(config), WaitedFor(config), PhotoRunner(config)
+    in_line, waited, beside, now = PhotoRunner(config), WaitedFor(config), BesideSNet(config), PhotoRunner(config)
     in_line._threads = InLine()
     image = Image.open(ROOT / "examples" / "photos" / "grace_hopper.jpg").convert("RGB")
     with tempfile.TemporaryDirectory() as tmp:
@@ -73,20 +114,21 @@ def main() -> None:
                                      ("12 MP", (3000, 4000), 3)):
             path = tmp / f"photo-{size[0]}x{size[1]}.png"
             image.resize(size, Image.Resampling.LANCZOS).save(path)
-            times, reliefs = {"in line": [], "waited for": [], "beside SNet": []}, {}
+            ways = (("in line", in_line), ("waited for", waited), ("beside SNet", beside), ("layer on its thread", now))
+            times, reliefs = {key: [] for key, _ in ways}, {}
             for run in range(repeats + 1):
-                for key, runner in (("in line", in_line), ("waited for", waited), ("beside SNet", beside)):
+                for key, runner in ways:
                     started = time.perf_counter()
                     result, reliefs[key] = runner.relief(path, tmp)
                     if run:
                         elapsed = time.perf_counter() - started
                         times[key].append(elapsed - result.seconds["read"] - result.seconds["mask"])
-            a, b, c = (float(np.median(times[key])) for key in times)
-            same = all(np.array_equal(reliefs["in line"], reliefs[key]) for key in ("waited for", "beside SNet"))
+            a, b, c, d = (float(np.median(times[key])) for key in times)
+            same = all(np.array_equal(reliefs["in line"], reliefs[key]) for key in times)
             print(f"{label}: canvases to composition, DNet in line {a:.3f} s, waited for before SNet {b:.3f} s, "
-                  f"beside SNet {c:.3f} s; ratio {c / a:.2f} against in line, {c / b:.2f} against waited for; "
-                  f"reliefs identical: {same}", flush=True)
-
+                  f"beside SNet {c:.3f} s, its layer on its thread {d:.3f} s; ratio {d / a:.2f} against in line, "
+                  f"{d / b:.2f} against waited for, {d / c:.2f} against beside SNet; reliefs identical: {same}",
+                  flush=True)
 
 if __name__ == "__main__":
     main()

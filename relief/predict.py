@@ -218,6 +218,32 @@ class Prediction:
     mask: np.ndarray | None = None  # the persons at the height's size
 
 
+@dataclass
+class DetailPass:
+    """DNet's share of a relief, all of it computed from DNet's output and the working mask,
+    so that it can be computed on DNet's thread (:func:`detail_pass`).
+
+    Attributes:
+        output: ``(h, w)`` DNet's output on the working copy (the detail layer's Laplacian).
+        layer: ``(h, w)`` its integrated detail height (:func:`relief.core.fusion.detail_layer`),
+            or None for an empty mask.
+        fine: what of ``layer`` the structure's grid cannot hold (``highpass`` at the scale
+            between the two), or None.
+    """
+
+    output: np.ndarray
+    layer: np.ndarray | None
+    fine: np.ndarray | None
+
+
+def _detail_of(output: np.ndarray, mask: np.ndarray, structure_cols: int) -> DetailPass:
+    """The :class:`DetailPass` of DNet's ``output`` on the working ``mask``, for a structure
+    ``structure_cols`` wide."""
+    layer = detail_layer(output, mask)
+    fine = None if layer is None else highpass(layer, output.shape[1] / structure_cols)
+    return DetailPass(output, layer, fine)
+
+
 # DNet and the fusion run on at most this many pixels; a larger photo's relief is computed
 # there and resampled to the photo's size. 4 MP is a 2309x1732 relief: 0.065 mm per pixel on
 # a 150 mm relief, finer than printers and most milling tools resolve, while a 12 MP photo
@@ -253,11 +279,11 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
         full_size: False leaves a photo larger than ``max_detail_pixels`` at the size DNet
             worked at (its mask in ``mask``), for :func:`relief.core.enlarge_relief` after
             the composition (a 12 MP photo's composition at a third of its pixels).
-        detail: DNet's output for these inputs, :func:`detail_pass`'s, computed beforehand
-            (beside other work: the canvases), or a :class:`concurrent.futures.Future` of it
-            (DNet still running on another thread), waited for only after SNet and the
-            structure's stand on the background, which run meanwhile (the wait counts in
-            ``network``); ``...`` (the default) runs DNet here.
+        detail: :func:`detail_pass` of these inputs, computed beforehand (beside other
+            work: the canvases), or a :class:`concurrent.futures.Future` of it (DNet still
+            running on another thread), waited for only after SNet and the structure's stand
+            on the background, which run meanwhile (the wait counts in ``network``); ``...``
+            (the default) runs DNet here.
         work: the photo's and mask's :func:`working_copy`, where the caller has made it
             (for :func:`detail_pass` too); None makes it here.
     """
@@ -276,7 +302,7 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
     if detail is ...:
         detail = None
         if scale < 1.0 and networks.dnet is not None:
-            detail = run_network(networks.dnet, rgb, mask, device=networks.device)
+            detail = _detail_of(run_network(networks.dnet, rgb, mask, device=networks.device), mask, small[0])
     with_body = body_volume > 0 and canvas_small is not None and \
         bool(canvas_small[CANVAS_CHANNELS.index("body_covered")].any())
     labels, pieces = None, []
@@ -302,12 +328,12 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
         waiting = time.perf_counter()
         detail = detail.result()
         waited = time.perf_counter() - waiting
-    layer = detail_layer(detail, mask) if detail is not None else None
+    layer = None if detail is None else detail.layer
     if detail is not None:
         # relief.core.fuse_scales, its detail layer kept for the persons' own passes.
-        height = upsample_height(structure, detail.shape)
-        if layer is not None:
-            height = height + detail_weight * highpass(layer, detail.shape[1] / structure.shape[1])
+        height = upsample_height(structure, detail.output.shape)
+        if detail.fine is not None:
+            height = height + detail_weight * detail.fine
     elif scale < 1.0:
         height = upsample_height(structure, (rows, cols))
     else:
@@ -327,15 +353,17 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
 
 
 def detail_pass(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, structure_size: int | None = None,
-                max_detail_pixels: int = MAX_DETAIL_PIXELS) -> np.ndarray | None:
-    """DNet's output for :func:`predict_relief` of the same arguments (its ``detail``), or
-    None where it runs no DNet: on its own, so that it can run beside the canvases, which
-    DNet does not read (the canvases' pose and face models leave a core idle). Given the
-    :func:`working_copy` itself, it does not make it again."""
+                max_detail_pixels: int = MAX_DETAIL_PIXELS) -> DetailPass | None:
+    """DNet's share (:class:`DetailPass`) for :func:`predict_relief` of the same arguments
+    (its ``detail``), or None where it runs no DNet: on its own, so that it can run beside the
+    canvases, which DNet does not read (the canvases' pose and face models leave a core
+    idle), and beside SNet. Given the :func:`working_copy` itself, it does not make it again."""
     rgb, mask = working_copy(rgb, mask, max_detail_pixels)
-    if networks.dnet is None or _structure_scale(mask, networks, structure_size) >= 1.0:
+    scale = _structure_scale(mask, networks, structure_size)
+    if networks.dnet is None or scale >= 1.0:
         return None
-    return run_network(networks.dnet, rgb, mask, device=networks.device)
+    output = run_network(networks.dnet, rgb, mask, device=networks.device)
+    return _detail_of(output, mask, max(1, round(mask.shape[1] * scale)))
 
 
 def working_copy(rgb: np.ndarray, mask: np.ndarray, max_detail_pixels: int = MAX_DETAIL_PIXELS
