@@ -58,8 +58,11 @@ def enlarge_relief(relief: np.ndarray, mask: np.ndarray, full_mask: np.ndarray) 
     rows, cols = full_mask.shape
     grown = cv2.dilate(np.asarray(relief, np.float32), np.ones((3, 3), np.uint8), iterations=2)
     spread = np.where(mask, relief, grown)
-    enlarged = resize_image(spread, (cols, rows), method="bicubic").astype(np.float64)
-    return np.where(full_mask, np.maximum(enlarged, 0.0), 0.0)
+    # Clipped and cut in float32, then widened once: the same values as on float64 copies,
+    # in less time at 12 MP (benchmarks/enlarge_relief.py).
+    enlarged = np.maximum(resize_image(spread, (cols, rows), method="bicubic"), 0.0)
+    enlarged[~np.asarray(full_mask, bool)] = 0.0
+    return enlarged.astype(np.float64)
 
 
 def fuse_scales(structure: np.ndarray, detail: np.ndarray, *, mask: np.ndarray | None = None,
