@@ -44,6 +44,7 @@ later ones and scored here once, lost to the detectors alone: docs/training.md.)
 from __future__ import annotations
 
 import argparse
+import hashlib
 import os
 import time
 from pathlib import Path
@@ -63,6 +64,17 @@ from old_masks import IterativePoseSegmenter
 
 ROOT = Path(__file__).resolve().parents[1]
 SIDE = 1024
+
+
+def shards_digest(shards: list[Path]) -> str:
+    """The first 12 hex digits of the SHA-256 of the shards' names and indices (which hold
+    every member's SHA-256): two runs on the same photos print the same digest, a rebuild
+    whose renders differ prints another."""
+    digest = hashlib.sha256()
+    for shard in shards:
+        digest.update(shard.name.encode())
+        digest.update(shard.with_name(shard.stem + ".index.json").read_bytes())
+    return digest.hexdigest()[:12]
 
 
 def rendered_set(shards: list[Path], count: int, every: int = 4) -> list[tuple[np.ndarray, np.ndarray, str]]:
@@ -502,13 +514,14 @@ def main() -> None:
     if args.heldout is not None and list_shards(args.heldout):
         heldout = rendered_set(list_shards(args.heldout), 1000, every=1)
         sets.append(("held-out lights", heldout))
-        print(f"held-out set: {len(heldout)} photos of {args.heldout} (other scenes, validation lights only)")
+        print(f"held-out set: {len(heldout)} photos of {args.heldout} (other scenes, validation lights only; "
+              f"their indices' SHA-256 {shards_digest(list_shards(args.heldout))})")
     framings = {}
     for _, _, framing in rendered:
         framings[framing] = framings.get(framing, 0) + 1
     print(
         f"machine: {os.cpu_count()} cores; {len(rendered)} rendered photos from {len(shards)} shards of "
-        f"{args.data} ({framings}), "
+        f"{args.data} ({framings}; their indices' SHA-256 {shards_digest(shards)}), "
         f"{len(crowded)} crowded composites, {len(real)} on real backgrounds; all at {SIDE} px"
     )
     goals = {"rendered": "goal: found >= 95%, IoU >= 0.90", "crowded": "goal: found >= 85%",

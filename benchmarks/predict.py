@@ -7,7 +7,7 @@
    export (images, mesh, mesh files); triangles and file sizes; peak resident memory. The
    default mesh (adaptive, within 0.01 mm) beside the old default (a 2 M triangle regular
    grid), in the same run. Median of 3 runs after a warm-up (one run for 12 MP). Goals:
-   1024 px in at most 1.0 s, 12 MP in at most 8 s.
+   1024 px in at most 1.0 s, 12 MP in at most 6 s (issue 25's goals; 8 s before it).
 2. The same relief's mesh written as STL and as 3MF: seconds and bytes (goal: 3MF no slower).
 3. ``prusa-slicer --info`` on the 1024 px photo's STL, old and new default: the seconds a
    slicer needs to open it (apt-get install prusa-slicer when missing; skipped without it).
@@ -149,7 +149,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         for label, size, goal, repeats in (("1024 px", (873, 1024), 1.0, 3), ("2048 px", (1747, 2048), None, 3),
-                                           ("12 MP", (3000, 4000), 8.0, 1)):
+                                           ("12 MP", (3000, 4000), 6.0, 1)):
             path = make_photo(size, tmp)
             for name, runner in (("new default (adaptive)", new), ("old default (grid)", old)):
                 r = photo_timings(runner, path, tmp / name.split()[0], repeats)
