@@ -3,8 +3,9 @@ by the frame keeps its height, the harmonic function from 0 on the cut edge to 1
 outline, solved at 256 px on the long side.
 
 It was a direct sparse solve (SuperLU, minimum-degree ordering of A + A^T); it is now the
-masked Poisson solve (preconditioned CG, rtol ``FRAME_WEIGHT_RTOL``) of the step's negated
-gradient. The reference is the direct solve, as before, in the same process. Masks: the
+masked Poisson solve (preconditioned CG) of the step's negated gradient: in float64 at rtol
+1e-6 until stop 45, now in float32 at ``FRAME_WEIGHT_RTOL``. The reference is the direct
+solve, as before, in the same process, and the float64 CG beside it. Masks: the
 example portrait's automatic mask at 873x1024 (a bust cut by the bottom edge), the same
 inside an oval plaque's picture area (the plaque's outline cuts it too), and three persons
 standing on the bottom edge of a 1024 px photo (scikit-image's astronaut is cut likewise).
@@ -24,7 +25,7 @@ import scipy.sparse
 import scipy.sparse.linalg
 from alternating import alternating
 
-from relief.core.compose import frame_cut, frame_weight
+from relief.core.compose import FRAME_WEIGHT_RTOL, frame_cut, frame_weight
 from relief.persons import PersonSegmenter
 from relief.photos import read_photo
 from relief.plaque import PlaqueShape, picture_inside
@@ -78,6 +79,7 @@ def three_standing(side: int = 1024) -> np.ndarray:
 
 
 def main() -> None:
+    way_label = {"float64": "float64, rtol 1e-6, before stop 45", "float32": f"float32, rtol {FRAME_WEIGHT_RTOL:g}"}
     rgb = read_photo(ROOT / "examples" / "photos" / "grace_hopper.jpg").rgb
     portrait = cv2.resize(rgb, (873, 1024), interpolation=cv2.INTER_AREA)
     bust = PersonSegmenter().instances(portrait) > 0
@@ -85,12 +87,16 @@ def main() -> None:
     cases = {"portrait (bust)": (bust, None), "portrait in an oval plaque": (bust, oval),
              "three standing on the edge": (three_standing(), None)}
     for name, (mask, inside) in cases.items():
-        medians, results = alternating({"direct": lambda: direct(mask, inside=inside),
-                                        "masked CG": lambda: frame_weight(mask, inside=inside)}, repeats=7)
-        difference = float(np.abs(results["direct"] - results["masked CG"]).max())
-        print(f"{name} ({mask.shape[1]}x{mask.shape[0]}): direct {1000 * medians['direct']:.1f} ms, masked CG "
-              f"{1000 * medians['masked CG']:.1f} ms, ratio {medians['masked CG'] / medians['direct']:.3f}; "
-              f"largest difference {difference:.1e}")
+        medians, results = alternating({
+            "direct": lambda: direct(mask, inside=inside),
+            "float64": lambda: frame_weight(mask, inside=inside, rtol=1e-6, dtype=np.float64),
+            "float32": lambda: frame_weight(mask, inside=inside)}, repeats=7)
+        for way in ("float64", "float32"):
+            difference = float(np.abs(results["direct"] - results[way]).max())
+            print(f"{name} ({mask.shape[1]}x{mask.shape[0]}): direct {1000 * medians['direct']:.1f} ms, masked CG "
+                  f"({way_label[way]}) {1000 * medians[way]:.1f} ms, ratio {medians[way] / medians['direct']:.3f}; "
+                  f"largest difference {difference:.1e}")
+        print(f"  float32 against float64: ratio {medians['float32'] / medians['float64']:.3f}")
 
 
 if __name__ == "__main__":

@@ -16,7 +16,8 @@ reference, measured in the same run, is the whole-grid CG (the previous method).
 
 Gradients: a random smooth-plus-noise height's. Prints the median seconds of each method,
 their ratio and the largest difference between the two solutions relative to the height
-range (both at rtol 1e-4, the photo job's).
+range (both at rtol 1e-4, the photo job's); then the parts solved in float32 (the structure's
+stand on the background since stop 45) against float64.
 
     python benchmarks/masked_poisson.py [--repeats 5]
 """
@@ -71,10 +72,15 @@ def main() -> None:
         whole, reference = best_of(lambda: _integrate_part(gx, gy, mask, rtol=1e-4, max_iter=500),
                                           args.repeats)
         parts, result = best_of(lambda: integrate_poisson_masked(gx, gy, mask, rtol=1e-4), args.repeats)
+        single, result32 = best_of(lambda: integrate_poisson_masked(gx, gy, mask, rtol=1e-4, dtype=np.float32),
+                                   args.repeats)
         span = float(np.ptp(reference[mask]))
         difference = float(np.abs(result - reference).max()) / span
+        difference32 = float(np.abs(result32 - reference).max()) / span
         print(f"{name:32s} whole grid {whole * 1e3:7.1f} ms   by parts {parts * 1e3:7.1f} ms   "
               f"ratio {parts / whole:.2f}   largest difference {difference:.1e} of the range")
+        print(f"{'':32s} by parts in float32 {single * 1e3:7.1f} ms   ratio {single / parts:.2f} against float64 "
+              f"by parts   largest difference {difference32:.1e} of the range")
 
 
 if __name__ == "__main__":

@@ -70,6 +70,20 @@ def test_masked_integration_matches_a_direct_sparse_solve():
     np.testing.assert_allclose(out[mask], _direct_masked_solve(gx, gy, mask), atol=1e-7)
 
 
+def test_a_float32_solve_is_as_close_to_the_direct_solve_as_its_tolerance():
+    rows, cols = 96, 80
+    yy, xx = np.mgrid[0:rows, 0:cols]
+    mask = (yy - 48) ** 2 / 1600 + (xx - 40) ** 2 / 900 < 1
+    height = np.where(mask, 30.0 * np.sin(yy / 9.0) * np.cos(xx / 7.0) + 40.0, 0.0)  # a person-like bump
+    gx, gy = gradient(height)
+    direct = _direct_masked_solve(gx, gy, mask)
+    out = integrate_poisson_masked(gx, gy, mask, rtol=1e-5, dtype=np.float32)
+    assert out.dtype == np.float64 and (out[~mask] == 0).all()
+    assert np.abs(out[mask] - direct).max() < 1e-4 * np.abs(direct).max()
+    with pytest.raises(ValueError, match="float32"):
+        integrate_poisson_masked(gx, gy, mask, rtol=1e-7, dtype=np.float32)
+
+
 def test_a_mask_of_several_parts_is_solved_part_by_part_as_one_solve_would():
     # Parts solved on their own boxes: one cut by the border, one in the middle on a prime-sized box,
     # two touching only at a corner (they share no edge), a single pixel.

@@ -53,16 +53,20 @@ def frame_cut(mask: np.ndarray, inside: np.ndarray | None = None) -> np.ndarray:
     return mask & border
 
 
-FRAME_WEIGHT_RTOL = 1e-6  # the frame weight's CG stops at this relative residual
+# The frame weight's CG stops at this relative residual, solved in float32: a weight in
+# [0, 1] within 3e-5 of the exact one, a tenth of a micron on a 5 mm relief.
+FRAME_WEIGHT_RTOL = 1e-5
 
 
-def frame_weight(mask: np.ndarray, *, side: int = 256, inside: np.ndarray | None = None) -> np.ndarray:
+def frame_weight(mask: np.ndarray, *, side: int = 256, inside: np.ndarray | None = None,
+                 rtol: float = FRAME_WEIGHT_RTOL, dtype=np.float32) -> np.ndarray:
     """How much of a person's height to keep when the frame cuts it: the harmonic function
     (the smoothest surface) that is 0 on the cut edge and 1 on the person's outline, solved
     at ``side`` pixels on the long side at most and resampled.
 
     Returns ``(H, W)`` float64 in [0, 1]; 1 everywhere if nobody is cut, 0 outside the mask.
-    ``inside``: the frame is that region's outline (:func:`frame_cut`).
+    ``inside``: the frame is that region's outline (:func:`frame_cut`). ``rtol`` and
+    ``dtype``: the solve's (:func:`relief.core.poisson.integrate_poisson_masked`).
     """
     import cv2
 
@@ -85,12 +89,13 @@ def frame_weight(mask: np.ndarray, *, side: int = 256, inside: np.ndarray | None
     # 0 on the cut edge, 1 on the background beyond the outline, harmonic in between: the
     # difference from that step is 0 on both, so it is the masked Poisson solve (held at 0
     # outside the free pixels, every edge touching them) of the step's negated gradient. Its
-    # preconditioned CG is within 3e-6 of the direct sparse solve it replaced, at 0.5x the
-    # time (docs/benchmarks.md, the frame weight).
+    # preconditioned CG (float64 at rtol 1e-6) was within 3e-6 of the direct sparse solve it
+    # replaced, at 0.5x the time (docs/benchmarks.md, the frame weight); in float32 at
+    # FRAME_WEIGHT_RTOL, 3e-5 and 0.7x again.
     weight = np.where(m, 0.0, 1.0)
     if free.any():
         gx, gy = gradient(weight)
-        weight = weight + integrate_poisson_masked(-gx, -gy, free, rtol=FRAME_WEIGHT_RTOL)
+        weight = weight + integrate_poisson_masked(-gx, -gy, free, rtol=rtol, dtype=dtype)
     full = cv2.resize(weight, (cols, rows), interpolation=cv2.INTER_LINEAR)
     return np.where(mask, np.clip(full, 0.0, 1.0), 0.0)
 

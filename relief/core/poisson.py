@@ -45,6 +45,10 @@ def integrate_poisson(gx: np.ndarray, gy: np.ndarray, *, workers: int | None = N
     return solve_neumann_poisson(f, workers=workers, overwrite=True)
 
 
+# A float32 solve stops at no smaller relative residual: near float32's rounding (1.2e-7
+# per step, summed over a few hundred thousand pixels) CG stalls instead of converging.
+FLOAT32_MIN_RTOL = 1e-5
+
 # The preconditioner's grid reaches this many pixels, or this share of the part's long side,
 # beyond the part's box on every side (docs/benchmarks.md, the masked Poisson solve).
 PRECONDITIONER_MARGIN = 8
@@ -58,6 +62,7 @@ def integrate_poisson_masked(
     *,
     rtol: float = 1e-6,
     max_iter: int = 500,
+    dtype=np.float64,
 ) -> np.ndarray:
     """Least-squares integration with the height held at zero outside ``mask``.
 
@@ -76,9 +81,18 @@ def integrate_poisson_masked(
         mask: ``(H, W)`` boolean, True where the height is free.
         rtol: relative residual at which CG stops (for each part).
         max_iter: CG iteration cap; a warning is raised if it is reached.
+        dtype: the solve's float type. ``np.float32`` takes 0.6-0.7x the time of float64 (half
+            the memory traffic in every iteration's DCTs and array steps; docs/benchmarks.md,
+            the masked Poisson solve in float32) and is within a few parts per million of it;
+            it needs ``rtol >= FLOAT32_MIN_RTOL``, above float32's rounding.
     Returns:
         ``(H, W)`` float64 height, exactly 0 outside the mask.
     """
+    dtype = np.dtype(dtype)
+    if dtype not in (np.float32, np.float64):
+        raise ValueError(f"integrate_poisson_masked solves in float32 or float64, not {dtype}")
+    if dtype == np.float32 and rtol < FLOAT32_MIN_RTOL:
+        raise ValueError(f"a float32 solve cannot reach rtol={rtol}; use rtol >= {FLOAT32_MIN_RTOL} or float64")
     mask = np.asarray(mask, dtype=bool)
     if mask.shape != np.shape(gx) or mask.ndim != 2:
         raise ValueError(f"mask shape {mask.shape} does not match gradient shape {np.shape(gx)}")
@@ -99,29 +113,30 @@ def integrate_poisson_masked(
             part = mask
         open_sides = (box[0].start > 0, box[0].stop < rows, box[1].start > 0, box[1].stop < cols)
         solved = _integrate_part(np.asarray(gx)[box], np.asarray(gy)[box], part, rtol=rtol, max_iter=max_iter,
-                                 open_sides=open_sides)
+                                 open_sides=open_sides, dtype=dtype)
         height[box][part] = solved[part]
     return height
 
 
 def _integrate_part(gx: np.ndarray, gy: np.ndarray, mask: np.ndarray, *, rtol: float, max_iter: int,
-                    open_sides: tuple[bool, bool, bool, bool] = (False,) * 4) -> np.ndarray:
-    """:func:`integrate_poisson_masked` on one grid, by preconditioned CG; ``mask`` holds at
-    least one pixel and frees at least one. ``open_sides``: whether the grid's top, bottom,
-    left and right edges are inside a larger photo (else on its border)."""
+                    open_sides: tuple[bool, bool, bool, bool] = (False,) * 4, dtype=np.float64) -> np.ndarray:
+    """:func:`integrate_poisson_masked` on one grid, by preconditioned CG in ``dtype``; ``mask``
+    holds at least one pixel and frees at least one. ``open_sides``: whether the grid's top,
+    bottom, left and right edges are inside a larger photo (else on its border)."""
     edge_x, edge_y = edge_domain(mask)
-    gx = np.where(edge_x, gx, 0.0)
-    gy = np.where(edge_y, gy, 0.0)
+    gx = np.where(edge_x, gx, 0.0).astype(dtype, copy=False)
+    gy = np.where(edge_y, gy, 0.0).astype(dtype, copy=False)
+    weight_x, weight_y = edge_x.astype(dtype), edge_y.astype(dtype)  # products in dtype, not promoted
     n = int(mask.sum())
 
     def embed(values: np.ndarray) -> np.ndarray:
-        full = np.zeros(mask.shape)
+        full = np.zeros(mask.shape, dtype)
         full[mask] = values
         return full
 
     def normal_operator(values: np.ndarray) -> np.ndarray:
         hx, hy = gradient(embed(values))
-        return -divergence(hx * edge_x, hy * edge_y)[mask]
+        return -divergence(hx * weight_x, hy * weight_y)[mask]
 
     # The preconditioner's grid: the part's box, widened by a margin on the sides where the
     # box is inside the photo (the Neumann edge then lies away from the held pixels around
@@ -137,13 +152,13 @@ def _integrate_part(gx: np.ndarray, gy: np.ndarray, mask: np.ndarray, *, rtol: f
     def preconditioner(values: np.ndarray) -> np.ndarray:
         # The pseudo-inverse of a larger grid's Neumann Laplacian, restricted to the mask: a
         # symmetric positive definite approximation of the inverse of the masked operator.
-        wide = np.zeros(grid)
+        wide = np.zeros(grid, dtype)
         wide[window][mask] = values
         return -solve_neumann_poisson(wide, overwrite=True)[window][mask]
 
     rhs = -divergence(gx, gy)[mask]
-    operator = scipy.sparse.linalg.LinearOperator((n, n), matvec=normal_operator, dtype=np.float64)
-    precond = scipy.sparse.linalg.LinearOperator((n, n), matvec=preconditioner, dtype=np.float64)
+    operator = scipy.sparse.linalg.LinearOperator((n, n), matvec=normal_operator, dtype=dtype)
+    precond = scipy.sparse.linalg.LinearOperator((n, n), matvec=preconditioner, dtype=dtype)
     solution, info = scipy.sparse.linalg.cg(operator, rhs, M=precond, rtol=rtol, maxiter=max_iter)
     if info > 0:
         warnings.warn(f"masked Poisson solve stopped after {max_iter} iterations before rtol={rtol}", stacklevel=3)

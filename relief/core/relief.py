@@ -105,7 +105,8 @@ def stand_on_background(height: np.ndarray, mask: np.ndarray, *, rtol: float = 1
         height: ``(H, W)`` heights in pixel units (any offset; outside the mask only the
             ring next to the outline matters).
         mask: ``(H, W)`` bool, True on the subject.
-        rtol: the integration's relative residual.
+        rtol: the integration's relative residual (at least ``FLOAT32_MIN_RTOL``, 1e-5: it is
+            solved in float32).
     Returns:
         ``(H, W)`` float64, 0 outside the mask and >= 0 inside; all zero for an empty mask.
     """
@@ -120,5 +121,7 @@ def stand_gradients_on_background(gx: np.ndarray, gy: np.ndarray, mask: np.ndarr
     mask = np.asarray(mask, dtype=bool)
     if not mask.any():
         return np.zeros(mask.shape)
-    relief = integrate_poisson_masked(gx, gy, mask, rtol=rtol)
+    # In float32: 0.4x the time of float64 on the example portrait's structure, as close to
+    # the exact solve (docs/benchmarks.md, the masked Poisson solve in float32).
+    relief = integrate_poisson_masked(gx, gy, mask, rtol=rtol, dtype=np.float32)
     return np.where(mask, np.maximum(relief, 0.0), 0.0)
