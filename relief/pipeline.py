@@ -23,7 +23,15 @@ import numpy as np
 from relief import __version__
 from relief.atomic import sha256_of, write_bytes_atomic
 from relief.core import enlarge_relief, shrink_area
-from relief.core.compose import add_face_depth, emphasise_faces, frame_cut, robust_level, sink_frame_edges
+from relief.core.compose import (
+    add_face_depth,
+    emphasise_faces,
+    face_features,
+    frame_cut,
+    frame_factor,
+    robust_level,
+    sink_frame_edges,
+)
 from relief.detectors import close_with
 from relief.export import ExportOptions, ExportReport, draft_warnings, export_relief
 from relief.io import InputError, write_grey_png
@@ -179,28 +187,58 @@ class PhotoResult:
     composition: dict = field(default_factory=dict)
 
 
-def compose(height: np.ndarray, mask: np.ndarray, config: PredictConfig, faces=(), canvas=None, persons=None
-            ) -> tuple[np.ndarray, dict]:
+@dataclass
+class CompositionParts:
+    """What :func:`compose` needs that reads no height, from :func:`composition_parts`:
+    ``frame`` is :func:`relief.core.compose.frame_factor` (None: nobody is cut by the frame,
+    or the config keeps the edges), ``face`` :func:`relief.core.compose.face_features` (None:
+    none to add), ``face_px`` the faces' typical side (pixels) and ``cut_by_frame`` whether
+    the frame cuts a person."""
+
+    frame: np.ndarray | None
+    face: np.ndarray | None
+    face_px: float
+    cut_by_frame: bool
+
+
+def composition_parts(mask: np.ndarray, config: PredictConfig, faces=(), canvas=None) -> CompositionParts:
+    """The :class:`CompositionParts` of :func:`compose` of the same arguments: they depend on
+    the mask and the face canvas only, so the photo job works them out on a thread beside
+    SNet (docs/benchmarks.md, the composition's parts beside SNet)."""
+    cut = bool(frame_cut(mask).any())
+    frame = frame_factor(mask, fade_px=config.frame_fade * max(mask.shape)) \
+        if config.frame_edges == "sink" and cut else None
+    side, face = 0.0, None
+    if config.face_depth > 0 and canvas is not None and sum(canvas.found) and len(faces):
+        side = float(np.median([max(x1 - x0, y1 - y0) for x0, y0, x1, y1 in faces]))
+        face = face_features(mask, canvas.depth, canvas.covered, face_px=side)
+    return CompositionParts(frame, face, side, cut)
+
+
+def compose(height: np.ndarray, mask: np.ndarray, config: PredictConfig, faces=(), canvas=None, persons=None,
+            parts: CompositionParts | None = None) -> tuple[np.ndarray, dict]:
     """The relief composed as ``config`` says (:mod:`relief.core.compose`): persons cut by the
     frame sunk into the base, the heads around ``faces`` (boxes in pixels) emphasised, the
     face canvas's depth (:class:`relief.canvas.FaceCanvas`, if given) added, then the heights
     levelled against a high percentile. ``persons``: ``(H, W)`` instance ids, for each head's
-    own person (its floor, ``config.head_share``). Returns the relief (any unit, background 0)
-    and what was done, for the report."""
+    own person (its floor, ``config.head_share``). ``parts``: :func:`composition_parts` of
+    these arguments, worked out beforehand (None: here). Returns the relief (any unit,
+    background 0) and what was done, for the report."""
+    parts = parts if parts is not None else composition_parts(mask, config, faces, canvas)
     record = {"frame_edges": config.frame_edges, "frame_fade": config.frame_fade,
               "face_emphasis": config.face_emphasis, "head_share": config.head_share, "face_depth": config.face_depth,
               "faces": len(faces),
               "faces_meshed": 0 if canvas is None else int(sum(canvas.found)),
               "face_depth_added": False, "scale_percentile": config.scale_percentile,
-              "cut_by_frame": bool(frame_cut(mask).any())}
-    if config.frame_edges == "sink" and record["cut_by_frame"]:
-        height = sink_frame_edges(height, mask, fade_px=config.frame_fade * max(mask.shape))
+              "cut_by_frame": parts.cut_by_frame}
+    if parts.frame is not None:
+        height = sink_frame_edges(height, mask, fade_px=config.frame_fade * max(mask.shape), factor=parts.frame)
     if config.face_emphasis > 0 and len(faces):
         height = emphasise_faces(height, mask, faces, emphasis=config.face_emphasis, head_share=config.head_share,
                                  persons=persons)
     if config.face_depth > 0 and canvas is not None and record["faces_meshed"]:
-        side = float(np.median([max(x1 - x0, y1 - y0) for x0, y0, x1, y1 in faces]))
-        height = add_face_depth(height, mask, canvas.depth, canvas.covered, amount=config.face_depth, face_px=side)
+        height = add_face_depth(height, mask, canvas.depth, canvas.covered, amount=config.face_depth,
+                                face_px=parts.face_px, features=parts.face)
         record["face_depth_added"] = True
     if config.scale_percentile > 0:
         height = robust_level(height, mask, percentile=config.scale_percentile)
@@ -256,8 +294,9 @@ class PhotoRunner:
         self._segmenter = None
         self._mesher = None
         self._poser = None
-        # DNet's thread beside the canvases (relief), shut down with the runner.
-        self._threads = ThreadPoolExecutor(1, thread_name_prefix="detail")
+        # Threads beside the main one (relief): DNet's pass, and the composition's parts; shut
+        # down with the runner.
+        self._threads = ThreadPoolExecutor(2, thread_name_prefix="beside")
         close_with(self, [], self._threads)
 
     def poser(self):
@@ -380,10 +419,24 @@ class PhotoRunner:
 
         detail = self._threads.submit(timed_detail)
         faces, canvas, network_canvas, canvas_record = self.canvases(photo.rgb, mask, instances)
-        result.seconds["canvases"] = time.perf_counter() - started
-
         # A photo larger than DNet's working size is composed at that size too (every step of
         # the composition is smooth at that scale) and enlarged after it: 12 MP, a third of the pixels.
+        at_work = (faces, canvas, instances) if work[1].shape == mask.shape else \
+            _at_size(faces, canvas, instances, work[1])
+
+        def timed_parts():
+            begun = time.perf_counter()
+            try:
+                return composition_parts(work[1], self.config, *at_work[:2])
+            finally:
+                result.seconds["composition_parts"] = time.perf_counter() - begun
+
+        # What the composition reads besides the height, on a thread of its own beside DNet's,
+        # SNet and the stand (its seconds as "composition_parts"; any wait in "composition"):
+        # after DNet on DNet's thread, the main thread waited for it with a core idle.
+        parts = self._threads.submit(timed_parts)
+        result.seconds["canvases"] = time.perf_counter() - started
+
         prediction = predict_relief(photo.rgb, mask, networks=self.networks, structure_size=self.config.structure_size,
                                     detail_weight=self.config.detail_weight, canvas=network_canvas,
                                     body_volume=self.config.body_volume,
@@ -393,13 +446,13 @@ class PhotoRunner:
         result.person_crops = prediction.person_crops
         result.seconds.update(prediction.seconds)
         started = time.perf_counter()
-        if prediction.mask.shape == mask.shape:
+        if prediction.mask.shape == work[1].shape:
+            relief, result.composition = compose(prediction.height, prediction.mask, self.config, *at_work,
+                                                 parts=parts.result())
+        else:  # a prediction enlarged to the photo's size (predict_relief's full_size) is composed there
             relief, result.composition = compose(prediction.height, mask, self.config, faces, canvas, instances)
-        else:
-            small = prediction.mask
-            relief, result.composition = compose(prediction.height, small, self.config,
-                                                 *_at_size(faces, canvas, instances, small))
-            relief = enlarge_relief(relief, small, mask)
+        if relief.shape != mask.shape:
+            relief = enlarge_relief(relief, prediction.mask, mask)
         if canvas_record is not None:
             result.composition["network_canvases"] = canvas_record
         result.composition["body_volume"] = self.config.body_volume

@@ -270,3 +270,29 @@ def test_a_crop_repeats_the_edge_pixels_where_it_leaves_the_photo():
         c = np.clip(np.arange(left, left + size), 0, cols - 1)
         crop = _crop(photo, left, top, size)
         assert crop.dtype == photo.dtype and np.array_equal(crop, photo[r[:, None], c[None, :]])
+
+
+def test_the_composition_parts_worked_out_beforehand_give_the_same_relief():
+    """relief-predict works out the frame factor and the face features (which read no height)
+    on a thread beside SNet and hands them to compose: the relief is exactly the one compose
+    gives working them out itself, for a bust cut by the frame with a face canvas."""
+    from relief.pipeline import CompositionParts, compose, composition_parts
+    from relief.predict import PredictConfig
+
+    height = np.zeros((60, 50))
+    mask = np.zeros((60, 50), bool)
+    mask[5:, 5:45] = True  # cut by the bottom edge
+    height[mask] = 1.0 + 0.05 * np.mgrid[:60, :50][0][mask]
+    depth, covered, _ = _face()
+    canvas = FaceCanvas(np.pad(depth, ((0, 10), (0, 0))).astype(np.float32), np.pad(covered, ((0, 10), (0, 0))),
+                        [True])
+    faces = [(10.0, 10.0, 40.0, 40.0)]
+    config = PredictConfig()
+    parts = composition_parts(mask, config, faces, canvas)
+    assert parts.cut_by_frame and parts.frame is not None and parts.face is not None
+    assert parts.face.max() == pytest.approx(1.0)
+    itself, record = compose(height, mask, config, faces, canvas, None)
+    given, record_given = compose(height, mask, config, faces, canvas, None, parts=parts)
+    assert np.array_equal(itself, given) and record == record_given and record["face_depth_added"]
+    none = CompositionParts(None, None, 0.0, False)  # nothing to sink or add: only the faces' emphasis and the level
+    assert not np.array_equal(compose(height, mask, config, faces, canvas, None, parts=none)[0], itself)

@@ -100,8 +100,8 @@ def frame_weight(mask: np.ndarray, *, side: int = 256, inside: np.ndarray | None
     return np.where(mask, np.clip(full, 0.0, 1.0), 0.0)
 
 
-def sink_frame_edges(height: np.ndarray, mask: np.ndarray, *, fade_px: float, inside: np.ndarray | None = None
-                     ) -> np.ndarray:
+def sink_frame_edges(height: np.ndarray, mask: np.ndarray, *, fade_px: float, inside: np.ndarray | None = None,
+                     factor=...) -> np.ndarray:
     """A relief whose persons cut by the frame sink into the base at the frame.
 
     The heights are multiplied by :func:`frame_weight` (0 on the cut edge, rising smoothly to
@@ -116,6 +116,8 @@ def sink_frame_edges(height: np.ndarray, mask: np.ndarray, *, fade_px: float, in
         fade_px: the final step's length in pixels (0: none).
         inside: a plaque's picture area: the frame is its outline (:func:`frame_cut`), and
             the relief is 0 outside it.
+        factor: :func:`frame_factor` of these arguments, worked out beforehand (it reads no
+            height: the photo job computes it on another thread); ``...`` computes it here.
     Returns:
         ``(H, W)`` float64, >= 0, 0 outside the mask; ``height`` itself (as float64) if no
         person touches the frame.
@@ -127,14 +129,26 @@ def sink_frame_edges(height: np.ndarray, mask: np.ndarray, *, fade_px: float, in
     (0.0, True)
     """
     height = np.asarray(height, np.float64)
+    if factor is ...:
+        factor = frame_factor(mask, fade_px=fade_px, inside=inside)
+    mask = np.asarray(mask, bool) if inside is None else np.asarray(mask, bool) & np.asarray(inside, bool)
+    if factor is None:
+        return height if inside is None else np.where(mask, height, 0.0)
+    return np.where(mask, np.maximum(height, 0.0) * factor, 0.0)
+
+
+def frame_factor(mask: np.ndarray, *, fade_px: float, inside: np.ndarray | None = None) -> np.ndarray | None:
+    """What :func:`sink_frame_edges` multiplies the heights by (same arguments): the
+    :func:`frame_weight` times the smooth step over ``fade_px`` from the cut edge, ``(H, W)``
+    float64 in [0, 1], 0 outside the mask (and ``inside``); None if no person touches the frame."""
     mask = np.asarray(mask, bool) if inside is None else np.asarray(mask, bool) & np.asarray(inside, bool)
     cut = frame_cut(mask, inside)
     if not cut.any():
-        return height if inside is None else np.where(mask, height, 0.0)
-    relief = np.where(mask, np.maximum(height, 0.0) * frame_weight(mask, inside=inside), 0.0)
+        return None
+    factor = frame_weight(mask, inside=inside)
     if fade_px > 0:
-        relief *= _smooth_step_from(cut, fade_px)
-    return relief
+        factor *= _smooth_step_from(cut, fade_px)
+    return factor
 
 
 def _smooth_step_from(cut: np.ndarray, length_px: float) -> np.ndarray:
@@ -280,7 +294,7 @@ FACE_MIN_FEATURE = 0.005  # features lower than this share of a face side are no
 
 
 def add_face_depth(height: np.ndarray, mask: np.ndarray, face_depth: np.ndarray, covered: np.ndarray, *,
-                   amount: float, face_px: float) -> np.ndarray:
+                   amount: float, face_px: float, features=...) -> np.ndarray:
     """The face canvas's features added to the relief where it covers a person: its nose, eye
     sockets, lips and chin on the head the network made, not the face's own dome or tilt
     (the head has those already).
@@ -301,6 +315,9 @@ def add_face_depth(height: np.ndarray, mask: np.ndarray, face_depth: np.ndarray,
         covered: ``(H, W)`` bool, where the canvas has a face.
         amount: 0 = none.
         face_px: a typical face side, pixels (the face boxes' median).
+        features: :func:`face_features` of these arguments, worked out beforehand (they
+            read no height: the photo job computes them on another thread); ``...`` computes
+            them here.
     Returns:
         ``(H, W)`` float64, 0 outside the mask.
 
@@ -311,21 +328,37 @@ def add_face_depth(height: np.ndarray, mask: np.ndarray, face_depth: np.ndarray,
     >>> round(float(out[20, 20]), 2) > 1.3, float(out[0, 0])
     (True, 1.0)
     """
+    height = np.asarray(height, np.float64)
+    if amount <= 0:
+        return height
+    if features is ...:
+        features = face_features(mask, face_depth, covered, face_px=face_px)
+    if features is None:
+        return height
+    scale = amount * float(np.percentile(height[mask], 99))
+    # Below the outline's surface (eye sockets can be) the relief may sink, never below the base.
+    return np.where(mask, np.maximum(height + scale * features, 0.0), 0.0)
+
+
+def face_features(mask: np.ndarray, face_depth: np.ndarray, covered: np.ndarray, *, face_px: float
+                  ) -> np.ndarray | None:
+    """The features :func:`add_face_depth` adds (same arguments), before their scale: ``(H, W)``
+    float64, 0 off the faces, the highest point of the faces (unweighted for turned faces) at
+    1; None where there is none to add (no face on the mask, or a canvas all dome and tilt)."""
     import cv2
     from scipy import ndimage
 
     from relief.core.poisson import integrate_poisson_masked
 
-    height = np.asarray(height, np.float64)
     inside = covered & mask
-    if amount <= 0 or not inside.any():
-        return height
+    if not inside.any():
+        return None
     # Worked out over the faces' box only, at most FACE_WORK_SIDE pixels across (the canvas
     # is smooth), and resampled: a 12 MP photo's face costs what a small one's does.
     rows_idx, cols_idx = np.nonzero(inside)
     margin = int(np.ceil(0.1 * face_px)) + 2
-    y0, y1 = max(rows_idx.min() - margin, 0), min(rows_idx.max() + margin + 1, height.shape[0])
-    x0, x1 = max(cols_idx.min() - margin, 0), min(cols_idx.max() + margin + 1, height.shape[1])
+    y0, y1 = max(rows_idx.min() - margin, 0), min(rows_idx.max() + margin + 1, mask.shape[0])
+    x0, x1 = max(cols_idx.min() - margin, 0), min(cols_idx.max() + margin + 1, mask.shape[1])
     box_inside = inside[y0:y1, x0:x1]
     box_depth = np.where(box_inside, np.asarray(face_depth, np.float64)[y0:y1, x0:x1], 0.0)
     factor = min(1.0, FACE_WORK_SIDE / max(box_inside.shape))
@@ -363,18 +396,16 @@ def add_face_depth(height: np.ndarray, mask: np.ndarray, face_depth: np.ndarray,
     # A canvas that is all dome and tilt (a plane, a bowl) has no features to add: its
     # rounding noise is not scaled up to the relief's depth.
     if top <= FACE_MIN_FEATURE * face_px or not turned[1:].any():
-        return height
+        return None
     added_small = added_small * turned[face_ids]
     if factor < 1.0:
         added_box = cv2.resize(added_small.astype(np.float32), (box_inside.shape[1], box_inside.shape[0]),
                                interpolation=cv2.INTER_LINEAR).astype(np.float64)
     else:
         added_box = added_small
-    added = np.zeros(height.shape)
-    added[y0:y1, x0:x1] = np.where(box_inside, added_box, 0.0)
-    scale = amount * float(np.percentile(height[mask], 99)) / top
-    # Below the outline's surface (eye sockets can be) the relief may sink, never below the base.
-    return np.where(mask, np.maximum(height + scale * added, 0.0), 0.0)
+    added = np.zeros(mask.shape)
+    added[y0:y1, x0:x1] = np.where(box_inside, added_box, 0.0) / top
+    return added
 
 
 def _less_quadratic(values: np.ndarray, region: np.ndarray) -> tuple[np.ndarray, float]:
