@@ -10,30 +10,23 @@ applies them. Three ways, in the same process, alternating:
 - after DNet: on DNet's thread, queued behind DNet (a pool of one thread; stop 45's first try);
 - own thread: as ``relief-predict`` runs it now (a pool of two threads).
 
-Photos: the example portrait at 1024 px, 2048 px and 12 MP (3000x4000), ``relief-predict``'s
-defaults. Per size: the seconds from the canvases to the end of the composition
-(``PhotoRunner.relief``'s wall time less its reading and mask steps; median of 5
-alternating runs after a warm-up, 3 at 12 MP), the ratios of the last way against the
-others, and whether the reliefs are identical.
+Photos and seconds as ``photo_ways.runner_ways`` times them: the example portrait at 1024 px,
+2048 px and 12 MP, ``relief-predict``'s defaults, the seconds from the canvases to the end of
+the composition (median of 5 alternating runs after a warm-up, 3 at 12 MP). Printed: the
+ratios of the last way against the others, and whether the reliefs are identical.
 
     python benchmarks/composition_parts.py
 """
 
 from __future__ import annotations
 
-import tempfile
-import time
 from concurrent.futures import Future, ThreadPoolExecutor
-from pathlib import Path
 
-import numpy as np
-from PIL import Image
+from photo_ways import runner_ways
 
 from relief.export import ExportOptions
 from relief.pipeline import PhotoRunner
 from relief.predict import PredictConfig
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 class Deferred(Future):
@@ -69,27 +62,11 @@ def main() -> None:
     in_compose, after_dnet, own = PhotoRunner(config), PhotoRunner(config), PhotoRunner(config)
     in_compose._threads = PartsInCompose()
     after_dnet._threads = ThreadPoolExecutor(1, thread_name_prefix="detail")
-    image = Image.open(ROOT / "examples" / "photos" / "grace_hopper.jpg").convert("RGB")
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
-        for label, size, repeats in (("1024 px", (873, 1024), 5), ("2048 px", (1747, 2048), 5),
-                                     ("12 MP", (3000, 4000), 3)):
-            path = tmp / f"photo-{size[0]}x{size[1]}.png"
-            image.resize(size, Image.Resampling.LANCZOS).save(path)
-            ways = (("in compose", in_compose), ("after DNet", after_dnet), ("own thread", own))
-            times, reliefs = {key: [] for key, _ in ways}, {}
-            for run in range(repeats + 1):
-                for key, runner in ways:
-                    started = time.perf_counter()
-                    result, reliefs[key] = runner.relief(path, tmp)
-                    if run:
-                        elapsed = time.perf_counter() - started
-                        times[key].append(elapsed - result.seconds["read"] - result.seconds["mask"])
-            a, b, c = (float(np.median(times[key])) for key in times)
-            same = all(np.array_equal(reliefs["in compose"], reliefs[key]) for key in times)
-            print(f"{label}: canvases to composition, parts in compose {a:.3f} s, after DNet on its thread "
-                  f"{b:.3f} s, on their own thread {c:.3f} s; ratio {c / a:.2f} against in compose, {c / b:.2f} "
-                  f"against after DNet; reliefs identical: {same}", flush=True)
+    for label, medians, same in runner_ways({"in compose": in_compose, "after DNet": after_dnet, "own thread": own}):
+        a, b, c = medians.values()
+        print(f"{label}: canvases to composition, parts in compose {a:.3f} s, after DNet on its thread "
+              f"{b:.3f} s, on their own thread {c:.3f} s; ratio {c / a:.2f} against in compose, {c / b:.2f} "
+              f"against after DNet; reliefs identical: {same}", flush=True)
 
 
 if __name__ == "__main__":

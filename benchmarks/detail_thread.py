@@ -13,11 +13,14 @@ alternating:
   (stop 44's first change);
 - layer on its thread: as ``relief-predict`` runs it now.
 
-Photos: the example portrait at 1024 px, 2048 px and 12 MP (3000x4000), ``relief-predict``'s
-defaults. Per size: the seconds from the canvases to the end of the composition
-(``PhotoRunner.relief``'s wall time less its reading and mask steps; median of 5
-alternating runs after a warm-up, 3 at 12 MP), the ratios of the last way against the
-others, and whether the reliefs are identical.
+(Since stop 45 the runner's pool also works out the composition's parts,
+``benchmarks/composition_parts.py``: in line before SNet in the first way, on a thread of
+their own in the others.)
+
+Photos and seconds as ``photo_ways.runner_ways`` times them: the example portrait at 1024 px,
+2048 px and 12 MP, ``relief-predict``'s defaults, the seconds from the canvases to the end of
+the composition (median of 5 alternating runs after a warm-up, 3 at 12 MP). Printed: the
+ratios of the last way against the others, and whether the reliefs are identical.
 
     python benchmarks/detail_thread.py
 """
@@ -25,21 +28,15 @@ others, and whether the reliefs are identical.
 from __future__ import annotations
 
 import functools
-import tempfile
-import time
 from concurrent.futures import Future
-from pathlib import Path
 
-import numpy as np
-from PIL import Image
+from photo_ways import runner_ways
 
 import relief.pipeline as pipeline
 from relief.core.fusion import detail_layer, highpass
 from relief.export import ExportOptions
 from relief.pipeline import PhotoRunner
 from relief.predict import PredictConfig, _structure_scale, run_network, working_copy
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 class InLine:
@@ -107,28 +104,14 @@ def main() -> None:
     config = PredictConfig(export=ExportOptions(formats=("png",)))
     in_line, waited, beside, now = PhotoRunner(config), WaitedFor(config), BesideSNet(config), PhotoRunner(config)
     in_line._threads = InLine()
-    image = Image.open(ROOT / "examples" / "photos" / "grace_hopper.jpg").convert("RGB")
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
-        for label, size, repeats in (("1024 px", (873, 1024), 5), ("2048 px", (1747, 2048), 5),
-                                     ("12 MP", (3000, 4000), 3)):
-            path = tmp / f"photo-{size[0]}x{size[1]}.png"
-            image.resize(size, Image.Resampling.LANCZOS).save(path)
-            ways = (("in line", in_line), ("waited for", waited), ("beside SNet", beside), ("layer on its thread", now))
-            times, reliefs = {key: [] for key, _ in ways}, {}
-            for run in range(repeats + 1):
-                for key, runner in ways:
-                    started = time.perf_counter()
-                    result, reliefs[key] = runner.relief(path, tmp)
-                    if run:
-                        elapsed = time.perf_counter() - started
-                        times[key].append(elapsed - result.seconds["read"] - result.seconds["mask"])
-            a, b, c, d = (float(np.median(times[key])) for key in times)
-            same = all(np.array_equal(reliefs["in line"], reliefs[key]) for key in times)
-            print(f"{label}: canvases to composition, DNet in line {a:.3f} s, waited for before SNet {b:.3f} s, "
-                  f"beside SNet {c:.3f} s, its layer on its thread {d:.3f} s; ratio {d / a:.2f} against in line, "
-                  f"{d / b:.2f} against waited for, {d / c:.2f} against beside SNet; reliefs identical: {same}",
-                  flush=True)
+    ways = {"in line": in_line, "waited for": waited, "beside SNet": beside, "layer on its thread": now}
+    for label, medians, same in runner_ways(ways):
+        a, b, c, d = medians.values()
+        print(f"{label}: canvases to composition, DNet in line {a:.3f} s, waited for before SNet {b:.3f} s, "
+              f"beside SNet {c:.3f} s, its layer on its thread {d:.3f} s; ratio {d / a:.2f} against in line, "
+              f"{d / b:.2f} against waited for, {d / c:.2f} against beside SNet; reliefs identical: {same}",
+              flush=True)
+
 
 if __name__ == "__main__":
     main()
