@@ -231,10 +231,9 @@ SHIPPED = Path(__file__).resolve().parent / "data" / "shipped-model"
 
 
 def test_the_shipped_models_relief_is_unchanged(tmp_path):
-    # The stored EXR was written by relief-predict with the v3.1 default model (2026-12-22,
-    # again once the canvases were shrunk to SNet's size by OpenCV's area average: 0.4% of
-    # the depth at most; again on 2026-12-24 once the stand on the background was solved in
-    # float32: 5e-6 of the depth, half this test's margin): the body canvases of both persons (the pose model's; no face is
+    # The stored EXR was written by relief-predict with the v3.3 default model (2026-12-24;
+    # v3.1's, 0.21 of the depth away at most, before), the stand on the background solved in
+    # float32: the body canvases of both persons (the pose model's; no face is
     # meshed at this size), SNet at 384x288 (1.5x the training size), standing on the background, DNet at
     # 400x300, fused. Any change to reading, resizing, the networks, the fusion or the
     # export shows here; a new shipped model rewrites it. The composition (issue 24, tested
