@@ -45,8 +45,9 @@ def integrate_poisson(gx: np.ndarray, gy: np.ndarray, *, workers: int | None = N
     return solve_neumann_poisson(f, workers=workers, overwrite=True)
 
 
-# A float32 solve stops at no smaller relative residual: near float32's rounding (1.2e-7
-# per step, summed over a few hundred thousand pixels) CG stalls instead of converging.
+# A float32 solve is asked for no smaller relative residual: CG in float32 can stall short
+# of a residual near its rounding (1.2e-7 per step). 1e-5 keeps a margin of about 100x; 1e-6
+# still converged on the example portrait's frame weight (46 iterations), smaller was not tried.
 FLOAT32_MIN_RTOL = 1e-5
 
 # The preconditioner's grid reaches this many pixels, or this share of the part's long side,
