@@ -882,6 +882,8 @@ def _entry(command: str):
         from relief.cli.evaluate import main
     elif command == "relief-train":
         from train.cli import main
+    elif command == "relief-soup":
+        from train.soup import main
     else:
         from datagen.cli import main
     return main
@@ -1056,6 +1058,35 @@ def issue22_cases() -> list[Case]:
     def no_validation(folder):
         return [shards(folder), "--out", folder / "run", "--quiet", "--workers", "0", "--val-every", "0"]
     add(Case("train-val-every-0-without-val-data", "relief-train", no_validation, USAGE, "--val-every 0"))
+
+    # relief-soup: model files that are not, or do not fit together.
+    def soup_of(make):
+        def build(folder):
+            return [*make(folder), "--out", folder / "soup.safetensors"]
+        return build
+
+    def shipped(style):
+        return ROOT / "relief" / "models" / "default" / f"snet-{style}.safetensors"
+
+    def not_a_model(folder):
+        bad = folder / "bad.safetensors"
+        bad.write_bytes(b"not weights")
+        (folder / "bad.json").write_text("{}")
+        return [shipped("l2"), bad]
+
+    def without_description(folder):
+        bad = folder / "lone.safetensors"
+        bad.write_bytes(shipped("l1").read_bytes())
+        return [shipped("l2"), bad]
+
+    def with_a_dnet(folder):
+        return [shipped("l2"), ROOT / "relief" / "models" / "default" / "dnet.safetensors"]
+    add(Case("soup-not-a-model", "relief-soup", soup_of(not_a_model), INPUT, "bad.json"))
+    add(Case("soup-without-description", "relief-soup", soup_of(without_description), INPUT, "lone.json"))
+    add(Case("soup-with-a-dnet", "relief-soup", soup_of(with_a_dnet), INPUT, "dnet.safetensors: a DNet"))
+    add(Case("soup-of-one", "relief-soup", soup_of(lambda folder: [shipped("l2")]), USAGE, "two model files"))
+    add(Case("soup-good", "relief-soup", soup_of(lambda folder: [shipped("l2"), shipped("l1")]), OK,
+             outputs=("soup.safetensors", "soup.json")))
     return cases
 
 
