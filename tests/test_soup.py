@@ -46,7 +46,8 @@ def test_the_soup_is_the_mean_of_its_ingredients_weights_and_predicts_as_a_model
     assert any(not torch.equal(soup[key], weights[0][key]) for key in soup if "running_mean" in key)
     network, info = load_model(tmp_path / "soup.safetensors")  # the checksum is the weights'
     assert info["stage"] == "soup" and [i["model"] for i in info["soup_of"]] == [str(a), str(b), str(c)]
-    assert info["trained_resolution"] == 256 and info["loss_params"] == {"alpha": 4.0}
+    assert info["trained_resolution"] == 256 and info["loss_params"] == {"alpha": 4.0} and "loss" not in info
+    assert [i["loss"] for i in info["soup_of"]] == ["l2"] * 3
     rgb = np.random.default_rng(0).random((32, 32, 3))
     mask = np.zeros((32, 32), bool)
     mask[4:28, 8:24] = True

@@ -77,10 +77,10 @@ def make_soup(models: list[str | Path], out: str | Path, *, style: str | None = 
     network = networks[0]
     network.load_state_dict(soup_state([n.state_dict() for n in networks]))
     ingredients = [{"model": str(path), "weights_sha256": sha256_of(model_files(path)[0]), "stage": info.get("stage"),
-                    "style": info.get("style"), "validation": info.get("validation")}
+                    "style": info.get("style"), "loss": info.get("loss"), "validation": info.get("validation")}
                    for path, info in zip(models, infos)]
     info = {key: value for key, value in first.items()
-            if key not in ("format", "version", "network", "weights_sha256", "validation")}
+            if key not in ("format", "version", "network", "weights_sha256", "validation", "loss")}
     info.update({"stage": "soup", "style": style, "soup_of": ingredients})
     return save_model(out, network, first["network"]["variant"], info)
 
