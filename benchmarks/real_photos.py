@@ -27,11 +27,14 @@ right and the top (raking light, 20 degrees), and an oblique 3D view. Figures pe
 A fifth column shows the canvases the detectors give the photo: the body canvas's nearness
 (nearer brighter), the face canvas's where it has a face.
 
+With ``--mirror``, "before" runs SNet once (``--no-mirror``), "after" the defaults (SNet
+averaged over the photo and its mirror image).
+
 With ``--model PATH``, "before" is the shipped model and "after" that SNet (v2 beside a v3
 candidate), both with every default.
 
     python benchmarks/real_photos.py [MORE PHOTOS] [--out docs/images/real-photos.png] [--shippable]
-                                     [--faces | --heads | --model SNET.safetensors]
+                                     [--faces | --heads | --mirror | --model SNET.safetensors]
 """
 
 from __future__ import annotations
@@ -158,6 +161,8 @@ def main() -> None:
                         help="before: without the face canvas's depth (--face-depth 0), the rest as after")
     parser.add_argument("--heads", action="store_true",
                         help="before: without the heads' floor (--head-share 0), the rest as after")
+    parser.add_argument("--mirror", action="store_true",
+                        help="before: SNet once (--no-mirror), the rest as after")
     parser.add_argument("--model", type=Path,
                         help="before: the shipped model; after: this SNet model file (with the shipped DNet), "
                              "every other setting the defaults in both")
@@ -168,7 +173,7 @@ def main() -> None:
         after = replace(after, model=str(args.model), detail_model=str(SHIPPED_DNET))
     else:
         before = replace(after, face_depth=0.0) if args.faces else replace(after, head_share=0.0) if args.heads \
-            else replace(
+            else replace(after, mirror=False) if args.mirror else replace(
             after, frame_edges="keep", scale_percentile=0.0, face_emphasis=0.0, face_depth=0.0,
             export=replace(after.export, edge_angle_deg=0.0))
     runners = {"before": PhotoRunner(before), "after": PhotoRunner(after)}

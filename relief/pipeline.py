@@ -441,6 +441,7 @@ class PhotoRunner:
                                     detail_weight=self.config.detail_weight, canvas=network_canvas,
                                     body_volume=self.config.body_volume,
                                     instances=None if self.config.one_pass else instances, full_size=False,
+                                    mirror=self.config.mirror,
                                     detail=detail, work=work)
         result.structure_size, result.used_detail = prediction.structure_size, prediction.used_detail
         result.person_crops = prediction.person_crops

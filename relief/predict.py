@@ -54,6 +54,7 @@ class PredictConfig:
             composition
             (:func:`relief.pipeline.compose`).
         body_volume: the body canvas's share of the broad shapes (:func:`predict_relief`).
+        mirror: SNet on the photo and its mirror image, averaged (:func:`run_network`).
         one_pass: no persons' own structure passes (:mod:`relief.person_crops`).
         device: ``cpu`` or ``cuda``.
         export: the output formats and physical size.
@@ -98,6 +99,10 @@ class PredictConfig:
                                  help="How much of the persons' broad shape (torso, limbs) comes from a body fitted "
                                       "to the photo's pose instead of the network: 1 wholly, 0 none; faces and "
                                       "details stay the network's. Rounds flat torsos; less accurate on renders.")
+    mirror: bool = setting(True, kind="flag", web=False,
+                           help="SNet's structure averaged over the photo and its mirror image (one batch of two): "
+                                "0.2 degrees nearer the true shape on rendered scenes, SNet's time twice; "
+                                "--no-mirror runs it once.")
     one_pass: bool = setting(False, kind="flag", web=False,
                              help="SNet once over the whole photo: no pass of their own for persons far smaller than "
                                   "its training persons (a street, a wide group).")
@@ -255,7 +260,7 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
                    detail_weight: float = 1.0, max_detail_pixels: int = MAX_DETAIL_PIXELS,
                    canvas: np.ndarray | None = None, body_volume: float = 0.0,
                    instances: np.ndarray | None = None, full_size: bool = True, detail=...,
-                   work: tuple[np.ndarray, np.ndarray] | None = None) -> Prediction:
+                   work: tuple[np.ndarray, np.ndarray] | None = None, mirror: bool = True) -> Prediction:
     """The relief of one photo of people.
 
     Args:
@@ -286,6 +291,8 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
             (the default) runs DNet here.
         work: the photo's and mask's :func:`working_copy`, where the caller has made it
             (for :func:`detail_pass` too); None makes it here.
+        mirror: SNet's structure is the mean of its output on the photo and on its mirror
+            image (:func:`run_network`'s ``mirror``); DNet runs once.
     """
     full_rows, full_cols = mask.shape
     if rgb.shape != (full_rows, full_cols, 3):
@@ -298,7 +305,8 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
     small = (max(1, round(cols * scale)), max(1, round(rows * scale)))
     rgb_small, mask_small = network_inputs(rgb, mask, small)
     canvas_small = canvas_at(canvas, small) if canvas is not None else None
-    structure = run_network(networks.snet, rgb_small, mask_small, device=networks.device, canvas=canvas_small)
+    structure = run_network(networks.snet, rgb_small, mask_small, device=networks.device, canvas=canvas_small,
+                            mirror=mirror)
     if detail is ...:
         detail = None
         if scale < 1.0 and networks.dnet is not None:
@@ -310,7 +318,7 @@ def predict_relief(rgb: np.ndarray, mask: np.ndarray, *, networks: Networks, str
         instances = np.asarray(instances)
         at_work = instances if instances.shape == mask.shape else detector_map(instances, (cols, rows), nearest=True)
         labels = np.where(mask, at_work, 0)
-        pieces = [(crop, _crop_structure(networks, rgb, mask, canvas, crop))
+        pieces = [(crop, _crop_structure(networks, rgb, mask, canvas, crop, mirror=mirror))
                   for crop in plan_crops(labels, scale, networks.snet_info)]
     network_seconds = time.perf_counter() - started
 
@@ -385,10 +393,10 @@ def _structure_scale(mask: np.ndarray, networks: Networks, structure_size: int |
 
 
 def _crop_structure(networks: Networks, rgb: np.ndarray, mask: np.ndarray, canvas: np.ndarray | None,
-                    crop: PersonCrop) -> np.ndarray:
+                    crop: PersonCrop, *, mirror: bool = False) -> np.ndarray:
     """SNet on one person's crop (:class:`relief.person_crops.PersonCrop`; ``rgb`` ``(H, W, 3)``
     and ``mask`` of the photo its box is in, ``canvas`` ``(4, h, w)`` of the photo's aspect or
-    None): ``crop.size`` heights in the crop's pixels."""
+    None): ``crop.size`` heights in the crop's pixels; ``mirror`` as :func:`run_network`'s."""
     x0, y0, x1, y1 = crop.box
     rgb_crop, mask_crop = network_inputs(rgb[y0:y1, x0:x1], mask[y0:y1, x0:x1], crop.size)
     canvas_crop = None
@@ -397,7 +405,7 @@ def _crop_structure(networks: Networks, rgb: np.ndarray, mask: np.ndarray, canva
         cx0, cy0 = int(x0 * factor), int(y0 * factor)
         cx1, cy1 = max(cx0 + 1, int(round(x1 * factor))), max(cy0 + 1, int(round(y1 * factor)))
         canvas_crop = canvas_at(canvas[:, cy0:cy1, cx0:cx1], crop.size)
-    return run_network(networks.snet, rgb_crop, mask_crop, device=networks.device, canvas=canvas_crop)
+    return run_network(networks.snet, rgb_crop, mask_crop, device=networks.device, canvas=canvas_crop, mirror=mirror)
 
 
 def _piece(crop: PersonCrop, structure: np.ndarray, layer: np.ndarray | None, detail_weight: float) -> np.ndarray:
@@ -466,9 +474,16 @@ def network_tensor(rgb: np.ndarray, mask: np.ndarray, *, dome: bool = False, can
 
 
 def run_network(network, rgb: np.ndarray, mask: np.ndarray, *, device: str = "cpu",
-                canvas: np.ndarray | None = None) -> np.ndarray:
+                canvas: np.ndarray | None = None, mirror: bool = False) -> np.ndarray:
     """One network on ``(H, W, 3)`` RGB in [0, 1] and an ``(H, W)`` mask -> ``(H, W)`` float64;
-    a canvas network gets ``canvas`` (``(4, H, W)``), or empty canvases without one."""
+    a canvas network gets ``canvas`` (``(4, H, W)``), or empty canvases without one.
+
+    ``mirror``: the network also runs on the input mirrored left to right (in one batch of
+    two), and the mean of its output and the mirror's output mirrored back is returned, the
+    same for a photo and its mirror image. A person seen in a mirror has the same shape
+    mirrored, so the two outputs estimate one relief, and their mean cancels part of what
+    the network reads from one side only (the light's direction, the asymmetries of its
+    layers): on the held-out v3 scenes SNet's error fell by 0.2 degrees (docs/training.md)."""
     import torch
 
     if needs_canvas(network):
@@ -479,5 +494,9 @@ def run_network(network, rgb: np.ndarray, mask: np.ndarray, *, device: str = "cp
         # Channels last: oneDNN's convolutions on the CPU run on it without reordering
         # every layer's input (DNet at 1024 px: see docs/benchmarks.md).
         x = network_tensor(rgb, mask, dome=needs_dome(network), canvas=canvas).to(device)
+        if mirror:
+            x = torch.cat([x, torch.flip(x, dims=(3,))])
         out = network(x.contiguous(memory_format=torch.channels_last))
+        if mirror:
+            out = 0.5 * (out[:1] + torch.flip(out[1:], dims=(3,)))
     return out[0, 0].double().cpu().numpy()

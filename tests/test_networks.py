@@ -209,3 +209,29 @@ def test_the_prediction_forward_gives_the_training_forward_values(variant):
         if net.prior:  # the networks' own part, without the dome both add
             trained, predicted = (out - net.prior_scale.detach() * dome for out in (trained, predicted))
         torch.testing.assert_close(predicted, trained, rtol=1e-5, atol=1e-5 * float(trained.abs().max()))
+
+
+def test_the_mirrored_pass_is_the_mean_of_the_photo_and_its_mirror_and_symmetric():
+    """run_network(mirror=True): the mean of the network on the input and, mirrored back, on
+    the mirrored input; so a mirrored photo gets the mirrored relief, which one pass of a
+    trained network (its weights not symmetric) does not give."""
+    import numpy as np
+
+    from relief.predict import run_network
+
+    torch.manual_seed(3)
+    network = build_network("tiny-canvas").eval()
+    for module in network.modules():  # weights off the dome fallback's zeros, as trained ones are
+        if isinstance(module, torch.nn.Conv2d):
+            torch.nn.init.normal_(module.weight, std=0.2)
+    rng = np.random.default_rng(4)
+    rgb, mask = rng.random((24, 36, 3)), np.zeros((24, 36), bool)
+    mask[3:21, 5:24] = True
+    canvas = rng.random((4, 24, 36)).astype(np.float32)
+    once = run_network(network, rgb, mask, canvas=canvas)
+    mirrored_once = run_network(network, rgb[:, ::-1], mask[:, ::-1], canvas=canvas[:, :, ::-1])
+    both = run_network(network, rgb, mask, canvas=canvas, mirror=True)
+    assert np.allclose(both, 0.5 * (once + mirrored_once[:, ::-1]), atol=1e-5)
+    assert not np.allclose(once, mirrored_once[:, ::-1], atol=1e-3)
+    mirrored_both = run_network(network, rgb[:, ::-1], mask[:, ::-1], canvas=canvas[:, :, ::-1], mirror=True)
+    assert np.allclose(mirrored_both[:, ::-1], both, atol=1e-5)

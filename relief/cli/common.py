@@ -66,6 +66,9 @@ def _option(described: Setting, *, grouped: set[str]):
     kind = described.kind
     names = [described.flag, described.name]
     if kind == "flag":
+        if default:  # on unless turned off: --name/--no-name
+            return click.option(f"{described.flag}/--no-{described.flag[2:]}", described.name, default=True,
+                                help=text)
         return click.option(*names, is_flag=True, default=bool(default), help=text)
     if kind == "choice":
         return click.option(*names, type=click.Choice(described.choices), default=default, help=text)

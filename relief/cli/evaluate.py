@@ -70,9 +70,11 @@ def _photos(shards, alpha: float, limit: int):
               help="relief-predict's --body-volume: broad shapes from the body canvas (needs relief-canvas's files).")
 @click.option("--one-pass", is_flag=True,
               help="relief-predict's --one-pass: no structure pass of their own for small persons.")
+@click.option("--mirror/--no-mirror", default=True,
+              help="relief-predict's --mirror: SNet averaged over the photo and its mirror image.")
 @device_option
 @verbosity_options
-def main(data, out_dir, style, model, limit, structure_size, body_volume, one_pass, device, quiet, verbose):
+def main(data, out_dir, style, model, limit, structure_size, body_volume, one_pass, mirror, device, quiet, verbose):
     """Score the relief model on held-out synthetic samples (e.g. `datagen build --split validation`)."""
     device = resolve_device(device)
     prepare_out(out_dir)
@@ -111,7 +113,7 @@ def main(data, out_dir, style, model, limit, structure_size, body_volume, one_pa
             # The true instance ids stand for the detectors' (relief-predict's persons).
             prediction = predict_relief(rgb, mask, networks=networks, structure_size=structure_size,
                                         canvas=canvas, body_volume=body_volume,
-                                        instances=None if one_pass else sample.mask).height
+                                        instances=None if one_pass else sample.mask, mirror=mirror).height
             methods = {"model": prediction, **baselines(rgb, mask, reference, scales)}
             row = {name: metrics(relief, reference, mask) for name, relief in methods.items()}
             framing = (sample.meta.get("camera") or {}).get("framing", "unknown")
@@ -137,7 +139,7 @@ def main(data, out_dir, style, model, limit, structure_size, body_volume, one_pa
     write_bytes_atomic(out_dir / "eval.json", json.dumps({
         "data": str(data), "photos": len(rows), "model": networks.model_id,
         "structure_size": structure_size or "relief-predict's rule (relief.predict.structure_side)",
-        "body_volume": body_volume, "one_pass": one_pass,
+        "body_volume": body_volume, "one_pass": one_pass, "mirror": mirror,
         "canvases": "relief-canvas's files beside the shards" if canvases is not None else None, "summary": summary,
         "by_light_split": breakdowns["light_split"], "by_framing": breakdowns["framing"],
         "by_persons": breakdowns["persons"], "photos_by": counts,
