@@ -231,9 +231,9 @@ SHIPPED = Path(__file__).resolve().parent / "data" / "shipped-model"
 
 
 def test_the_shipped_models_relief_is_unchanged(tmp_path):
-    # The stored EXR was written by relief-predict with the v3.4 default model (2026-12-24, the
-    # soup of v3.3's SNets; v3.3's, 0.13 of the depth away at most, before) and SNet's mirrored
-    # pass (0.11 of the depth away at most without it), the stand on the background solved in
+    # The stored EXR was written by relief-predict with the v3.5 default model (2026-12-24, the
+    # soup of a run's three SNets; v3.4's, 0.06 of the depth away at most, before) and SNet's
+    # mirrored pass (v3.4 without it 0.11 away), the stand on the background solved in
     # float32: the body canvases of both persons (the pose model's; no face is
     # meshed at this size), SNet at 384x288 (1.5x the training size), standing on the background, DNet at
     # 400x300, fused. Any change to reading, resizing, the networks, the fusion or the
