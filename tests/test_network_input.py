@@ -38,10 +38,17 @@ def test_a_training_sample_and_a_prediction_of_its_photo_get_the_same_network_in
     rgb = read_photo(tmp_path / "photo.png").rgb
     recorder = Recorder()
     info = {"trained_resolution": 48}
-    predict_relief(rgb, sample.mask > 0, networks=Networks(recorder, info, None, None, "cpu", {}), structure_size=48)
+    networks = Networks(recorder, info, None, None, "cpu", {})
+    predict_relief(rgb, sample.mask > 0, networks=networks, structure_size=48, mirror=False)
     (seen,) = recorder.seen
     assert seen.shape == (1, 4, 48, 48)
     assert torch.equal(seen[0], item["input"])
+    # The mirrored pass (the default): the same input and its mirror image, in one batch.
+    recorder.seen.clear()
+    predict_relief(rgb, sample.mask > 0, networks=networks, structure_size=48)
+    (seen,) = recorder.seen
+    assert seen.shape == (2, 4, 48, 48)
+    assert torch.equal(seen[0], item["input"]) and torch.equal(seen[1], torch.flip(item["input"], dims=(2,)))
 
 
 def test_photo_to_float_is_the_readers_scaling(tmp_path):
