@@ -113,6 +113,28 @@ def test_a_killed_run_resumes_to_the_uninterrupted_result(shards, tmp_path):
             (tmp_path / "whole" / "models" / f"{name}.safetensors").read_bytes(), name
 
 
+def test_a_cosine_schedule_falls_to_zero_over_the_stage_and_resumes_where_it_stopped(shards, tmp_path):
+    from train.schedule import learning_rate
+
+    args = ["--stages", "snet-l2,snet-l1", "--epochs", "2", "--lr", "1e-3", "--lr-schedule", "cosine"]
+    _train(shards, tmp_path / "whole", *args)
+    _train(shards, tmp_path / "cut", *args, "--max-steps", "5")
+    _train(shards, tmp_path / "cut", *args, "--resume")
+    for name in ("snet-l2", "snet-l1"):
+        assert (tmp_path / "cut" / "models" / f"{name}.safetensors").read_bytes() == \
+            (tmp_path / "whole" / "models" / f"{name}.safetensors").read_bytes(), name
+    for name in ("snet-l2", "snet-l1"):  # each stage falls from --lr on its own
+        rates = [(e["step"], e["lr"]) for e in _log(tmp_path / "whole") if e["stage"] == name]
+        total = len(rates)
+        assert total >= 4 and rates[0] == (1, 1e-3), rates
+        assert all(lr == pytest.approx(learning_rate(1e-3, "cosine", step - 1, total)) for step, lr in rates)
+        assert all(b < a for (_, a), (_, b) in zip(rates, rates[1:])) and rates[-1][1] < 1e-3 / 10, rates
+    constant = tmp_path / "constant"
+    _train(shards, constant, "--stages", "snet-l2", "--epochs", "1", "--lr", "1e-3")
+    assert {e["lr"] for e in _log(constant)} == {1e-3}
+    assert json.loads((constant / "relief-train.json").read_text())["config"]["lr_schedule"] is None
+
+
 def test_resume_with_another_architecture_is_refused(shards, tmp_path):
     _train(shards, tmp_path, "--stages", "snet-l2", "--epochs", "1")
     result = _train(shards, tmp_path, "--stages", "snet-l2", "--epochs", "1", "--snet", "dnet", "--resume", check=False)

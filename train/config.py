@@ -6,6 +6,7 @@ from dataclasses import asdict, dataclass, field
 
 from relief.settings import check, setting
 from train.losses import LossParams
+from train.schedule import SCHEDULES
 
 
 @dataclass(frozen=True)
@@ -47,6 +48,8 @@ class TrainConfig:
         data: the shard folder.
         stages: the schedule, run in order.
         lr: Adam's learning rate.
+        lr_schedule: how the rate moves through a stage (:func:`train.schedule.learning_rate`):
+            ``constant`` or ``cosine``; None (a run from before the setting) is constant.
         batch_size: per process.
         crop: square training crop, pixels (the whole image if it is smaller).
         workers: data-loader worker processes per process.
@@ -73,6 +76,9 @@ class TrainConfig:
     data: str
     stages: tuple[Stage, ...] = PAPER_STAGES
     lr: float = setting(2e-4, kind="float", low=0, low_open=True, high=1.0, help="Adam's learning rate.")
+    lr_schedule: str | None = setting(None, kind="choice", choices=SCHEDULES, optional=True, default_text="constant",
+                                      help="The learning rate through each stage: constant, or cosine (from --lr "
+                                           "down to 0 at the stage's last epoch).")
     batch_size: int = setting(8, kind="int", low=1, high=4096, help="Crops per step and process.")
     crop: int = setting(256, kind="int", unit="px", low=16, high=8192, help="Square training crop.")
     workers: int = setting(2, kind="int", low=0, high=256, help="Data-loader worker processes.")

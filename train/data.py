@@ -188,10 +188,14 @@ class TrainStream(IterableDataset):
 
     def __iter__(self):
         info = get_worker_info()
-        worker = info.id if info else 0
         workers = info.num_workers if info else 1
         if workers != self.workers:
             raise RuntimeError(f"TrainStream was sized for {self.workers} workers but runs with {workers}")
+        # The loader takes its first batch from worker 0, the next from worker 1 and so on,
+        # whatever was skipped: worker 0 of a loader resumed after k batches plays the part of
+        # worker k % workers of the epoch's first loader (else an odd k swaps the batches in
+        # pairs, with 2 workers, and the resumed run leaves the uninterrupted one).
+        worker = ((info.id if info else 0) + self.skip_batches) % workers
         g, total = self.rank * workers + worker, self.world * workers
         order = np.random.default_rng([self.seed, self.epoch]).permutation(len(self.split.train_shards))
         mine = [self.split.train_shards[i] for i in order[g::total]] or [self.split.train_shards[order[g % len(order)]]]

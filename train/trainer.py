@@ -38,6 +38,7 @@ from train.checkpoint import load_checkpoint, save_checkpoint
 from train.config import Stage, TrainConfig
 from train.data import Split, TrainStream, person_heights, validation_items
 from train.losses import LOSSES, structure_target
+from train.schedule import learning_rate
 
 VALIDATION_LIMIT = 512  # validation items per evaluation
 
@@ -232,6 +233,9 @@ def _train_epoch(run: Run, current: StageRun, stream: TrainStream, budget: StepB
             inputs = with_prior(current.model, inputs, batch["dome"].to(run.device),
                                 batch["canvas"].to(run.device) if "canvas" in batch else None)
             loss = loss_fn(current.network(inputs), height, mask, config.loss)
+            rate = learning_rate(config.lr, config.lr_schedule, state.step, stage.epochs * stream.batches_per_epoch)
+            for group in current.optimizer.param_groups:
+                group["lr"] = rate
             current.optimizer.zero_grad(set_to_none=True)
             loss.backward()
             current.optimizer.step()
@@ -287,7 +291,8 @@ def _log_step(run: Run, current: StageRun, loss: float, seconds: float, batch) -
     if run.writer is None:
         return
     config, state, name = run.config, current.state, current.stage.name
-    _append_log(run, {"stage": name, "step": state.step, "epoch": state.epoch, "loss": loss, "corrupt": state.corrupt})
+    _append_log(run, {"stage": name, "step": state.step, "epoch": state.epoch, "loss": loss, "corrupt": state.corrupt,
+                      "lr": current.optimizer.param_groups[0]["lr"]})
     writer = run.writer
     writer.add_scalar(f"{name}/loss_{current.stage.loss}", loss, state.step)
     writer.add_scalar(f"{name}/lr", current.optimizer.param_groups[0]["lr"], state.step)
