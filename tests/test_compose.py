@@ -229,7 +229,7 @@ def test_a_real_bust_cut_by_the_frame_sinks_into_the_base(tmp_path):
         shares[mode] = _top_share_at_frame(relief, relief > 0)
         report = json.loads((out / "grace_hopper.json").read_text())
         assert report["composition"]["frame_edges"] == mode and report["composition"]["cut_by_frame"]
-    # As predicted, the frame takes a share of the top (0.097 of it with the v3.5 model and the
+    # As predicted, the frame takes a share of the top (0.090 of it with the v3.6 model and the
     # mirrored pass, over 0.1 with the models before); sunk, none.
     assert shares["keep"] > 0.05 and shares["sink"] < 0.05, shares
 
