@@ -77,20 +77,23 @@ class Pose:
     segmentation: np.ndarray
 
 
-def close_with(owner, graphs: list, executor: ThreadPoolExecutor | None = None) -> None:
+def close_with(owner, graphs: list, executor: ThreadPoolExecutor | None = None) -> weakref.finalize:
     """Close mediapipe's ``graphs`` (and shut ``executor`` down) when ``owner`` is collected.
 
     A mediapipe solution keeps its graph's memory (about 70 MB for the pose model) until it
     is closed, even when nothing refers to it any more: without this, every segmenter a
     long-lived process made (a test run, a library user's loop) stayed in memory, 240 MB each.
-    Not at the interpreter's exit, where the process gives it all back anyway."""
+    Not at the interpreter's exit, where the process gives it all back anyway. Returns the
+    finalizer: called, it closes them now (once)."""
     def close(graphs=graphs, executor=executor):
         if executor is not None:
             executor.shutdown(wait=False)
         for graph in graphs:
             graph.close()
 
-    weakref.finalize(owner, close).atexit = False
+    finalizer = weakref.finalize(owner, close)
+    finalizer.atexit = False
+    return finalizer
 
 
 def load_mediapipe():

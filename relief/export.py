@@ -15,7 +15,7 @@ from relief.atomic import write_bytes_atomic
 from relief.core import scale_relief, shade
 from relief.core.compose import draft_edges, sink_frame_edges
 from relief.io import write_grey_png, write_height_exr, write_height_png16
-from relief.mesh import DEFAULT_MAX_ERROR_MM, MESH_FORMATS, export_mesh, relief_solid, solid_size
+from relief.mesh import DEFAULT_MAX_ERROR_MM, MESH_FORMATS, export_mesh, solid_on_top, solid_size, solid_top
 from relief.plaque import (
     HANGS,
     SHAPES,
@@ -187,13 +187,16 @@ class ExportReport:
         return asdict(self)
 
 
-def export_relief(relief: np.ndarray, out_dir: str | Path, stem: str, options: ExportOptions) -> ExportReport:
+def export_relief(relief: np.ndarray, out_dir: str | Path, stem: str, options: ExportOptions,
+                  triangulator=None) -> ExportReport:
     """Write ``relief`` (``(H, W)``, any unit, background at 0) in every requested format.
 
     The relief is scaled to ``options.relief_depth_mm`` first; height maps store
     millimetres above the relief's lowest level. Files are ``<stem>.relief.exr``,
     ``<stem>.relief.png``, ``<stem>.preview.png`` and ``<stem>.<mesh format>``, each written
-    atomically.
+    atomically. ``triangulator``: a :class:`relief.triangulate.TriangulationWorker` that
+    triangulates the adaptive mesh's top while the height maps and the preview are written
+    (the same mesh; None: one after the other, here).
     """
     out_dir = Path(out_dir)
     # The picture fills the plaque less its frame on every side.
@@ -222,6 +225,20 @@ def export_relief(relief: np.ndarray, out_dir: str | Path, stem: str, options: E
     report.relief_top_mm = _micron(float(heights_mm.max()))
     attributes = {"units": "mm", "pixel_size": float(pixel_mm)}
 
+    mesh_formats = [fmt for fmt in options.formats if fmt in MESH_FORMATS]
+    # The mesh's top is the height map's, to the micrometre: the sinking and the drafted
+    # edges may have lowered its highest point, and relief_solid would stretch the top
+    # back to the full depth (0.4% on a portrait, beyond the adaptive mesh's error bound).
+    span = float(np.ptp(heights_mm))
+    solid = replace(size, relief_depth_mm=span) if span > 0 else size
+    top = solid_top(heights_mm, solid, engrave=options.polarity == "engrave") if mesh_formats else None
+    triangulation = None
+    if mesh_formats and triangulator is not None and options.mesh_method == "adaptive" \
+            and options.max_triangles is not None:
+        # Started before the images: pydelatin holds Python's lock, so only another process
+        # can triangulate while they are written (docs/benchmarks.md, the mesh beside the images).
+        triangulation = triangulator.submit(top, options.max_triangles, options.mesh_error_mm)
+
     started = time.perf_counter()
     if "exr" in options.formats:
         report.files["exr"] = _put(
@@ -237,17 +254,10 @@ def export_relief(relief: np.ndarray, out_dir: str | Path, stem: str, options: E
         report.files["preview"] = _put(out_dir / f"{stem}.preview.png", lambda p: write_grey_png(p, brightness))
     report.seconds["images"] = time.perf_counter() - started
 
-    mesh_formats = [fmt for fmt in options.formats if fmt in MESH_FORMATS]
     if mesh_formats:
-        started = time.perf_counter()
-        # The mesh's top is the height map's, to the micrometre: the sinking and the drafted
-        # edges may have lowered its highest point, and relief_solid would stretch the top
-        # back to the full depth (0.4% on a portrait, beyond the adaptive mesh's error bound).
-        span = float(np.ptp(heights_mm))
-        solid = replace(size, relief_depth_mm=span) if span > 0 else size
-        mesh = relief_solid(heights_mm, solid, engrave=options.polarity == "engrave",
-                            max_triangles=options.max_triangles, method=options.mesh_method,
-                            max_error_mm=options.mesh_error_mm)
+        started = time.perf_counter()  # with a triangulator, the wait for it and the solid around its top
+        mesh = solid_on_top(top, solid, max_triangles=options.max_triangles, method=options.mesh_method,
+                            max_error_mm=options.mesh_error_mm, triangulation=triangulation)
         error = mesh.metadata["max_error_mm"]
         mesh = make_plaque(mesh, plaque_width, plaque_height, options.plaque())
         report.triangles = int(len(mesh.faces))

@@ -13,6 +13,7 @@ import numpy as np
 import trimesh
 
 from relief.core.resample import shrink_area
+from relief.triangulate import adaptive_triangulation
 
 MESH_FORMATS = ("stl", "obj", "ply", "3mf", "glb")
 
@@ -58,6 +59,25 @@ def solid_size(shape: tuple[int, int], *, long_side_mm: float | None = None, wid
 DEFAULT_MAX_ERROR_MM = 0.01
 
 
+def solid_top(relief: np.ndarray, size: SolidSize, *, engrave: bool = False) -> np.ndarray:
+    """The solid's top surface over each pixel, ``(H, W)`` float64 mm above its base plane:
+    ``relief`` (any unit) scaled to span ``size.relief_depth_mm``, on ``size.base_mm`` of base;
+    engraved, turned upside down into the block. ValueError for a bad relief."""
+    relief = np.asarray(relief, dtype=np.float64)
+    if relief.ndim != 2 or min(relief.shape) < 2:
+        raise ValueError(f"relief must be a 2-D array of at least 2x2, got shape {relief.shape}")
+    if not np.isfinite(relief).all():
+        raise ValueError("relief contains NaN or infinite values")
+    top = relief - relief.min()
+    span = top.max()
+    top = top * (size.relief_depth_mm / span) if span > 0 else top
+    if engrave:
+        # Sunk: the lowest relief level (the background) is the block's top face and the
+        # subject is cut down into it, deepest where the relief is highest.
+        top = size.relief_depth_mm - top
+    return top + size.base_mm
+
+
 def relief_solid(relief: np.ndarray, size: SolidSize, *, engrave: bool = False,
                  max_triangles: int | None = None, method: str = "adaptive",
                  max_error_mm: float = DEFAULT_MAX_ERROR_MM) -> trimesh.Trimesh:
@@ -83,24 +103,24 @@ def relief_solid(relief: np.ndarray, size: SolidSize, *, engrave: bool = False,
         ``metadata["max_error_mm"]`` is the largest vertical distance of a pixel centre from
         the top surface (0 for the full grid, None for a coarser grid).
     """
-    relief = np.asarray(relief, dtype=np.float64)
-    if relief.ndim != 2 or min(relief.shape) < 2:
-        raise ValueError(f"relief must be a 2-D array of at least 2x2, got shape {relief.shape}")
-    if not np.isfinite(relief).all():
-        raise ValueError("relief contains NaN or infinite values")
-    top = relief - relief.min()
-    span = top.max()
-    top = top * (size.relief_depth_mm / span) if span > 0 else top
-    if engrave:
-        # Sunk: the lowest relief level (the background) is the block's top face and the
-        # subject is cut down into it, deepest where the relief is highest.
-        top = size.relief_depth_mm - top
-    z_top = top + size.base_mm
+    return solid_on_top(solid_top(relief, size, engrave=engrave), size, max_triangles=max_triangles, method=method,
+                        max_error_mm=max_error_mm)
+
+
+def solid_on_top(z_top: np.ndarray, size: SolidSize, *, max_triangles: int | None = None, method: str = "adaptive",
+                 max_error_mm: float = DEFAULT_MAX_ERROR_MM, triangulation=None) -> trimesh.Trimesh:
+    """:func:`relief_solid` of a top already worked out by :func:`solid_top` (``(H, W)`` mm).
+
+    ``triangulation``: for the adaptive top, a future (anything with ``result()``) of
+    :func:`relief.triangulate.adaptive_triangulation` of ``z_top`` with this budget and
+    error, started beforehand (in a worker process,
+    :class:`relief.triangulate.TriangulationWorker`); None: worked out here.
+    """
     if method not in ("adaptive", "grid"):
         raise ValueError(f"mesh method must be adaptive or grid, got {method!r}")
     if not (np.isfinite(max_error_mm) and max_error_mm > 0):
         raise ValueError(f"the mesh error bound must be above 0 mm, got {max_error_mm}")
-    rows, cols = relief.shape
+    rows, cols = z_top.shape
     error = 0.0
     if max_triangles is not None and method == "grid" and _grid_triangles(rows, cols) > max_triangles:
         z_top = _coarser_grid(z_top, max_triangles)
@@ -108,7 +128,8 @@ def relief_solid(relief: np.ndarray, size: SolidSize, *, engrave: bool = False,
         boundary = _grid_boundary(*z_top.shape)
         error = None  # resampled: the coarser grid does not pass through the pixel centres
     elif max_triangles is not None and method == "adaptive":
-        rows_idx, cols_idx, faces, error = _adaptive_triangulation(z_top, max_triangles, max_error_mm)
+        rows_idx, cols_idx, faces, error = triangulation.result() if triangulation is not None else \
+            adaptive_triangulation(z_top, max_triangles, max_error_mm)
         boundary = _boundary_loop(faces)
     else:
         rows_idx, cols_idx, faces = _grid_triangulation(rows, cols)
@@ -242,41 +263,6 @@ def _grid_triangulation(rows: int, cols: int):
     # y grows up the image, so (d, e, b) is counter-clockwise seen from above.
     faces = np.concatenate([np.column_stack([d, e, b]), np.column_stack([d, b, a])])
     return r, c, faces
-
-
-def _adaptive_triangulation(z_top: np.ndarray, max_triangles: int, max_error: float):
-    """Delatin's triangulation of ``z_top`` within ``max_error`` (its unit) and the budget
-    (walls and base included); returns row and column indices of the vertices, the faces
-    counter-clockwise from above, and the error reached."""
-    from pydelatin import Delatin
-
-    rows, cols = z_top.shape
-    # Walls and base cost about three triangles per boundary vertex; a first pass tells
-    # how many the boundary gets, and the top's share is cut until the whole fits.
-    budget = int(max_triangles)
-    if budget < 16:
-        raise ValueError(f"a triangle budget below 16 cannot close a solid, got {max_triangles}")
-    top_budget = budget
-    for _ in range(8):
-        tin = Delatin(np.ascontiguousarray(z_top, dtype=np.float32), max_error=max_error, max_triangles=top_budget)
-        verts = np.asarray(tin.vertices)
-        cols_idx = np.rint(verts[:, 0]).astype(np.int64)
-        # Delatin's y axis points up the image: y = 0 is the last row.
-        rows_idx = (rows - 1) - np.rint(verts[:, 1]).astype(np.int64)
-        faces = np.asarray(tin.triangles, dtype=np.int64)
-        # Orient every triangle counter-clockwise seen from above (x right, y up the image).
-        x, y = cols_idx.astype(np.float64), -rows_idx.astype(np.float64)
-        a, b, c = faces[:, 0], faces[:, 1], faces[:, 2]
-        clockwise = (x[b] - x[a]) * (y[c] - y[a]) - (y[b] - y[a]) * (x[c] - x[a]) < 0
-        faces[clockwise] = faces[clockwise][:, ::-1]
-        on_edge = (cols_idx == 0) | (cols_idx == cols - 1) | (rows_idx == 0) | (rows_idx == rows - 1)
-        total = len(faces) + 3 * int(on_edge.sum())
-        if total <= budget:
-            break
-        top_budget = max(2, top_budget - (total - budget) - 1)
-    else:
-        raise ValueError(f"triangle budget {max_triangles} is too small for a {rows}x{cols} relief")
-    return rows_idx, cols_idx, faces, float(tin.error)
 
 
 def _close_solid(top_vertices: np.ndarray, top_faces: np.ndarray, boundary: np.ndarray) -> trimesh.Trimesh:

@@ -45,6 +45,7 @@ from relief.masks import (
     sidecar_mask_path,
     write_instances_png,
 )
+from relief.mesh import MESH_FORMATS
 from relief.networks import needs_canvas
 from relief.outputs import OUTPUT_ENDINGS, SHEET_NAME, export_files  # noqa: F401 - the faces' names for them
 from relief.persons import PersonSegmenter
@@ -297,7 +298,27 @@ class PhotoRunner:
         # Threads beside the main one (relief): DNet's pass, and the composition's parts; shut
         # down with the runner.
         self._threads = ThreadPoolExecutor(2, thread_name_prefix="beside")
-        close_with(self, [], self._threads)
+        # Closed with the runner too: the triangulation worker once started (triangulator).
+        self._closing = []
+        self._triangulator = None
+        self._finalizer = close_with(self, self._closing, self._threads)
+
+    def close(self) -> None:
+        """Let go of the runner's threads and worker process now (done too when it is collected)."""
+        self._finalizer()
+
+    def triangulator(self, options: ExportOptions):
+        """The process that triangulates adaptive meshes beside the images
+        (:class:`relief.triangulate.TriangulationWorker`), started on first need; None when
+        ``options`` ask for no adaptive mesh."""
+        wanted = options.mesh_method == "adaptive" and options.max_triangles is not None and \
+            any(fmt in MESH_FORMATS for fmt in options.formats)
+        if wanted and self._triangulator is None:
+            from relief.triangulate import TriangulationWorker
+
+            self._triangulator = TriangulationWorker()
+            self._closing.append(self._triangulator)
+        return self._triangulator if wanted else None
 
     def poser(self):
         """The pose model for the body canvas (:mod:`relief.canvas`), loaded on first need."""
@@ -373,6 +394,8 @@ class PhotoRunner:
         persons = persons if persons is not None else self.config.persons
         result = PhotoResult(photo=str(photo_path))
         started = time.perf_counter()
+        if not self.config.mask_only:
+            self.triangulator(self.config.export)  # the first photo's worker starts beside its mask
         photo = read_photo(photo_path)
         result.seconds["read"] = time.perf_counter() - started
         rows, cols = photo.rgb.shape[:2]
@@ -466,7 +489,7 @@ class PhotoRunner:
         """Write ``relief`` in the configured formats (or ``options``') and record it in ``result``."""
         started = time.perf_counter()
         options = options or self.config.export
-        result.export = export_relief(relief, out_dir, stem, options)
+        result.export = export_relief(relief, out_dir, stem, options, triangulator=self.triangulator(options))
         result.seconds["export"] = time.perf_counter() - started
         result.warnings += draft_warnings(result.export, options)
 

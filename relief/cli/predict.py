@@ -87,6 +87,14 @@ def _run_photos(photos, problems, out_dir: Path, config: PredictConfig, *, quiet
     except (ModelError, RuntimeError) as error:
         fail(str(error))
         return 1
+    try:
+        return _run_with(runner, photos, problems, out_dir, config, quiet=quiet, inputs=inputs)
+    finally:
+        runner.close()
+
+
+def _run_with(runner: PhotoRunner, photos, problems, out_dir: Path, config: PredictConfig, *, quiet: bool,
+              inputs: set[Path]) -> int:
     failed, done, results = len(problems), [], {}
     for message in problems:
         fail(message)

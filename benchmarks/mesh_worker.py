@@ -1,0 +1,59 @@
+"""Benchmark of the mesh's triangulation in a worker process beside the images, against one
+after the other in the photo job's process.
+
+pydelatin holds Python's lock while it triangulates, so ``relief.export.export_relief``
+hands the adaptive mesh's top to ``relief.triangulate.TriangulationWorker`` (a process of
+its own) and writes the height maps and the preview meanwhile. The reference is the same
+export without the worker, in the same process, alternating (``benchmarks/alternating.py``,
+median of 5 rounds after a warm-up, 3 at 12 MP): the example portrait's relief at 1024 px,
+2048 px and 12 MP (3000x4000), relief-predict's default formats (EXR, PNG, preview, STL)
+and those of ``benchmarks/predict.py`` (preview, STL). Printed: seconds of each way, the
+ratio worker / here, and whether the STL files are byte for byte the same.
+
+    python benchmarks/mesh_worker.py
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+from alternating import alternating
+from PIL import Image
+
+from relief.export import DEFAULT_FORMATS, ExportOptions, export_relief
+from relief.pipeline import PhotoRunner
+from relief.predict import PredictConfig
+from relief.triangulate import TriangulationWorker
+
+ROOT = Path(__file__).resolve().parents[1]
+SIZES = (("1024 px", (873, 1024), 5), ("2048 px", (1747, 2048), 5), ("12 MP", (3000, 4000), 3))
+
+
+def main() -> None:
+    runner = PhotoRunner(PredictConfig())
+    worker = TriangulationWorker()
+    image = Image.open(ROOT / "examples" / "photos" / "grace_hopper.jpg").convert("RGB")
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        for label, size, repeats in SIZES:
+            path = tmp / f"photo-{size[0]}x{size[1]}.png"
+            image.resize(size, Image.Resampling.LANCZOS).save(path)
+            _, relief = runner.relief(path, tmp)
+            (tmp / "here").mkdir(exist_ok=True)
+            (tmp / "worker").mkdir(exist_ok=True)
+            for formats in (DEFAULT_FORMATS, ("preview", "stl")):
+                options = ExportOptions(formats=formats)
+                medians, reports = alternating({
+                    "here": lambda: export_relief(relief, tmp / "here", "r", options),
+                    "worker": lambda: export_relief(relief, tmp / "worker", "r", options, triangulator=worker),
+                }, repeats=repeats)
+                same = (tmp / "here" / "r.stl").read_bytes() == (tmp / "worker" / "r.stl").read_bytes()
+                print(f"{label}, {','.join(formats)}: here {medians['here']:.3f} s, worker {medians['worker']:.3f} s, "
+                      f"ratio {medians['worker'] / medians['here']:.2f}; STL identical: {same}; "
+                      f"{reports['worker'].triangles} triangles", flush=True)
+    worker.close()
+
+
+if __name__ == "__main__":
+    main()
