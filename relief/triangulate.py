@@ -78,15 +78,15 @@ class TriangulationWorker:
 
     def __init__(self):
         self._lock = threading.Lock()
-        self._folder = tempfile.TemporaryDirectory(prefix="relief-triangulate-")
-        self._pending = None
-        self._count = 0
-        try:
+        self._pending, self._count = None, 0
+        self._folder = self._process = None
+        try:  # no temporary folder or no process to be had: triangulations run here
+            self._folder = tempfile.TemporaryDirectory(prefix="relief-triangulate-")
             self._process = subprocess.Popen(
                 [sys.executable, "-m", "relief.triangulate"], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                 stderr=subprocess.DEVNULL, cwd=str(Path(__file__).resolve().parents[1]))
         except OSError:
-            self._process = None
+            pass
 
     @property
     def in_process(self) -> bool:
@@ -99,19 +99,24 @@ class TriangulationWorker:
             if self._pending is not None:
                 self._pending.result()
             self._count += 1
-            heights = Path(self._folder.name) / f"heights-{self._count}.npy"
-            answer = heights.with_name(f"mesh-{self._count}.npz")
-            job = _Triangulation(self, (z_top, max_triangles, max_error), heights, answer)
+            job = _Triangulation(self, (z_top, max_triangles, max_error))
             if self._process is not None:
-                np.save(heights, np.ascontiguousarray(z_top, dtype=np.float32))
-                request = {"heights": str(heights), "out": str(answer), "max_triangles": int(max_triangles),
-                           "max_error": float(max_error)}
+                folder = Path(self._folder.name)
+                heights, answer = folder / f"heights-{self._count}.npy", folder / f"mesh-{self._count}.npz"
+                job.files = [heights, answer]  # its own, removed when it is collected
                 try:
-                    self._process.stdin.write((json.dumps(request) + "\n").encode())
-                    self._process.stdin.flush()
-                    job.sent = True
-                except OSError:
-                    self._lost()
+                    np.save(heights, np.ascontiguousarray(z_top, dtype=np.float32))
+                except OSError:  # a full temporary disk: this one runs here
+                    pass
+                else:
+                    request = {"heights": str(heights), "out": str(answer), "max_triangles": int(max_triangles),
+                               "max_error": float(max_error)}
+                    try:
+                        self._process.stdin.write((json.dumps(request) + "\n").encode())
+                        self._process.stdin.flush()
+                        job.sent = True
+                    except OSError:
+                        self._lost()
             self._pending = job
             return job
 
@@ -142,15 +147,16 @@ class TriangulationWorker:
         with self._lock:
             if self._process is not None:
                 self._end()
-            self._folder.cleanup()
+            if self._folder is not None:
+                self._folder.cleanup()
 
 
 class _Triangulation:
     """One :meth:`TriangulationWorker.submit`: ``result()`` waits for it (once)."""
 
-    def __init__(self, worker: TriangulationWorker, arguments: tuple, heights: Path, answer: Path):
-        self._worker, self._arguments, self._heights, self._answer = worker, arguments, heights, answer
-        self.sent, self._done = False, None
+    def __init__(self, worker: TriangulationWorker, arguments: tuple):
+        self._worker, self._arguments = worker, arguments
+        self.sent, self.files, self._done = False, [], None
 
     def result(self):
         if self._done is None:
@@ -164,17 +170,20 @@ class _Triangulation:
     def _collect(self):
         answer = self._worker._answer() if self.sent else None
         try:
-            if answer is not None and answer["ok"]:
-                with np.load(self._answer, allow_pickle=False) as arrays:
-                    return arrays["rows"], arrays["cols"], arrays["faces"], float(answer["error"])
-            if answer is not None:
+            if answer is not None and not answer["ok"]:
                 return ValueError(answer["message"])
+            if answer is not None:
+                try:
+                    with np.load(self.files[1], allow_pickle=False) as arrays:
+                        return arrays["rows"], arrays["cols"], arrays["faces"], float(answer["error"])
+                except (OSError, ValueError, KeyError):
+                    pass  # its file unreadable: worked out here
             return adaptive_triangulation(*self._arguments)  # no worker: here
         except Exception as error:
             return error
         finally:
-            self._heights.unlink(missing_ok=True)
-            self._answer.unlink(missing_ok=True)
+            for path in self.files:
+                path.unlink(missing_ok=True)
 
 
 def serve(requests=None, answers=None) -> None:

@@ -75,3 +75,12 @@ def test_an_export_with_the_worker_writes_the_same_mesh(worker, tmp_path, polari
         assert (tmp_path / "here" / name).read_bytes() == (tmp_path / "worker" / name).read_bytes()
     assert here.triangles == there.triangles and here.mesh_max_error_mm == there.mesh_max_error_mm <= 0.01
     assert trimesh.load(tmp_path / "worker" / "r.stl").is_watertight
+
+
+def test_without_a_worker_process_the_triangulation_runs_here(monkeypatch, tmp_path):
+    monkeypatch.setattr("sys.executable", str(tmp_path / "no-python"))  # nothing to start
+    worker = TriangulationWorker()
+    assert worker.in_process
+    top = solid_top(_heads(), solid_size((240, 180), long_side_mm=100, relief_depth_mm=5, base_mm=3))
+    _same(worker.submit(top, 20_000, 0.01).result(), adaptive_triangulation(top, 20_000, 0.01))
+    worker.close()
