@@ -19,6 +19,7 @@ import tempfile
 from pathlib import Path
 
 from alternating import alternating
+from photo_ways import SIZES
 from PIL import Image
 
 from relief.export import DEFAULT_FORMATS, ExportOptions, export_relief
@@ -27,7 +28,6 @@ from relief.predict import PredictConfig
 from relief.triangulate import TriangulationWorker
 
 ROOT = Path(__file__).resolve().parents[1]
-SIZES = (("1024 px", (873, 1024), 5), ("2048 px", (1747, 2048), 5), ("12 MP", (3000, 4000), 3))
 
 
 def main() -> None:
