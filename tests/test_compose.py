@@ -226,12 +226,24 @@ def test_a_real_bust_cut_by_the_frame_sinks_into_the_base(tmp_path):
                                 capture_output=True, text=True)
         assert result.returncode == 0, result.stderr
         relief = read_exr(out / "grace_hopper.relief.exr")[0]["Y"]
-        shares[mode] = _top_share_at_frame(relief, relief > 0)
+        shares[mode] = _top_share_at_frame(relief, relief > 0), _height_at_frame(relief, relief > 0)
         report = json.loads((out / "grace_hopper.json").read_text())
         assert report["composition"]["frame_edges"] == mode and report["composition"]["cut_by_frame"]
-    # As predicted, the frame takes a share of the top (0.090 of it with the v3.6 model and the
-    # mirrored pass, over 0.1 with the models before); sunk, none.
-    assert shares["keep"] > 0.05 and shares["sink"] < 0.05, shares
+    # As predicted, the bust stands high where the frame cuts it (its median there 0.85 of the
+    # relief's 95th percentile with the v3.7 model, 0.91 with v3.6), and with the models up to
+    # v3.6 the frame took a share of the top itself (0.090 with v3.6, over 0.1 before; none
+    # with v3.7); sunk, the frame takes none of the top and the bust meets the base there.
+    assert shares["keep"][1] > 0.5 and shares["sink"][1] < 0.1 and shares["sink"][0] < 0.05, shares
+
+
+def _height_at_frame(height, mask, share=0.02):
+    """The persons' median height within ``share`` of the long side of the frame, as a share
+    of their 95th percentile."""
+    band = np.zeros(mask.shape, bool)
+    b = max(1, round(share * max(mask.shape)))
+    band[:b] = band[-b:] = band[:, :b] = band[:, -b:] = True
+    inside = height[mask & band]
+    return float(np.median(inside) / np.percentile(height[mask], 95)) if inside.size else 0.0
 
 
 def test_a_narrow_high_head_on_a_wide_body_lowers_the_figure_not_cuts_the_face(monkeypatch):
