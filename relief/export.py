@@ -147,6 +147,12 @@ class ExportOptions:
                                f"({thickness:g} mm); give a radius beyond -{thickness:g}", self.bend_mm)
 
     @property
+    def adaptive_mesh(self) -> bool:
+        """Whether a mesh is asked for and its top is Delatin's (a triangulation to start early)."""
+        return self.mesh_method == "adaptive" and self.max_triangles is not None and \
+            any(fmt in MESH_FORMATS for fmt in self.formats)
+
+    @property
     def frame_top_above_back(self) -> float:
         """The frame's top above the plaque's back, mm (0 without a frame)."""
         if self.frame_mm == 0:
@@ -233,8 +239,7 @@ def export_relief(relief: np.ndarray, out_dir: str | Path, stem: str, options: E
     solid = replace(size, relief_depth_mm=span) if span > 0 else size
     top = solid_top(heights_mm, solid, engrave=options.polarity == "engrave") if mesh_formats else None
     triangulation = None
-    if mesh_formats and triangulator is not None and options.mesh_method == "adaptive" \
-            and options.max_triangles is not None:
+    if triangulator is not None and options.adaptive_mesh:
         # Started before the images: pydelatin holds Python's lock, so only another process
         # can triangulate while they are written (docs/benchmarks.md, the mesh beside the images).
         triangulation = triangulator.submit(top, options.max_triangles, options.mesh_error_mm)

@@ -45,7 +45,6 @@ from relief.masks import (
     sidecar_mask_path,
     write_instances_png,
 )
-from relief.mesh import MESH_FORMATS
 from relief.networks import needs_canvas
 from relief.outputs import OUTPUT_ENDINGS, SHEET_NAME, export_files  # noqa: F401 - the faces' names for them
 from relief.persons import PersonSegmenter
@@ -311,8 +310,7 @@ class PhotoRunner:
         """The process that triangulates adaptive meshes beside the images
         (:class:`relief.triangulate.TriangulationWorker`), started on first need; None when
         ``options`` ask for no adaptive mesh."""
-        wanted = options.mesh_method == "adaptive" and options.max_triangles is not None and \
-            any(fmt in MESH_FORMATS for fmt in options.formats)
+        wanted = options.adaptive_mesh
         if wanted and self._triangulator is None:
             from relief.triangulate import TriangulationWorker
 
