@@ -12,6 +12,7 @@ removing what a failed photo left.
 
 from __future__ import annotations
 
+import contextvars
 import json
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -411,19 +412,35 @@ class PhotoRunner:
         result.warnings += mask_warnings(mask)
         mask_file = out_dir / f"{photo_path.stem}{MASK_SUFFIX}"
         result.instances_file = str(out_dir / f"{photo_path.stem}{INSTANCES_SUFFIX}")
-        if sidecar is not None and _same_file(sidecar, mask_file):
+        own_mask = not (sidecar is not None and _same_file(sidecar, mask_file))
+        if not own_mask:
             if persons:
                 raise InputError(f"{photo_path}: --persons would overwrite its mask {sidecar} with the chosen "
                                  "persons; choose another --out")
             result.mask_file = str(sidecar)  # the user's mask is the mask used: never overwritten
-        else:
-            write_grey_png(mask_file, mask.astype(np.float32))
-            result.mask_file, result.mask_sha256 = str(mask_file), sha256_of(mask_file)
-        write_instances_png(result.instances_file, instances)
-        result.seconds["mask"] = time.perf_counter() - started
-        if self.config.mask_only:
-            return result, None
 
+        def write_masks() -> None:
+            if own_mask:
+                write_grey_png(mask_file, mask.astype(np.float32))
+                result.mask_file, result.mask_sha256 = str(mask_file), sha256_of(mask_file)
+            write_instances_png(result.instances_file, instances)
+
+        # The mask files are written on a thread beside the rest of the photo's work (their
+        # PNG encoding, 20-40 ms at 1024 px, held up everything after the mask), and waited
+        # for before the photo's result is returned or its error raised. In this context, so
+        # that a photo that fails removes them with its other files (relief.atomic).
+        writing = self._threads.submit(contextvars.copy_context().run, write_masks)
+        result.seconds["mask"] = time.perf_counter() - started
+        try:
+            if self.config.mask_only:
+                return result, None
+            return self._predicted(result, photo, mask, instances)
+        finally:
+            writing.result()
+
+    def _predicted(self, result: PhotoResult, photo, mask: np.ndarray, instances: np.ndarray
+                   ) -> tuple[PhotoResult, np.ndarray]:
+        """:meth:`relief` after the mask: the canvases, the networks and the composition."""
         started = time.perf_counter()
         # DNet reads neither canvas: it runs on a thread beside them (their pose and face
         # models leave a core idle), and beside SNet after them, its own seconds as
