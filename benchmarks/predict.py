@@ -7,7 +7,8 @@
    export (images, mesh, mesh files); triangles and file sizes; peak resident memory. The
    default mesh (adaptive, within 0.01 mm) beside the old default (a 2 M triangle regular
    grid), in the same run. Median of 3 runs after a warm-up (one run for 12 MP). Goals:
-   1024 px in at most 1.0 s, 12 MP in at most 6 s (issue 25's goals; 8 s before it).
+   1024 px in at most 1.0 s, 12 MP in at most 6 s (issue 25's goals; 8 s before it). A
+   speed probe (:func:`speed_probe`) before and after says how fast the machine was meanwhile.
 2. The same relief's mesh written as STL and as 3MF: seconds and bytes (goal: 3MF no slower).
 3. ``prusa-slicer --info`` on the 1024 px photo's STL, old and new default: the seconds a
    slicer needs to open it (apt-get install prusa-slicer when missing; skipped without it).
@@ -50,6 +51,36 @@ def peak_rss_mb() -> float:
 def reset_peak() -> None:
     with open("/proc/self/clear_refs", "w") as handle:  # "5" resets the peak resident size
         handle.write("5")
+
+
+def speed_probe() -> str:
+    """The machine's speed now, from a fixed workload: an untrained DNet (seed 0) on a 512 px
+    input and five 1024 px DCTs, median of 5 after a warm-up. This machine's speed drifts by
+    up to 1.5x within an hour; the probe printed before and after the timings says how fast
+    it was while they ran (it took 41-63 ms and 68-96 ms on 2026-12-24, the 1024 px job
+    1.06-1.5 s meanwhile)."""
+    import scipy.fft
+    import torch
+
+    from relief.networks import build_network
+
+    torch.manual_seed(0)
+    network = build_network("dnet").eval()
+    x = torch.rand(1, 4, 512, 512).contiguous(memory_format=torch.channels_last)
+    grid = np.random.default_rng(0).random((1024, 1024))
+
+    def once() -> tuple[float, float]:
+        started = time.perf_counter()
+        with torch.inference_mode():
+            network(x)
+        middle = time.perf_counter()
+        for _ in range(5):
+            scipy.fft.dctn(grid, type=2)
+        return middle - started, time.perf_counter() - middle
+
+    once()
+    torch_s, fft_s = np.median([once() for _ in range(5)], axis=0)
+    return f"speed probe: network {1000 * torch_s:.0f} ms, DCTs {1000 * fft_s:.0f} ms"
 
 
 def make_photo(size: tuple[int, int], tmp: Path) -> Path:
@@ -144,7 +175,7 @@ def main() -> None:
     new = PhotoRunner(PredictConfig(model=model, export=ExportOptions(formats=("preview", "stl"))))  # the defaults
     old = PhotoRunner(PredictConfig(model=model, export=ExportOptions(formats=("preview", "stl"), mesh_method="grid")))
     print(f"machine: {os.cpu_count()} cores; model {new.networks.model_id['snet']}; "
-          "structure size by relief.predict.structure_side")
+          f"structure size by relief.predict.structure_side; {speed_probe()}")
     stls = {}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -168,6 +199,7 @@ def main() -> None:
                     shutil.copy(r["stl"], stls[name])
         for name, stl in stls.items():
             print(f"mesh files of the 1024 px photo, {name}: {file_formats(stl)}")
+        print(f"after the timings, {speed_probe()}")
         if not args.no_slicer:
             for name, stl in stls.items():
                 print(f"prusa-slicer --info on the 1024 px photo's STL, {name}: {slicer_seconds(stl)}")
