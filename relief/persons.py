@@ -708,7 +708,13 @@ def _outlines(persons: list[Person], shape: tuple[int, int]) -> np.ndarray:
 
 def _in_window(region: np.ndarray, window: tuple[slice, slice], point: tuple[int, int]) -> bool:
     """Whether the frame's pixel ``point`` (row, column) is in ``region``, a bool mask of the
-    frame's ``window`` (its rows' and columns' slices)."""
+    frame's ``window`` (its rows' and columns' slices).
+
+    >>> region = np.array([[False, True], [True, True]])
+    >>> window = (slice(10, 12), slice(20, 22))
+    >>> _in_window(region, window, (10, 21)), _in_window(region, window, (10, 20)), _in_window(region, window, (0, 0))
+    (True, False, False)
+    """
     (rows, cols), (r, c) = window, point
     return bool(rows.start <= r < rows.stop and cols.start <= c < cols.stop and region[r - rows.start, c - cols.start])
 
