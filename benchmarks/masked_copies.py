@@ -27,7 +27,7 @@ from PIL import Image
 
 import relief.canvas as canvas_module
 import relief.persons as persons_module
-from relief.canvas import BODY_CAPSULES, HEAD_RADIUS_M, NECK_RADIUS_M, POSE_SIDE, TORSO_RADIUS_M, BodyPoser, _crop
+from relief.canvas import POSE_SIDE, BodyPoser, _crop, body_capsules, capsule_box, capsule_surface
 from relief.persons import PersonSegmenter, grown, median_colour
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -69,28 +69,14 @@ def earlier_skeleton_in(self, image, person, box, margin):
 
 def earlier_body_depth(points, world, pixels_per_metre, shape):
     """``relief.canvas.body_depth`` as it was: each capsule on full coordinate grids."""
-    rows, cols = shape
-    joints = np.column_stack([points, -world[:, 2] * pixels_per_metre])
-    segments = [(joints[a], joints[b], r) for (a, b), r in BODY_CAPSULES]
-    shoulders, hips = (joints[11] + joints[12]) / 2, (joints[23] + joints[24]) / 2
-    head = (joints[0] + joints[7] + joints[8]) / 3
-    segments += [(shoulders, hips, TORSO_RADIUS_M), (shoulders, head, NECK_RADIUS_M), (head, head, HEAD_RADIUS_M)]
     depth = np.full(shape, -np.inf)
-    for a, b, radius_m in segments:
-        radius = radius_m * pixels_per_metre
-        x0, x1 = int(max(min(a[0], b[0]) - radius, 0)), int(min(max(a[0], b[0]) + radius + 1, cols))
-        y0, y1 = int(max(min(a[1], b[1]) - radius, 0)), int(min(max(a[1], b[1]) + radius + 1, rows))
-        if x1 <= x0 or y1 <= y0:
-            continue
-        y, x = np.mgrid[y0:y1, x0:x1].astype(np.float64)
-        axis = b[:2] - a[:2]
-        length = float(axis @ axis)
-        t = np.clip(((x - a[0]) * axis[0] + (y - a[1]) * axis[1]) / length, 0, 1) if length > 1e-9 else 0.0 * x
-        gap = (x - (a[0] + t * axis[0])) ** 2 + (y - (a[1] + t * axis[1])) ** 2
-        inside = gap < radius ** 2
-        surface = a[2] + t * (b[2] - a[2]) + np.sqrt(np.clip(radius ** 2 - gap, 0, None))
-        patch = depth[y0:y1, x0:x1]
-        np.maximum(patch, np.where(inside, surface, -np.inf), out=patch)
+    for a, b, radius in body_capsules(points, world, pixels_per_metre):
+        box = capsule_box(a, b, radius, shape)
+        if box is not None:
+            y, x = np.mgrid[box[0]:box[1], box[2]:box[3]].astype(np.float64)
+            inside, surface = capsule_surface(x, y, a, b, radius)
+            patch = depth[box[0]:box[1], box[2]:box[3]]
+            np.maximum(patch, np.where(inside, surface, -np.inf), out=patch)
     covered = np.isfinite(depth)
     return np.where(covered, depth, 0.0).astype(np.float32), covered
 

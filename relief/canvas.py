@@ -366,15 +366,29 @@ def body_scale(points: np.ndarray, world: np.ndarray) -> float:
 
 def body_depth(points: np.ndarray, world: np.ndarray, pixels_per_metre: float, shape: tuple[int, int]
                ) -> tuple[np.ndarray, np.ndarray]:
-    """A body of capsules along the bones (:data:`BODY_CAPSULES`, a torso, a neck and a head)
-    seen along the camera's axis: its nearness (pixels, from the hips' middle) and coverage.
+    """A body of capsules along the bones (:func:`body_capsules`) seen along the camera's axis:
+    its nearness (pixels, from the hips' middle) and coverage, ``(H, W)`` float32 and bool."""
+    depth = np.full(shape, -np.inf)
+    for a, b, radius in body_capsules(points, world, pixels_per_metre):
+        box = capsule_box(a, b, radius, shape)
+        if box is None:
+            continue
+        y0, y1, x0, x1 = box
+        # A column of rows and a row of columns: every step broadcasts them to the patch.
+        inside, surface = capsule_surface(np.arange(x0, x1, dtype=np.float64)[None, :],
+                                          np.arange(y0, y1, dtype=np.float64)[:, None], a, b, radius)
+        patch = depth[y0:y1, x0:x1]
+        np.maximum(patch, surface, out=patch, where=inside)
+    covered = np.isfinite(depth)
+    return np.where(covered, depth, 0.0).astype(np.float32), covered
 
-    Each capsule joins two landmarks at their image positions and their world depths (``-z``
-    times ``pixels_per_metre``); a pixel within its radius of the segment, in the image,
-    sees the capsule's near surface."""
-    rows, cols = shape
-    near = -world[:, 2] * pixels_per_metre
-    joints = np.column_stack([points, near])
+
+def body_capsules(points: np.ndarray, world: np.ndarray, pixels_per_metre: float
+                  ) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """The body's capsules (:data:`BODY_CAPSULES`, a torso, a neck and a head) as ``(a, b,
+    radius)``: their ends' column, row and nearness (``-z`` times ``pixels_per_metre``, from
+    the hips' middle) and their radii, all in pixels."""
+    joints = np.column_stack([points, -world[:, 2] * pixels_per_metre])
 
     def middle(a, b):
         return (joints[a] + joints[b]) / 2
@@ -383,22 +397,26 @@ def body_depth(points: np.ndarray, world: np.ndarray, pixels_per_metre: float, s
     shoulders, hips = middle(11, 12), middle(23, 24)
     head = (joints[0] + joints[7] + joints[8]) / 3
     segments += [(shoulders, hips, TORSO_RADIUS_M), (shoulders, head, NECK_RADIUS_M), (head, head, HEAD_RADIUS_M)]
-    depth = np.full(shape, -np.inf)
-    for a, b, radius_m in segments:
-        radius = radius_m * pixels_per_metre
-        x0, x1 = int(max(min(a[0], b[0]) - radius, 0)), int(min(max(a[0], b[0]) + radius + 1, cols))
-        y0, y1 = int(max(min(a[1], b[1]) - radius, 0)), int(min(max(a[1], b[1]) + radius + 1, rows))
-        if x1 <= x0 or y1 <= y0:
-            continue
-        # A column of rows and a row of columns: every step below broadcasts them to the patch.
-        y, x = np.arange(y0, y1, dtype=np.float64)[:, None], np.arange(x0, x1, dtype=np.float64)[None, :]
-        axis = b[:2] - a[:2]
-        length = float(axis @ axis)
-        t = np.clip(((x - a[0]) * axis[0] + (y - a[1]) * axis[1]) / length, 0, 1) if length > 1e-9 else 0.0 * x
-        gap = (x - (a[0] + t * axis[0])) ** 2 + (y - (a[1] + t * axis[1])) ** 2
-        inside = gap < radius ** 2
-        surface = a[2] + t * (b[2] - a[2]) + np.sqrt(np.clip(radius ** 2 - gap, 0, None))
-        patch = depth[y0:y1, x0:x1]
-        np.maximum(patch, surface, out=patch, where=inside)
-    covered = np.isfinite(depth)
-    return np.where(covered, depth, 0.0).astype(np.float32), covered
+    return [(a, b, radius_m * pixels_per_metre) for a, b, radius_m in segments]
+
+
+def capsule_box(a: np.ndarray, b: np.ndarray, radius: float, shape: tuple[int, int]
+                ) -> tuple[int, int, int, int] | None:
+    """The rows and columns ``(y0, y1, x0, x1)`` (ends exclusive) of a capsule's pixels in an
+    image of ``shape``; None where it misses the image."""
+    rows, cols = shape
+    x0, x1 = int(max(min(a[0], b[0]) - radius, 0)), int(min(max(a[0], b[0]) + radius + 1, cols))
+    y0, y1 = int(max(min(a[1], b[1]) - radius, 0)), int(min(max(a[1], b[1]) + radius + 1, rows))
+    return None if x1 <= x0 or y1 <= y0 else (y0, y1, x0, x1)
+
+
+def capsule_surface(x: np.ndarray, y: np.ndarray, a: np.ndarray, b: np.ndarray, radius: float
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Where pixel centres ``(x, y)`` (arrays that broadcast together) see a capsule, and the
+    nearness of its near surface there: a pixel within ``radius`` of the segment from ``a``
+    to ``b`` in the image sees it, at the segment's nearness there plus the half chord."""
+    axis = b[:2] - a[:2]
+    length = float(axis @ axis)
+    t = np.clip(((x - a[0]) * axis[0] + (y - a[1]) * axis[1]) / length, 0, 1) if length > 1e-9 else 0.0 * x
+    gap = (x - (a[0] + t * axis[0])) ** 2 + (y - (a[1] + t * axis[1])) ** 2
+    return gap < radius ** 2, a[2] + t * (b[2] - a[2]) + np.sqrt(np.clip(radius ** 2 - gap, 0, None))
