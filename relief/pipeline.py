@@ -419,11 +419,14 @@ class PhotoRunner:
                                  "persons; choose another --out")
             result.mask_file = str(sidecar)  # the user's mask is the mask used: never overwritten
 
+        # Copies of their own (a few milliseconds), whatever the steps below do with theirs.
+        grey, ids = mask.astype(np.float32), instances.copy()
+
         def write_masks() -> None:
             if own_mask:
-                write_grey_png(mask_file, mask.astype(np.float32))
+                write_grey_png(mask_file, grey)
                 result.mask_file, result.mask_sha256 = str(mask_file), sha256_of(mask_file)
-            write_instances_png(result.instances_file, instances)
+            write_instances_png(result.instances_file, ids)
 
         # The mask files are written on a thread beside the rest of the photo's work (their
         # PNG encoding, 20-40 ms at 1024 px, held up everything after the mask), and waited
