@@ -61,12 +61,7 @@ def read_photo(path: str | Path) -> Photo:
         with warnings.catch_warnings():
             warnings.simplefilter("error", Image.DecompressionBombWarning)
             with Image.open(path) as image:
-                if image.width * image.height > MAX_PIXELS:
-                    raise InputError(f"{path}: {image.width}x{image.height} pixels is more than the limit of "
-                                     f"{MAX_PIXELS // 1_000_000} megapixels; downscale the photo")
-                image.load()
-                image = ImageOps.exif_transpose(image)
-                return _to_photo(path, image)
+                return _decoded(path, image)
     except InputError:
         raise
     except (Image.DecompressionBombError, Image.DecompressionBombWarning):
@@ -75,6 +70,35 @@ def read_photo(path: str | Path) -> Photo:
     except Exception as error:
         detail = " ".join(str(error).split()) or type(error).__name__
         raise InputError(f"{path}: cannot be read as an image ({detail}); check that the file is complete") from None
+
+
+def read_small_photo(path: str | Path, max_pixels: int) -> Photo | None:
+    """:func:`read_photo` of a JPEG or PNG file of at most ``max_pixels``, and safe on a thread
+    beside another read: Pillow's JPEG or PNG reader opens it itself, which sets no warnings
+    filter (``warnings.catch_warnings`` is not thread-safe) and needs none, as no photo this
+    small sets off Pillow's decompression-bomb warning. None for any other file, or one it
+    cannot read: :func:`read_photo` then reads it, or gives its error, in its turn."""
+    from PIL import JpegImagePlugin, PngImagePlugin
+
+    path = Path(path)
+    reader = {".jpg": JpegImagePlugin.JpegImageFile, ".jpeg": JpegImagePlugin.JpegImageFile,
+              ".png": PngImagePlugin.PngImageFile}.get(path.suffix.lower())
+    if reader is None or not path.is_file():  # a pipe named like a photo would block the read forever
+        return None
+    try:
+        with reader(path) as image:
+            return _decoded(path, image) if image.width * image.height <= max_pixels else None
+    except Exception:
+        return None
+
+
+def _decoded(path: Path, image: Image.Image) -> Photo:
+    """An opened photo's :class:`Photo` (its size checked, decoded, turned upright)."""
+    if image.width * image.height > MAX_PIXELS:
+        raise InputError(f"{path}: {image.width}x{image.height} pixels is more than the limit of "
+                         f"{MAX_PIXELS // 1_000_000} megapixels; downscale the photo")
+    image.load()
+    return _to_photo(path, ImageOps.exif_transpose(image))
 
 
 def _to_photo(path: Path, image: Image.Image) -> Photo:

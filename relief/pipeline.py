@@ -15,7 +15,7 @@ from __future__ import annotations
 import contextvars
 import json
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -49,7 +49,7 @@ from relief.masks import (
 from relief.networks import needs_canvas
 from relief.outputs import OUTPUT_ENDINGS, SHEET_NAME, export_files  # noqa: F401 - the faces' names for them
 from relief.persons import PersonSegmenter
-from relief.photos import NOT_READ, PHOTO_SUFFIXES, not_read_message, read_photo
+from relief.photos import NOT_READ, PHOTO_SUFFIXES, not_read_message, read_photo, read_small_photo
 from relief.predict import MAX_STRUCTURE_SIDE, PredictConfig, detail_pass, load_networks, predict_relief, working_copy
 
 
@@ -265,6 +265,11 @@ def _at_size(faces, canvas, instances: np.ndarray, mask: np.ndarray) -> tuple[li
     return faces, canvas, np.where(mask, ids, 0).astype(np.uint8)
 
 
+# A photo is read ahead (PhotoRunner.read_ahead) only up to this size: a second one in
+# memory beside the photo in hand, 12 bytes a pixel.
+READ_AHEAD_PIXELS = 24_000_000
+
+
 def _network_canvas(face, body) -> np.ndarray:
     """A conditioned SNet's ``(4, h, w)`` canvases at the body canvas's size (SNet never
     runs larger, :data:`relief.predict.MAX_STRUCTURE_SIDE`): the face canvas (``None``:
@@ -295,9 +300,10 @@ class PhotoRunner:
         self._segmenter = None
         self._mesher = None
         self._poser = None
-        # Threads beside the main one (relief): DNet's pass, and the composition's parts; shut
-        # down with the runner.
-        self._threads = ThreadPoolExecutor(2, thread_name_prefix="beside")
+        # Threads beside the main one (relief): DNet's pass, the composition's parts and the
+        # mask files, and the next photo's reading (read_ahead); shut down with the runner.
+        self._threads = ThreadPoolExecutor(3, thread_name_prefix="beside")
+        self._ahead: dict[str, Future] = {}
         # Closed with the runner too: the triangulation worker once started (triangulator).
         self._closing = []
         self._triangulator = None
@@ -306,6 +312,22 @@ class PhotoRunner:
     def close(self) -> None:
         """Let go of the runner's threads and worker process now (done too when it is collected)."""
         self._finalizer()
+
+    def read_ahead(self, photo_path: Path) -> None:
+        """Start decoding ``photo_path`` beside the photo in hand (a batch's next photo, while
+        this one's masks leave a core idle: a 12 MP JPEG's decoding, 0.35-0.45 s, is then off
+        the batch's path); :meth:`relief` of it takes the decoded photo, or raises its error
+        there. Two photos held at most (the one in hand and the next); JPEG and PNG files of at
+        most :data:`READ_AHEAD_PIXELS` only (:func:`relief.photos.read_small_photo`)."""
+        self._ahead[str(photo_path)] = self._threads.submit(read_small_photo, Path(photo_path), READ_AHEAD_PIXELS)
+        while len(self._ahead) > 2:  # the oldest, never asked for, let go
+            self._ahead.pop(next(iter(self._ahead))).cancel()
+
+    def _read(self, photo_path: Path):
+        """The photo, from :meth:`read_ahead` where it was read ahead, else read now."""
+        ahead = self._ahead.pop(str(photo_path), None)
+        photo = ahead.result() if ahead is not None else None
+        return photo if photo is not None else read_photo(photo_path)
 
     def triangulator(self, options: ExportOptions):
         """The process that triangulates adaptive meshes beside the images
@@ -395,7 +417,7 @@ class PhotoRunner:
         started = time.perf_counter()
         if not self.config.mask_only:
             self.triangulator(self.config.export)  # the first photo's worker starts beside its mask
-        photo = read_photo(photo_path)
+        photo = self._read(photo_path)
         result.seconds["read"] = time.perf_counter() - started
         rows, cols = photo.rgb.shape[:2]
         result.size = (cols, rows)

@@ -91,3 +91,29 @@ def test_exr_dtypes_survive(tmp_path):
     back, _ = read_exr(tmp_path / "x.exr")
     for name, array in channels.items():
         assert back[name].dtype == array.dtype and np.array_equal(back[name], array)
+
+
+def test_a_photo_read_ahead_is_the_photo_read_or_left_to_its_turn(tmp_path):
+    import os
+
+    from relief.photos import read_photo, read_small_photo
+
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 256, (40, 60, 3), dtype=np.uint8)
+    rotated = Image.fromarray(rgb)
+    exif = rotated.getexif()
+    exif[0x0112] = 6  # EXIF orientation: rotate 90 degrees clockwise to display
+    rotated.save(tmp_path / "rotated.jpg", exif=exif)
+    Image.fromarray(np.dstack([rgb, np.full((40, 60), 128, np.uint8)])).save(tmp_path / "alpha.png")
+    Image.fromarray((rgb[..., 0].astype(np.uint16) * 257)).save(tmp_path / "deep.png")
+    for name in ("rotated.jpg", "alpha.png", "deep.png"):
+        ahead, in_turn = read_small_photo(tmp_path / name, 10_000), read_photo(tmp_path / name)
+        assert np.array_equal(ahead.rgb, in_turn.rgb), name
+        assert (ahead.alpha is None and in_turn.alpha is None) or np.array_equal(ahead.alpha, in_turn.alpha), name
+    assert read_small_photo(tmp_path / "rotated.jpg", 10_000).rgb.shape == (60, 40, 3)  # upright
+    Image.fromarray(rgb).save(tmp_path / "photo.tif")
+    (tmp_path / "bad.png").write_bytes(b"not a png")
+    os.mkfifo(tmp_path / "pipe.jpg")  # would block a read forever
+    assert read_small_photo(tmp_path / "alpha.png", 2000) is None  # larger than asked
+    for name in ("photo.tif", "bad.png", "pipe.jpg", "missing.jpg"):
+        assert read_small_photo(tmp_path / name, 10_000) is None, name

@@ -407,3 +407,43 @@ def test_the_default_mesh_of_a_rendered_photo(tmp_path):
                     "Backwards edges", "Normals fixed"):
             value = next(v for k, v in stats.items() if k.strip() == key).split()[0]
             assert int(value) == (1 if key == "Number of parts" else 0), (key, value)
+
+
+def test_a_photo_read_ahead_gives_the_same_relief_and_a_bad_one_its_own_error(model, tmp_path, monkeypatch):
+    import relief.pipeline as pipeline
+    from relief.export import ExportOptions
+    from relief.io import InputError
+    from relief.predict import PredictConfig
+
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    rgb, mask = _person_photo()
+    Image.fromarray(rgb).save(photos / "good.png")
+    _save_mask(mask, photos / "good.mask.png")
+    (photos / "bad.png").write_bytes(b"not a png")
+    reads = []
+
+    def counted(read):
+        def counting(path, *args):
+            reads.append(Path(path).name)
+            return read(path, *args)
+        return counting
+
+    monkeypatch.setattr(pipeline, "read_photo", counted(pipeline.read_photo))
+    monkeypatch.setattr(pipeline, "read_small_photo", counted(pipeline.read_small_photo))
+    runner = pipeline.PhotoRunner(PredictConfig(model=str(model), export=ExportOptions(formats=("exr",))))
+    try:
+        _, in_place = runner.relief(photos / "good.png", tmp_path / "in-place")
+        runner.read_ahead(photos / "good.png")
+        runner.read_ahead(photos / "bad.png")
+        assert set(runner._ahead) == {str(photos / "good.png"), str(photos / "bad.png")}
+        _, ahead = runner.relief(photos / "good.png", tmp_path / "ahead")
+        # Decoded once ahead and not again in its turn; the bad one's error is raised in its turn.
+        assert np.array_equal(in_place, ahead) and reads.count("good.png") == 2
+        with pytest.raises(InputError, match="bad.png"):
+            runner.relief(photos / "bad.png", tmp_path / "ahead")
+        for name in ("a.png", "b.png", "c.png"):  # never asked for: two are held at most
+            runner.read_ahead(photos / name)
+        assert list(runner._ahead) == [str(photos / "b.png"), str(photos / "c.png")]
+    finally:
+        runner.close()

@@ -100,7 +100,9 @@ def _run_with(runner: PhotoRunner, photos, problems, out_dir: Path, config: Pred
         fail(message)
         results[message.split(": ", 1)[0]] = {"status": "failed", "error": message}
     bar = tqdm(photos, unit="photo", disable=not show_progress(quiet, len(photos)), file=sys.stderr, dynamic_ncols=True)
-    for photo in bar:
+    for index, photo in enumerate(bar):
+        if index + 1 < len(photos):
+            runner.read_ahead(photos[index + 1])
         result = run_input(photo, lambda photo=photo: runner.run(photo, out_dir), results)
         if result is FAILED:
             failed += 1
