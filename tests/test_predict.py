@@ -53,6 +53,15 @@ def _save_mask(mask, path):
     Image.fromarray((mask * 255).astype(np.uint8)).save(path)
 
 
+def _folder_with_a_person(folder: Path, name: str) -> Path:
+    """``folder``, made, holding the photo ``name`` of :func:`_person_photo` and its mask beside it."""
+    folder.mkdir()
+    rgb, mask = _person_photo()
+    Image.fromarray(rgb).save(folder / name)
+    _save_mask(mask, folder / f"{Path(name).stem}.mask.png")
+    return folder
+
+
 def _run(model, *args):
     return CliRunner().invoke(predict, [*map(str, args), "--model", str(model)], catch_exceptions=False)
 
@@ -98,11 +107,8 @@ def test_every_input_kind_is_read(model, tmp_path):
 
 
 def test_bad_photos_are_refused_and_the_rest_finish(model, tmp_path):
-    photos = tmp_path / "photos"
-    photos.mkdir()
-    rgb, mask = _person_photo()
-    Image.fromarray(rgb).save(photos / "good.jpg")
-    _save_mask(mask, photos / "good.mask.png")
+    photos = _folder_with_a_person(tmp_path / "photos", "good.jpg")
+    rgb, mask = _person_photo()  # the same person, for the photos below
     (photos / "garbage.jpg").write_bytes(b"this is not a jpeg")
     data = (photos / "good.jpg").read_bytes()
     (photos / "truncated.jpg").write_bytes(data[: len(data) // 3])
@@ -415,11 +421,7 @@ def test_a_photo_read_ahead_gives_the_same_relief_and_a_bad_one_its_own_error(mo
     from relief.io import InputError
     from relief.predict import PredictConfig
 
-    photos = tmp_path / "photos"
-    photos.mkdir()
-    rgb, mask = _person_photo()
-    Image.fromarray(rgb).save(photos / "good.png")
-    _save_mask(mask, photos / "good.mask.png")
+    photos = _folder_with_a_person(tmp_path / "photos", "good.png")
     (photos / "bad.png").write_bytes(b"not a png")
     reads = []
 
