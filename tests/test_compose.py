@@ -229,10 +229,11 @@ def test_a_real_bust_cut_by_the_frame_sinks_into_the_base(tmp_path):
         shares[mode] = _top_share_at_frame(relief, relief > 0), _height_at_frame(relief, relief > 0)
         report = json.loads((out / "grace_hopper.json").read_text())
         assert report["composition"]["frame_edges"] == mode and report["composition"]["cut_by_frame"]
-    # As predicted, the bust stands high where the frame cuts it (its median there 0.85 of the
-    # relief's 95th percentile with the v3.7 model, 0.91 with v3.6), and with the models up to
-    # v3.6 the frame took a share of the top itself (0.090 with v3.6, over 0.1 before; none
-    # with v3.7); sunk, the frame takes none of the top and the bust meets the base there.
+    # As predicted, the bust stands high where the frame cuts it (its median there 0.77 of the
+    # relief's 95th percentile with the v3.8 model, 0.85 with v3.7, 0.91 with v3.6), and with
+    # the models up to v3.6 the frame took a share of the top itself (0.090 with v3.6, over 0.1
+    # before; none with v3.7 or v3.8); sunk (0.02 with v3.8 as with v3.7), the frame takes none
+    # of the top and the bust meets the base there.
     assert shares["keep"][1] > 0.5 and shares["sink"][1] < 0.1 and shares["sink"][0] < 0.05, shares
 
 

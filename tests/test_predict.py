@@ -237,8 +237,8 @@ SHIPPED = Path(__file__).resolve().parent / "data" / "shipped-model"
 
 
 def test_the_shipped_models_relief_is_unchanged(tmp_path):
-    # The stored EXR was written by relief-predict with the v3.7 default model (2026-12-24, the
-    # soup of a run's three SNets; v3.6's, 0.07 of the depth away at most, before) and SNet's
+    # The stored EXR was written by relief-predict with the v3.8 default model (2026-12-24, the
+    # soup of a run's three SNets; v3.7's, 0.043 of the depth away at most, before) and SNet's
     # mirrored pass (v3.4 without it 0.11 away), the stand on the background solved in
     # float32: the body canvases of both persons (the pose model's; no face is
     # meshed at this size), SNet at 384x288 (1.5x the training size), standing on the background, DNet at
