@@ -39,6 +39,12 @@ HANGER_MARGIN_MM = 3.0
 JOIN_OVERLAP_MM = 0.01
 # A bend leaves this share of the full turn open, so that the plaque's ends never touch.
 MAX_BEND_TURN = 0.95
+# The booleans' results are simplified by this much: where the frame's circle cuts the
+# picture's triangles it leaves slivers under a micrometre wide, whose normals the STL's
+# float32 coordinates (6e-6 mm apart at 100 mm) no longer fix, and which a slicer's check
+# (admesh) counts as normals to fix. A tenth of a micrometre stays far below the mesh's own
+# 0.01 mm and above float32's step on a plaque up to a metre long.
+SLIVER_MM = 1e-4
 
 
 class PlaqueError(ValueError):
@@ -128,7 +134,7 @@ def make_plaque(picture: trimesh.Trimesh, width_mm: float, height_mm: float, pla
         body = body - _hangers(plaque, outer, width_mm, height_mm)
     if plaque.bend_mm != 0:
         body = _bend(body, plaque, width_mm)
-    mesh = _trimesh(body)
+    mesh = _trimesh(body.simplify(SLIVER_MM))
     mesh.apply_translation((0.0, 0.0, -mesh.bounds[0][2]))
     return mesh
 

@@ -64,12 +64,11 @@ def test_every_plaque_option_gives_one_closed_body(portrait_relief, tmp_path, na
         checked = subprocess.run(["admesh", report["files"]["stl"]], capture_output=True, text=True, check=True).stdout
         figures = dict(re.findall(r"([A-Z][a-z ]+?)\s*:\s*(\d+)\b", checked))
         assert figures["Number of parts"] == "1"
+        # Normals too: a boolean's sliver (the frame's circle across the picture's triangles)
+        # once had a normal that float32 coordinates no longer fixed (relief.plaque.SLIVER_MM).
         for repair in ("Degenerate facets", "Edges fixed", "Facets removed", "Facets added", "Facets reversed",
-                       "Backwards edges"):
+                       "Backwards edges", "Normals fixed"):
             assert figures[repair] == "0", (repair, checked)
-        # admesh may count a normal of a boolean's sliver as fixed and still write it back bit
-        # for bit the same (checked with admesh -b on the circle-frame plaque): a handful at most.
-        assert int(figures["Normals fixed"]) <= max(1, len(mesh.faces) // 10_000), checked
 
 
 def test_shapes_keep_the_plaque_size(portrait_relief, tmp_path):
