@@ -10,6 +10,7 @@ import shutil
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 import urllib.request
 from pathlib import Path
@@ -22,19 +23,24 @@ def start_server(*args: str, timeout_s: float = 30.0) -> tuple[subprocess.Popen,
         probe.bind(("127.0.0.1", 0))
         port = probe.getsockname()[1]
     command = [str(Path(sys.executable).with_name("relief-serve")), "--port", str(port), *args]
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        try:
-            urllib.request.urlopen(f"{url}/api/defaults", timeout=1)
-            return process, url
-        except OSError:
-            if process.poll() is not None:
-                break
-            time.sleep(0.2)
-    process.kill()
-    raise RuntimeError(f"relief-serve did not start: {process.stderr.read()}")
+    # Its output goes to a file, not to pipes nobody reads (a server that wrote more than a
+    # pipe holds would block; pipes left open also warned at every test's end).
+    with tempfile.TemporaryFile("w+") as log:
+        process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, text=True)
+        url = f"http://127.0.0.1:{port}"
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            try:
+                with urllib.request.urlopen(f"{url}/api/defaults", timeout=1):
+                    return process, url
+            except OSError:
+                if process.poll() is not None:
+                    break
+                time.sleep(0.2)
+        process.kill()
+        process.wait()
+        log.seek(0)
+        raise RuntimeError(f"relief-serve did not start: {log.read()}")
 
 
 def children(pid: int) -> list[int]:

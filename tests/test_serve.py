@@ -340,6 +340,7 @@ def test_a_chunked_upload_over_the_limit_is_refused_while_it_streams():
             pass  # the server stopped reading at the limit
         response = connection.getresponse()
         assert response.status == 413 and "limit of 1 MB" in json.loads(response.read())["error"]
+        connection.close()
         folders = list(Path(tempfile.gettempdir()).glob(f"relief-serve-{process.pid}-*"))
         assert folders and not any(folders[0].iterdir())  # nothing of it was kept
     finally:
@@ -415,7 +416,7 @@ def test_the_composition_settings_reach_the_relief_and_a_change_predicts_again(s
     request = urllib.request.Request(f"{url}/api/jobs/{job['id']}/export", method="POST",
                                      data=json.dumps({"frame_edges": "sink"}).encode(),
                                      headers={"Content-Type": "application/json"})
-    urllib.request.urlopen(request)
+    urllib.request.urlopen(request).close()
     again = _until_done(url, job["id"])
     composition = again["report"]["composition"]
     assert composition["frame_edges"] == "sink" and composition["face_emphasis"] == 0.5  # the rest kept
@@ -426,6 +427,7 @@ def test_the_composition_settings_reach_the_relief_and_a_change_predicts_again(s
     with pytest.raises(urllib.error.HTTPError) as refused:
         urllib.request.urlopen(bad)
     assert refused.value.code == 400
+    refused.value.close()  # its socket, unread
 
 
 def test_the_file_chooser_offers_the_photo_types_the_reader_reads():
