@@ -128,38 +128,49 @@ def run(inputs: list[Path], out_dir: Path, config: FromDepthConfig, *, mask_path
         inputs_and_masks.add(mask_path.resolve())
     report_file = (out_dir / REPORT).resolve()
     progress = tqdm(inputs, unit="map", disable=not show_progress(quiet, len(inputs)), file=sys.stderr)
-    for path in progress:
-        def work(path=path):
-            started = time.perf_counter()
-            if path.stem in stems and stems[path.stem] != path:
-                raise InputError(f"{path}: has the same name as {stems[path.stem]}, whose outputs it would overwrite; "
-                                 "rename one of them")
-            stems[path.stem] = path
-            for output in export_files(out_dir, path.stem, config.export.formats):
-                if output.resolve() in inputs_and_masks or output.resolve() == report_file:
-                    raise InputError(f"{path}: its output {output.name} would overwrite "
-                                     f"{'the run report' if output.resolve() == report_file else 'an input'}; "
-                                     "rename the input or choose another --out")
-            relief, notes = relief_for_file(path, config, mask_path=mask_path)
-            solve_seconds = time.perf_counter() - started
-            report = export_relief(relief, out_dir, path.stem, config.export)
-            warnings = [notes["warning"]] if "warning" in notes else []
-            warnings += draft_warnings(report, config.export)
-            if warnings:
-                notes["warning"] = "; ".join(warnings)
-            summary = {**notes, **report.as_dict(), "version": __version__}
-            summary["seconds"] = {"relief": solve_seconds, **report.seconds}
-            write_bytes_atomic(out_dir / f"{path.stem}.json", json.dumps(summary, indent=2).encode())
-            return notes
+    # The adaptive mesh is triangulated in a process beside this one while the height maps
+    # and the preview are written, as in relief-predict (relief.triangulate).
+    triangulator = None
+    if config.export.adaptive_mesh:
+        from relief.triangulate import TriangulationWorker
 
-        notes = run_input(path, work, results)
-        if notes is FAILED:
-            failed += 1
-            continue
-        if "warning" in notes:
-            warning = f"{path}: {notes['warning']}"
-            tqdm.write(f"warning: {one_line(warning)}", file=sys.stderr)
-        results[str(path)] = {"status": "done", "report": str(out_dir / f"{path.stem}.json")}
+        triangulator = TriangulationWorker()
+    try:
+        for path in progress:
+            def work(path=path):
+                started = time.perf_counter()
+                if path.stem in stems and stems[path.stem] != path:
+                    raise InputError(f"{path}: has the same name as {stems[path.stem]}, whose outputs it would "
+                                     "overwrite; rename one of them")
+                stems[path.stem] = path
+                for output in export_files(out_dir, path.stem, config.export.formats):
+                    if output.resolve() in inputs_and_masks or output.resolve() == report_file:
+                        raise InputError(f"{path}: its output {output.name} would overwrite "
+                                         f"{'the run report' if output.resolve() == report_file else 'an input'}; "
+                                         "rename the input or choose another --out")
+                relief, notes = relief_for_file(path, config, mask_path=mask_path)
+                solve_seconds = time.perf_counter() - started
+                report = export_relief(relief, out_dir, path.stem, config.export, triangulator=triangulator)
+                warnings = [notes["warning"]] if "warning" in notes else []
+                warnings += draft_warnings(report, config.export)
+                if warnings:
+                    notes["warning"] = "; ".join(warnings)
+                summary = {**notes, **report.as_dict(), "version": __version__}
+                summary["seconds"] = {"relief": solve_seconds, **report.seconds}
+                write_bytes_atomic(out_dir / f"{path.stem}.json", json.dumps(summary, indent=2).encode())
+                return notes
+
+            notes = run_input(path, work, results)
+            if notes is FAILED:
+                failed += 1
+                continue
+            if "warning" in notes:
+                warning = f"{path}: {notes['warning']}"
+                tqdm.write(f"warning: {one_line(warning)}", file=sys.stderr)
+            results[str(path)] = {"status": "done", "report": str(out_dir / f"{path.stem}.json")}
+    finally:
+        if triangulator is not None:
+            triangulator.close()
     line = f"{len(inputs) - failed} of {len(inputs)} map(s) done, {failed} failed; outputs in {out_dir}"
     try:
         write_report(out_dir, COMMAND, {"config": asdict(config), "inputs": results, "summary": line})
