@@ -40,7 +40,7 @@ JOIN_OVERLAP_MM = 0.01
 # A bend leaves this share of the full turn open, so that the plaque's ends never touch.
 MAX_BEND_TURN = 0.95
 # The booleans' results are simplified by this much: where the frame's circle cuts the
-# picture's triangles it leaves slivers under a micrometre wide, whose normals the STL's
+# picture's triangles it leaves slivers a few nanometres high, whose normals the STL's
 # float32 coordinates (6e-6 mm apart at 100 mm) no longer fix, and which a slicer's check
 # (admesh) counts as normals to fix. A tenth of a micrometre stays far below the mesh's own
 # 0.01 mm and above float32's step on a plaque up to a metre long.
