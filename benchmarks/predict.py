@@ -9,6 +9,9 @@
    grid), in the same run. Median of 3 runs after a warm-up (one run for 12 MP). Goals:
    1024 px in at most 1.0 s, 12 MP in at most 6 s (issue 25's goals; 8 s before it). A
    speed probe (:func:`speed_probe`) before and after says how fast the machine was meanwhile.
+   The goals were set against v2's job (1.14 s and 5.9 s then); on a machine whose speed
+   drifts, ``benchmarks/against_revision.py --rev fc3912d --own-models --recorded 1.14`` runs
+   that job beside this one and gives the ratio (goal: at most 0.877).
 2. The same relief's mesh written as STL and as 3MF: seconds and bytes (goal: 3MF no slower).
 3. ``prusa-slicer --info`` on the 1024 px photo's STL, old and new default: the seconds a
    slicer needs to open it (apt-get install prusa-slicer when missing; skipped without it).
